@@ -1,0 +1,84 @@
+"""Atomic file output: write to a temporary file beside the target, fsync, then rename.
+
+Every output of every step goes through these helpers, so an interrupted step never
+leaves a half-written file under its final name (a later run sees it as missing and
+redoes it) and a reader never sees a torn file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+#: Suffix of temporary files; a crashed writer may leave one, and ``clean_stale_temps`` removes them.
+TEMP_MARK = ".mrgrid-tmp"
+
+
+@contextlib.contextmanager
+def atomic_path(target: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; on success rename it onto ``target``.
+
+    The temporary name keeps the target's suffix (``x.mrgrid-tmp-ab12.exr``) so that
+    libraries choosing a format by extension (OpenEXR, Pillow, trimesh) still work.
+    On an exception the temporary file is removed and ``target`` is left untouched.
+    """
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(
+        prefix=f".{target.stem}{TEMP_MARK}-", suffix=target.suffix, dir=target.parent
+    )
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def write_bytes(target: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``target`` atomically."""
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(data)
+    return Path(target)
+
+
+def write_text(target: str | Path, text: str) -> Path:
+    """Write UTF-8 ``text`` to ``target`` atomically."""
+    return write_bytes(target, text.encode("utf-8"))
+
+
+def write_json(target: str | Path, obj: Any) -> Path:
+    """Write ``obj`` as indented JSON atomically. NaN and infinity are refused (not JSON)."""
+    return write_text(target, json.dumps(obj, indent=2, allow_nan=False, sort_keys=False) + "\n")
+
+
+def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
+    """Hex SHA-256 of a file, read in chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while block := fh.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def clean_stale_temps(folder: str | Path) -> list[Path]:
+    """Remove temporary files left in ``folder`` (recursively) by an interrupted writer."""
+    removed = []
+    folder = Path(folder)
+    if folder.is_dir():
+        for p in folder.rglob(f"*{TEMP_MARK}-*"):
+            if p.is_file():
+                p.unlink()
+                removed.append(p)
+    return removed

@@ -1,0 +1,32 @@
+"""``mrgrid <step> PROJECT [options]``: one command per registered pipeline step.
+
+The flags are derived from the step's options dataclass (``mrgrid.options``), so the
+CLI cannot drift from what the Blender panel and ``blender -b`` use.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ..options import add_options_arguments, options_from_args
+from ..progress import Progress
+from ..project import Project
+from ..steps import STEPS, StepInfo, run_step
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    for info in STEPS:
+        p = sub.add_parser(info.name, help=info.summary, description=info.summary)
+        p.add_argument("project", help="the project folder")
+        p.add_argument("--progress", choices=["auto", "bar", "lines", "none"], default="auto")
+        add_options_arguments(p, info.load("options"))
+        p.set_defaults(func=lambda args, info=info: _run_one(info, args))
+
+
+def _run_one(info: StepInfo, args: argparse.Namespace) -> int:
+    project = Project(args.project)
+    opts = options_from_args(info.load("options"), args, base=info.options_for(project))
+    with Progress(info.name, 0, mode=args.progress) as prog:
+        result = run_step(info, project, opts, prog)
+    print(f"{info.name}: done in {result.seconds:.1f} s")
+    return 0
