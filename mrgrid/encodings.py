@@ -1,0 +1,337 @@
+"""Colour and depth encodings of the per-point cube-map files a dataset manifest names.
+
+A point file holds one cube map as ONE image of height 6·S and width S: the six faces
+stacked top to bottom in GL order +X, −X, +Y, −Y, +Z, −Z, each face's row 0 first
+(``mrgrid.conventions`` owns the face layout and the direction ↔ texel mapping; this
+module only sees the (6S, S[, C]) strip). Each encoding has a numpy ``encode`` (values
+→ stored codes), a ``decode`` (codes → values) and the parameters the manifest records.
+
+Colour values in memory are always **linear** RGB float (scene-referred):
+
+- ``png-srgb8``: 8-bit RGB PNG, sRGB transfer curve, clipped to [0, 1] (the online
+  default; load it into an sRGB texture so sampling returns linear values).
+- ``exr-half-linear``: half-float RGB OpenEXR (channels R, G, B), linear Rec.709 (offline).
+
+Depth values in memory are radial distances in metres, float, sky/background = +inf
+(``N`` is the largest code, 65535 or 255):
+
+- ``exr-float32``: float32 OpenEXR, channel ``Z``, +inf kept. Error ≤ 2⁻²⁴ relative.
+- ``png16-inverse`` (``near_m``): code = clip(round(N·near/d), 1, N), 0 = sky;
+  d = N·near/code. For near ≤ d ≤ N·near the relative error is ≤ d / (2N·near − d)
+  (equivalently |1/d' − 1/d| ≤ 1/(2N·near)); d < near decodes as near.
+- ``png16-linear`` / ``png8-linear`` (``near_m``, ``far_m``): code =
+  clip(round((N−1)·(d − near)/(far − near)), 0, N−1), N = sky; d = near + code·(far −
+  near)/(N−1). For near ≤ d ≤ far the absolute error is ≤ (far − near)/(2(N−1));
+  outside, d is clamped to [near, far].
+
+``mrgrid/glsl/depth.glsl`` decodes the PNG depth encodings in a shader.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_path
+from .errors import InputError
+
+Params = Mapping[str, float]
+
+
+# --------------------------------------------------------------------------- colour
+def srgb_from_linear(linear: np.ndarray) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] from linear values (clipped to [0, 1] first)."""
+    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def linear_from_srgb(encoded: np.ndarray) -> np.ndarray:
+    """Linear values from sRGB-encoded values in [0, 1]."""
+    c = np.asarray(encoded, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, np.power((c + 0.055) / 1.055, 2.4))
+
+
+def _finite_colour(rgb: np.ndarray) -> np.ndarray:
+    rgb = np.asarray(rgb, dtype=np.float64)
+    if np.isnan(rgb).any():
+        raise ValueError("colour contains NaN")
+    return rgb
+
+
+def _encode_srgb8(rgb: np.ndarray) -> np.ndarray:
+    return np.rint(srgb_from_linear(_finite_colour(rgb)) * 255.0).astype(np.uint8)
+
+
+def _decode_srgb8(codes: np.ndarray) -> np.ndarray:
+    return linear_from_srgb(np.asarray(codes, dtype=np.float64) / 255.0).astype(np.float32)
+
+
+def _encode_half(rgb: np.ndarray) -> np.ndarray:
+    return np.clip(_finite_colour(rgb), -65504.0, 65504.0).astype(np.float16)
+
+
+def _decode_half(codes: np.ndarray) -> np.ndarray:
+    return np.asarray(codes, dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class ColourCodec:
+    """A colour encoding a manifest can name."""
+
+    name: str
+    """Name in the manifest's ``colour.encoding``."""
+    extension: str
+    """Suffix of its files."""
+    colour_space: str
+    """The manifest's ``colour.colour_space`` that goes with it."""
+    encode: Callable[[np.ndarray], np.ndarray]
+    """Linear RGB (…, 3) float → stored codes."""
+    decode: Callable[[np.ndarray], np.ndarray]
+    """Stored codes → linear RGB float32."""
+    error: str
+    """The documented round-trip error."""
+
+
+COLOUR_CODECS: dict[str, ColourCodec] = {
+    c.name: c
+    for c in (
+        ColourCodec("png-srgb8", ".png", "srgb", _encode_srgb8, _decode_srgb8,
+                    "±0.5/255 in sRGB-encoded value (≤ 0.0045 linear) for linear values in [0, 1]"),
+        ColourCodec("exr-half-linear", ".exr", "linear-rec709", _encode_half, _decode_half,
+                    "half-float rounding: ≤ 2⁻¹¹ relative for |v| in [6.1e-5, 65504]"),
+    )
+}
+
+
+# ---------------------------------------------------------------------------- depth
+def _check_depth(depth: np.ndarray) -> np.ndarray:
+    d = np.asarray(depth, dtype=np.float64)
+    if np.isnan(d).any() or (d <= 0).any():
+        raise ValueError("depth must be > 0 metres or +inf (sky); got NaN or a value ≤ 0")
+    return d
+
+
+def _encode_inverse(depth: np.ndarray, p: Params, n: int = 65535) -> np.ndarray:
+    d = _check_depth(depth)
+    sky = np.isinf(d)
+    with np.errstate(divide="ignore"):
+        codes = np.clip(np.rint(n * p["near_m"] / np.where(sky, 1.0, d)), 1, n)
+    return np.where(sky, 0, codes).astype(np.uint16)
+
+
+def _decode_inverse(codes: np.ndarray, p: Params, n: int = 65535) -> np.ndarray:
+    c = np.asarray(codes, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        return np.where(c == 0, np.inf, n * p["near_m"] / np.maximum(c, 1)).astype(np.float32)
+
+
+def _bound_inverse(depth: np.ndarray, p: Params, n: int = 65535) -> np.ndarray:
+    d = np.asarray(depth, dtype=np.float64)
+    return d * d / (2 * n * p["near_m"] - d)
+
+
+def _linear_codec(n: int, dtype: type) -> tuple[Callable, Callable, Callable]:
+    m = n - 1
+
+    def encode(depth: np.ndarray, p: Params) -> np.ndarray:
+        d = _check_depth(depth)
+        sky = np.isinf(d)
+        span = p["far_m"] - p["near_m"]
+        codes = np.clip(np.rint(m * (np.where(sky, p["near_m"], d) - p["near_m"]) / span), 0, m)
+        return np.where(sky, n, codes).astype(dtype)
+
+    def decode(codes: np.ndarray, p: Params) -> np.ndarray:
+        c = np.asarray(codes, dtype=np.float64)
+        d = p["near_m"] + np.minimum(c, m) * (p["far_m"] - p["near_m"]) / m
+        return np.where(c >= n, np.inf, d).astype(np.float32)
+
+    def bound(depth: np.ndarray, p: Params) -> np.ndarray:
+        return np.full(np.shape(depth), (p["far_m"] - p["near_m"]) / (2 * m))
+
+    return encode, decode, bound
+
+
+def _encode_f32(depth: np.ndarray, p: Params) -> np.ndarray:
+    return _check_depth(depth).astype(np.float32)
+
+
+def _decode_f32(codes: np.ndarray, p: Params) -> np.ndarray:
+    return np.asarray(codes, dtype=np.float32)
+
+
+def _bound_f32(depth: np.ndarray, p: Params) -> np.ndarray:
+    return np.asarray(depth, dtype=np.float64) * 2.0**-24
+
+
+@dataclass(frozen=True)
+class DepthCodec:
+    """A depth encoding a manifest can name (radial metres, sky = +inf in memory)."""
+
+    name: str
+    """Name in the manifest's ``depth.encoding``."""
+    extension: str
+    """Suffix of its files."""
+    params: tuple[str, ...]
+    """Parameters the manifest's ``depth.params`` must give (metres)."""
+    max_code: int
+    """Largest stored code (65535, 255), 0 for float files."""
+    glsl_id: int
+    """Value of ``u_depth_encoding`` selecting it in ``glsl/depth.glsl`` (0: not in GLSL)."""
+    encode: Callable[[np.ndarray, Params], np.ndarray]
+    """Depth (metres, +inf = sky) → stored codes."""
+    decode: Callable[[np.ndarray, Params], np.ndarray]
+    """Stored codes → depth float32 (metres, +inf = sky)."""
+    error_bound: Callable[[np.ndarray, Params], np.ndarray]
+    """Largest absolute error (metres) of a round trip at each depth inside ``valid_range``."""
+    error: str
+    """The documented bound in words."""
+
+    def valid_range(self, p: Params) -> tuple[float, float]:
+        """Depths (metres) for which ``error_bound`` holds; outside they are clamped."""
+        if self.name == "png16-inverse":
+            return p["near_m"], self.max_code * p["near_m"]
+        if self.max_code:
+            return p["near_m"], p["far_m"]
+        return 1.2e-38, 3.4e38
+
+
+_LIN16 = _linear_codec(65535, np.uint16)
+_LIN8 = _linear_codec(255, np.uint8)
+DEPTH_CODECS: dict[str, DepthCodec] = {
+    c.name: c
+    for c in (
+        DepthCodec("exr-float32", ".exr", (), 0, 0, _encode_f32, _decode_f32, _bound_f32,
+                   "float32 rounding: ≤ 2⁻²⁴ relative; +inf kept"),
+        DepthCodec("png16-inverse", ".png", ("near_m",), 65535, 1, _encode_inverse,
+                   _decode_inverse, _bound_inverse,
+                   "relative ≤ d/(2·65535·near − d) for near ≤ d ≤ 65535·near"),
+        DepthCodec("png16-linear", ".png", ("near_m", "far_m"), 65535, 2, *_LIN16,
+                   "absolute ≤ (far − near)/131068 for near ≤ d ≤ far"),
+        DepthCodec("png8-linear", ".png", ("near_m", "far_m"), 255, 3, *_LIN8,
+                   "absolute ≤ (far − near)/508 for near ≤ d ≤ far"),
+    )
+}
+
+#: Parameters a producer may start from (the manifest always records the ones used).
+DEFAULT_DEPTH_PARAMS: dict[str, dict[str, float]] = {
+    "exr-float32": {},
+    "png16-inverse": {"near_m": 1.0},
+    "png16-linear": {"near_m": 1.0, "far_m": 2000.0},
+    "png8-linear": {"near_m": 1.0, "far_m": 2000.0},
+}
+
+
+def depth_param_problems(name: str, params: Mapping[str, object]) -> list[tuple[str, str]]:
+    """(parameter, problem) pairs for ``params`` of depth encoding ``name``; [] when fine."""
+    codec = DEPTH_CODECS[name]
+    out = []
+    for key in codec.params:
+        v = params.get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
+            out.append((key, f"expected a finite number > 0, got {v!r}"))
+    if not out and "far_m" in codec.params and params["far_m"] <= params["near_m"]:
+        out.append(("far_m", f"must be > near_m ({params['near_m']!r}), got {params['far_m']!r}"))
+    return out
+
+
+# ---------------------------------------------------------------------------- files
+def _strip_shape(a: np.ndarray, channels: int | None) -> None:
+    want = "(6S, S)" if channels is None else f"(6S, S, {channels})"
+    ok_rank = a.ndim == 2 if channels is None else (a.ndim == 3 and a.shape[2] == channels)
+    if not ok_rank or a.shape[1] < 1 or a.shape[0] != 6 * a.shape[1]:
+        raise ValueError(f"{a.shape=} but expected a cube strip {want}")
+
+
+def _write_png(path: Path, codes: np.ndarray) -> None:
+    from PIL import Image
+
+    with atomic_path(path) as tmp:
+        Image.fromarray(codes).save(tmp, format="PNG")
+
+
+def _read_png(path: Path, modes: tuple[str, ...], what: str) -> np.ndarray:
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            if im.format != "PNG" or im.mode not in modes:
+                raise InputError(path, f"expected {what}, got {im.format} mode {im.mode}")
+            return np.array(im)
+    except (OSError, SyntaxError) as exc:
+        raise InputError(path, f"cannot read PNG: {exc}") from exc
+
+
+def _write_exr(path: Path, channels: dict[str, np.ndarray]) -> None:
+    import OpenEXR
+
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with atomic_path(path) as tmp:
+        OpenEXR.File(header, channels).write(str(tmp))
+
+
+def _read_exr(path: Path, channel: str) -> np.ndarray:
+    import OpenEXR
+
+    try:
+        with OpenEXR.File(str(path)) as f:
+            chans = f.channels()
+            if channel not in chans:
+                raise InputError(path, f"expected an EXR channel {channel!r}, found {sorted(chans)}")
+            return np.array(chans[channel].pixels)
+    except RuntimeError as exc:
+        raise InputError(path, f"cannot read EXR: {exc}") from exc
+
+
+def write_colour(path: str | Path, encoding: str, linear_rgb: np.ndarray) -> Path:
+    """Write a (6S, S, 3) linear RGB strip atomically in colour ``encoding``."""
+    rgb = np.asarray(linear_rgb)
+    _strip_shape(rgb, 3)
+    codes = COLOUR_CODECS[encoding].encode(rgb)
+    if encoding == "png-srgb8":
+        _write_png(Path(path), codes)
+    else:
+        _write_exr(Path(path), {"RGB": codes})
+    return Path(path)
+
+
+def read_colour(path: str | Path, encoding: str) -> np.ndarray:
+    """Read a colour strip as linear RGB float32 (6S, S, 3)."""
+    path = Path(path)
+    if encoding == "png-srgb8":
+        codes = _read_png(path, ("RGB",), "an 8-bit RGB PNG")
+    else:
+        codes = _read_exr(path, "RGB")
+    return COLOUR_CODECS[encoding].decode(codes)
+
+
+def write_depth(path: str | Path, encoding: str, depth_m: np.ndarray, params: Params) -> Path:
+    """Write a (6S, S) radial-depth strip (metres, +inf = sky) atomically in ``encoding``."""
+    d = np.asarray(depth_m)
+    _strip_shape(d, None)
+    codes = DEPTH_CODECS[encoding].encode(d, params)
+    if encoding == "exr-float32":
+        _write_exr(Path(path), {"Z": codes})
+    else:
+        _write_png(Path(path), codes)
+    return Path(path)
+
+
+def read_depth_codes(path: str | Path, encoding: str) -> np.ndarray:
+    """The stored codes of a depth file (uint16, uint8 or float32), undecoded."""
+    path = Path(path)
+    if encoding == "exr-float32":
+        return _read_exr(path, "Z").astype(np.float32)
+    if encoding == "png8-linear":
+        return _read_png(path, ("L",), "an 8-bit greyscale PNG")
+    codes = _read_png(path, ("I;16", "I;16B", "I"), "a 16-bit greyscale PNG")
+    if codes.min(initial=0) < 0 or codes.max(initial=0) > 65535:
+        raise InputError(path, "expected 16-bit codes in 0..65535")
+    return codes.astype(np.uint16)
+
+
+def read_depth(path: str | Path, encoding: str, params: Params) -> np.ndarray:
+    """Read a depth strip as radial metres float32 (6S, S), sky = +inf."""
+    return DEPTH_CODECS[encoding].decode(read_depth_codes(path, encoding), params)

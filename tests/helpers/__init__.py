@@ -1,0 +1,1 @@
+"""Test helpers (synthetic datasets and projects)."""
