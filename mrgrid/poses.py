@@ -23,7 +23,6 @@ Image paths are relative to the project root. Unregistered panoramas are listed 
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,6 +31,7 @@ import numpy as np
 
 from .atomic import write_json
 from .errors import InputError
+from .jsonio import read_json
 
 POSES_FORMAT = "mrgrid-poses"
 POSES_VERSION = "1.0"
@@ -93,12 +93,7 @@ class PoseSet:
     def read(cls, path: str | Path) -> PoseSet:
         """Read and validate; errors name the file and the field (``panoramas[3].rotation``)."""
         path = Path(path)
-        if not path.is_file():
-            raise InputError(path, "poses file not found (run `mrgrid reconstruct` first)")
-        try:
-            d = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise InputError(path, f"not valid JSON: {exc}") from None
+        d = read_json(path, missing_hint="run `mrgrid reconstruct` first")
         if not isinstance(d, dict) or d.get("format") != POSES_FORMAT:
             raise InputError(path, f"expected format {POSES_FORMAT!r}", "format")
         if str(d.get("version", "")).split(".")[0] != POSES_VERSION.split(".")[0]:

@@ -25,7 +25,6 @@ so a step is complete exactly when its outputs exist and validate.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -35,6 +34,7 @@ from typing import Any
 from .atomic import write_json
 from .errors import InputError
 from .grid import GridSpec
+from .jsonio import read_json
 
 PROJECT_FORMAT = "mrgrid-project"
 PROJECT_VERSION = "1.0"
@@ -154,11 +154,7 @@ class Project:
         f = self.settings_file
         if not f.is_file():
             raise InputError(self.root, f"not a mrgrid project (no {PROJECT_FILE}); create one with `mrgrid init`")
-        try:
-            d = json.loads(f.read_text(encoding="utf-8"), parse_constant=_reject_constant)
-        except (json.JSONDecodeError, ValueError) as exc:
-            raise InputError(f, f"not valid JSON: {exc}") from None
-        return ProjectSettings.from_dict(d, source=str(f))
+        return ProjectSettings.from_dict(read_json(f), source=str(f))
 
     def save(self, settings: ProjectSettings, overwrite: bool = False) -> Path:
         """Write ``project.json`` atomically; refuses to replace one unless ``overwrite``."""
@@ -179,7 +175,3 @@ class Project:
 
     def log_path(self, step: str) -> Path:
         return self.path("logs", f"{step}.log")
-
-
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not allowed in JSON")
