@@ -24,36 +24,23 @@ Depth values in memory are radial distances in metres, float, sky/background = +
   near)/(N−1). For near ≤ d ≤ far the absolute error is ≤ (far − near)/(2(N−1));
   outside, d is clamped to [near, far].
 
-``mrgrid/glsl/depth.glsl`` decodes the PNG depth encodings in a shader.
+``mrgrid.pointfiles`` reads and writes the files; ``mrgrid/glsl/depth.glsl`` decodes the
+PNG depth encodings in a shader.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path
-from .errors import InputError
+from .conventions.colour import decode_srgb8, encode_srgb8
 
 Params = Mapping[str, float]
 
 
 # --------------------------------------------------------------------------- colour
-def srgb_from_linear(linear: np.ndarray) -> np.ndarray:
-    """sRGB-encoded values in [0, 1] from linear values (clipped to [0, 1] first)."""
-    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-
-
-def linear_from_srgb(encoded: np.ndarray) -> np.ndarray:
-    """Linear values from sRGB-encoded values in [0, 1]."""
-    c = np.asarray(encoded, dtype=np.float64)
-    return np.where(c <= 0.04045, c / 12.92, np.power((c + 0.055) / 1.055, 2.4))
-
-
 def _finite_colour(rgb: np.ndarray) -> np.ndarray:
     rgb = np.asarray(rgb, dtype=np.float64)
     if np.isnan(rgb).any():
@@ -62,11 +49,11 @@ def _finite_colour(rgb: np.ndarray) -> np.ndarray:
 
 
 def _encode_srgb8(rgb: np.ndarray) -> np.ndarray:
-    return np.rint(srgb_from_linear(_finite_colour(rgb)) * 255.0).astype(np.uint8)
+    return encode_srgb8(_finite_colour(rgb))
 
 
 def _decode_srgb8(codes: np.ndarray) -> np.ndarray:
-    return linear_from_srgb(np.asarray(codes, dtype=np.float64) / 255.0).astype(np.float32)
+    return decode_srgb8(np.asarray(codes, dtype=np.uint8))
 
 
 def _encode_half(rgb: np.ndarray) -> np.ndarray:
@@ -235,103 +222,3 @@ def depth_param_problems(name: str, params: Mapping[str, object]) -> list[tuple[
     if not out and "far_m" in codec.params and params["far_m"] <= params["near_m"]:
         out.append(("far_m", f"must be > near_m ({params['near_m']!r}), got {params['far_m']!r}"))
     return out
-
-
-# ---------------------------------------------------------------------------- files
-def _strip_shape(a: np.ndarray, channels: int | None) -> None:
-    want = "(6S, S)" if channels is None else f"(6S, S, {channels})"
-    ok_rank = a.ndim == 2 if channels is None else (a.ndim == 3 and a.shape[2] == channels)
-    if not ok_rank or a.shape[1] < 1 or a.shape[0] != 6 * a.shape[1]:
-        raise ValueError(f"{a.shape=} but expected a cube strip {want}")
-
-
-def _write_png(path: Path, codes: np.ndarray) -> None:
-    from PIL import Image
-
-    with atomic_path(path) as tmp:
-        Image.fromarray(codes).save(tmp, format="PNG")
-
-
-def _read_png(path: Path, modes: tuple[str, ...], what: str) -> np.ndarray:
-    from PIL import Image
-
-    try:
-        with Image.open(path) as im:
-            if im.format != "PNG" or im.mode not in modes:
-                raise InputError(path, f"expected {what}, got {im.format} mode {im.mode}")
-            return np.array(im)
-    except (OSError, SyntaxError) as exc:
-        raise InputError(path, f"cannot read PNG: {exc}") from exc
-
-
-def _write_exr(path: Path, channels: dict[str, np.ndarray]) -> None:
-    import OpenEXR
-
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    with atomic_path(path) as tmp:
-        OpenEXR.File(header, channels).write(str(tmp))
-
-
-def _read_exr(path: Path, channel: str) -> np.ndarray:
-    import OpenEXR
-
-    try:
-        with OpenEXR.File(str(path)) as f:
-            chans = f.channels()
-            if channel not in chans:
-                raise InputError(path, f"expected an EXR channel {channel!r}, found {sorted(chans)}")
-            return np.array(chans[channel].pixels)
-    except RuntimeError as exc:
-        raise InputError(path, f"cannot read EXR: {exc}") from exc
-
-
-def write_colour(path: str | Path, encoding: str, linear_rgb: np.ndarray) -> Path:
-    """Write a (6S, S, 3) linear RGB strip atomically in colour ``encoding``."""
-    rgb = np.asarray(linear_rgb)
-    _strip_shape(rgb, 3)
-    codes = COLOUR_CODECS[encoding].encode(rgb)
-    if encoding == "png-srgb8":
-        _write_png(Path(path), codes)
-    else:
-        _write_exr(Path(path), {"RGB": codes})
-    return Path(path)
-
-
-def read_colour(path: str | Path, encoding: str) -> np.ndarray:
-    """Read a colour strip as linear RGB float32 (6S, S, 3)."""
-    path = Path(path)
-    if encoding == "png-srgb8":
-        codes = _read_png(path, ("RGB",), "an 8-bit RGB PNG")
-    else:
-        codes = _read_exr(path, "RGB")
-    return COLOUR_CODECS[encoding].decode(codes)
-
-
-def write_depth(path: str | Path, encoding: str, depth_m: np.ndarray, params: Params) -> Path:
-    """Write a (6S, S) radial-depth strip (metres, +inf = sky) atomically in ``encoding``."""
-    d = np.asarray(depth_m)
-    _strip_shape(d, None)
-    codes = DEPTH_CODECS[encoding].encode(d, params)
-    if encoding == "exr-float32":
-        _write_exr(Path(path), {"Z": codes})
-    else:
-        _write_png(Path(path), codes)
-    return Path(path)
-
-
-def read_depth_codes(path: str | Path, encoding: str) -> np.ndarray:
-    """The stored codes of a depth file (uint16, uint8 or float32), undecoded."""
-    path = Path(path)
-    if encoding == "exr-float32":
-        return _read_exr(path, "Z").astype(np.float32)
-    if encoding == "png8-linear":
-        return _read_png(path, ("L",), "an 8-bit greyscale PNG")
-    codes = _read_png(path, ("I;16", "I;16B", "I"), "a 16-bit greyscale PNG")
-    if codes.min(initial=0) < 0 or codes.max(initial=0) > 65535:
-        raise InputError(path, "expected 16-bit codes in 0..65535")
-    return codes.astype(np.uint16)
-
-
-def read_depth(path: str | Path, encoding: str, params: Params) -> np.ndarray:
-    """Read a depth strip as radial metres float32 (6S, S), sky = +inf."""
-    return DEPTH_CODECS[encoding].decode(read_depth_codes(path, encoding), params)

@@ -146,3 +146,13 @@ def run_pipeline(
             res = run_step(info, project, opts, prog)
         events.append(PipelineEvent(info.name, "ran", f"{res.seconds:.1f} s"))
     return events
+
+STEPS.append(
+    StepInfo(
+        name="complete-sky",
+        summary="Fill the vehicle-occluded sky of every capture (unified sky image + All Sky Model), write HDR EXR",
+        run="operators.complete_sky:run_complete_sky",
+        status="operators.complete_sky:complete_sky_status",
+        options="operators.complete_sky:CompleteSkyOptions",
+    )
+)

@@ -90,10 +90,11 @@ def indicatrix(zeta: np.ndarray, c: float, d: float, e: float) -> np.ndarray:
     return 1.0 + c * (np.exp(d * z) - np.exp(d * np.pi / 2)) + e * np.cos(z) ** 2
 
 
-def relative_luminance(dirs: np.ndarray, sun_dir: np.ndarray, coeffs: SkyCoefficients) -> np.ndarray:
-    """L of each direction in ``dirs`` (..., 3) for the sun at unit vector ``sun_dir`` (3,) (ENU).
+def sky_geometry(dirs: np.ndarray, sun_dir: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(sin γ, ζ, sun zenith angle) of ``dirs`` (..., 3) for the sun at ``sun_dir`` (3,), ENU.
 
-    Equals 1 at the zenith. ``dirs`` need not be normalised.
+    The parts of L that do not depend on the coefficients, computed once for a fit.
+    ``dirs`` need not be normalised.
     """
     dirs = np.asarray(dirs, dtype=float)
     sun = np.asarray(sun_dir, dtype=float)
@@ -101,16 +102,31 @@ def relative_luminance(dirs: np.ndarray, sun_dir: np.ndarray, coeffs: SkyCoeffic
         raise ValueError(f"{dirs.shape=}, {sun.shape=} but expected (..., 3) and (3,).")
     dirs = dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)
     sun = sun / np.linalg.norm(sun)
-    a, b, c, d, e = astuple(coeffs)
     zeta = np.arccos(np.clip(dirs @ sun, -1.0, 1.0))
-    sun_zenith = float(np.arccos(np.clip(sun[2], -1.0, 1.0)))
+    return dirs[..., 2], zeta, float(np.arccos(np.clip(sun[2], -1.0, 1.0)))
+
+
+def relative_luminance_from_geometry(
+    sin_elevation: np.ndarray, zeta: np.ndarray, sun_zenith: float, coeffs: SkyCoefficients
+) -> np.ndarray:
+    """L = φ(γ) f(ζ) / [φ(π/2) f(π/2 − γs)] from ``sky_geometry``'s output."""
+    a, b, c, d, e = astuple(coeffs)
     norm = gradation(np.float64(1.0), a, b) * indicatrix(np.float64(sun_zenith), c, d, e)
-    return gradation(dirs[..., 2], a, b) * indicatrix(zeta, c, d, e) / norm
+    return gradation(sin_elevation, a, b) * indicatrix(zeta, c, d, e) / norm
+
+
+def relative_luminance(dirs: np.ndarray, sun_dir: np.ndarray, coeffs: SkyCoefficients) -> np.ndarray:
+    """L of each direction in ``dirs`` (..., 3) for the sun at unit vector ``sun_dir`` (3,) (ENU).
+
+    Equals 1 at the zenith. ``dirs`` need not be normalised.
+    """
+    return relative_luminance_from_geometry(*sky_geometry(dirs, sun_dir), coeffs)
 
 
 def relative_luminance_stack(dirs: np.ndarray, sun_dir: np.ndarray, sky_indices: np.ndarray) -> np.ndarray:
     """All Sky Model L for every Si in ``sky_indices``: shape (len(sky_indices), *dirs.shape[:-1])."""
-    return np.stack([relative_luminance(dirs, sun_dir, allsky_coefficients(s)) for s in sky_indices])
+    geom = sky_geometry(dirs, sun_dir)
+    return np.stack([relative_luminance_from_geometry(*geom, allsky_coefficients(s)) for s in sky_indices])
 
 
 def allsky_relative_luminance(dirs: np.ndarray, sun_dir: np.ndarray, si: float) -> np.ndarray:

@@ -1,0 +1,113 @@
+"""Reading and writing the per-point cube-strip files in a manifest's encodings.
+
+A point file is ONE image of height 6·S and width S (the six faces stacked top to
+bottom, see ``mrgrid.encodings``). Colour comes back as linear RGB float32 (6S, S, 3),
+depth as radial metres float32 (6S, S) with sky = +inf. PNG files are written with
+Pillow, EXR files with OpenEXR (ZIP compression), always atomically.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_path
+from .encodings import COLOUR_CODECS, DEPTH_CODECS, Params
+from .errors import InputError
+from .exr import exr_size, read_exr, read_exr_rgb, write_exr
+
+
+def _strip_shape(a: np.ndarray, channels: int | None) -> None:
+    want = "(6S, S)" if channels is None else f"(6S, S, {channels})"
+    ok_rank = a.ndim == 2 if channels is None else (a.ndim == 3 and a.shape[2] == channels)
+    if not ok_rank or a.shape[1] < 1 or a.shape[0] != 6 * a.shape[1]:
+        raise ValueError(f"{a.shape=} but expected a cube strip {want}")
+
+
+def _write_png(path: Path, codes: np.ndarray) -> None:
+    from PIL import Image
+
+    with atomic_path(path) as tmp:
+        Image.fromarray(codes).save(tmp, format="PNG")
+
+
+def _read_png(path: Path, modes: tuple[str, ...], what: str) -> np.ndarray:
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            if im.format != "PNG" or im.mode not in modes:
+                raise InputError(path, f"expected {what}, got {im.format} mode {im.mode}")
+            return np.array(im)
+    except (OSError, SyntaxError) as exc:
+        raise InputError(path, f"cannot read PNG: {exc}") from exc
+
+
+def write_colour(path: str | Path, encoding: str, linear_rgb: np.ndarray) -> Path:
+    """Write a (6S, S, 3) linear RGB strip atomically in colour ``encoding``."""
+    rgb = np.asarray(linear_rgb)
+    _strip_shape(rgb, 3)
+    codes = COLOUR_CODECS[encoding].encode(rgb)
+    if encoding == "png-srgb8":
+        _write_png(Path(path), codes)
+    else:
+        write_exr(path, codes, half=True)
+    return Path(path)
+
+
+def read_colour(path: str | Path, encoding: str) -> np.ndarray:
+    """Read a colour strip as linear RGB float32 (6S, S, 3)."""
+    path = Path(path)
+    if encoding == "png-srgb8":
+        codes = _read_png(path, ("RGB",), "an 8-bit RGB PNG")
+    else:
+        codes = read_exr_rgb(path)
+    return COLOUR_CODECS[encoding].decode(codes)
+
+
+def write_depth(path: str | Path, encoding: str, depth_m: np.ndarray, params: Params) -> Path:
+    """Write a (6S, S) radial-depth strip (metres, +inf = sky) atomically in ``encoding``."""
+    d = np.asarray(depth_m)
+    _strip_shape(d, None)
+    codes = DEPTH_CODECS[encoding].encode(d, params)
+    if encoding == "exr-float32":
+        write_exr(path, {"Z": codes}, half=False)
+    else:
+        _write_png(Path(path), codes)
+    return Path(path)
+
+
+def read_depth_codes(path: str | Path, encoding: str) -> np.ndarray:
+    """The stored codes of a depth file (uint16, uint8 or float32), undecoded."""
+    path = Path(path)
+    if encoding == "exr-float32":
+        chans = read_exr(path)
+        if "Z" not in chans:
+            raise InputError(path, f"expected an EXR channel 'Z', found {sorted(chans)}")
+        return chans["Z"]
+    if encoding == "png8-linear":
+        return _read_png(path, ("L",), "an 8-bit greyscale PNG")
+    codes = _read_png(path, ("I;16", "I;16B", "I"), "a 16-bit greyscale PNG")
+    if codes.min(initial=0) < 0 or codes.max(initial=0) > 65535:
+        raise InputError(path, "expected 16-bit codes in 0..65535")
+    return codes.astype(np.uint16)
+
+
+def read_depth(path: str | Path, encoding: str, params: Params) -> np.ndarray:
+    """Read a depth strip as radial metres float32 (6S, S), sky = +inf."""
+    return DEPTH_CODECS[encoding].decode(read_depth_codes(path, encoding), params)
+
+
+def image_size(path: str | Path) -> tuple[int, int]:
+    """(width, height) of a PNG or EXR file from its header, without reading the pixels."""
+    path = Path(path)
+    if path.suffix.lower() == ".exr":
+        return exr_size(path)
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            return im.size
+    except (OSError, SyntaxError) as exc:
+        raise InputError(path, f"cannot read image header: {exc}") from exc

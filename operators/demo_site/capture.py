@@ -1,0 +1,99 @@
+"""Blender side of the generation: the palace asset, the truth scene, captures, top view (imports bpy)."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from mrgrid.conventions import encode_srgb8, equirect_world_from_cam
+from mrgrid.project import Project
+
+from . import flight, scene
+
+PALACE_COLLECTION = "palace"
+
+
+def build_palace_asset(project: Project, plan) -> list[Path]:
+    """The virtual palace alone, saved as a user's asset: ``inputs/virtual/palace.blend`` and ``.glb``."""
+    scene.reset()
+    col = scene.build_palace(plan.options.palace_detail)
+    folder = project.path("virtual")
+    folder.mkdir(parents=True, exist_ok=True)
+    blend = scene.save_blend(folder / "palace.blend")
+    glb = scene.export_glb(folder / "palace.glb", col)
+    return [blend, glb]
+
+
+def build_site(project: Project, plan) -> tuple[dict, list[Path]]:
+    """The truth scene: real world + the palace appended from its asset + the sky; saved as ``truth/site.blend``.
+
+    The virtual collection is hidden from renders in the saved file (the captures see the
+    real world only); ``render_reference`` switches it on for "virtual" and "mr".
+    """
+    o = plan.options
+    scene.reset()
+    scene.configure_render(o.samples, o.threads, o.seed, o.width, o.height)
+    truth = project.path("truth")
+    scene.world_from_sky(truth / "sky.exr")
+    meshes = scene.build_real(plan.layout, o.terrain_cell_m, truth / "terrain_albedo.png", gate_detail=0.5)
+    virtual = scene.append_collection(project.path("virtual", "palace.blend"), PALACE_COLLECTION, scene.VIRTUAL)
+    virtual.hide_render = True
+    cam = scene.camera()
+    scene.set_equirect(cam)
+    scene.place(cam, plan.flight.world_from_pano[0] @ equirect_world_from_cam(), plan.flight.centres[0])
+    return meshes, [scene.save_blend(truth / "site.blend")]
+
+
+_TMP: tempfile.TemporaryDirectory | None = None
+
+
+def _tmp() -> Path:
+    global _TMP
+    if _TMP is None:
+        _TMP = tempfile.TemporaryDirectory(prefix="mrgrid-demo-")
+    return Path(_TMP.name)
+
+
+def render_linear_capture(world_from_pano: np.ndarray, centre: np.ndarray, name: str = "capture") -> np.ndarray:
+    """Render the current scene's real world as an equirect capture: linear RGB (H, W, 3) float32."""
+    cam = scene.camera()
+    scene.set_equirect(cam)
+    scene.place(cam, np.asarray(world_from_pano) @ equirect_world_from_cam(), centre)
+    bpy.context.view_layer.use_pass_z = False
+    return scene.render_exr(_tmp() / f"{name}.exr")["rgba"][..., :3]
+
+
+def finish_capture(linear: np.ndarray, mask_elevation_deg: float) -> np.ndarray:
+    """The 8-bit sRGB capture: the vehicle painted over its mask, then ``encode_srgb8``."""
+    h, w = linear.shape[:2]
+    mask = flight.vehicle_mask(w, h, mask_elevation_deg)
+    return encode_srgb8(flight.paint_vehicle(linear, mask, mask_elevation_deg))
+
+
+def render_capture(project: Project, plan, i: int, image: str) -> Path:
+    """Render capture ``i`` and write it to ``image`` (project-relative PNG path)."""
+    from .run import _write_png
+
+    lin = render_linear_capture(plan.flight.world_from_pano[i], plan.flight.centres[i], f"c{i:03d}")
+    return _write_png(project.root / image, finish_capture(lin, plan.options.mask_elevation_deg))
+
+
+def render_top_view(half: float, px: int, samples: int = 16) -> np.ndarray:
+    """sRGB uint8 (px, px, 3) orthographic view straight down on the real world, ±``half`` metres."""
+    sc = bpy.context.scene
+    keep = (sc.render.resolution_x, sc.render.resolution_y, sc.cycles.samples)
+    cam = scene.camera("top_camera")
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 2 * half
+    scene.place(cam, np.eye(3), (0.0, 0.0, 800.0))
+    sc.render.resolution_x = sc.render.resolution_y = px
+    sc.cycles.samples = samples
+    try:
+        rgb = scene.render_exr(_tmp() / "top.exr")["rgba"][..., :3]
+    finally:
+        sc.render.resolution_x, sc.render.resolution_y, sc.cycles.samples = keep
+        sc.camera = bpy.data.objects[scene.CAPTURE_CAMERA]
+    return encode_srgb8(rgb)

@@ -1,0 +1,169 @@
+"""Options of the demo-site generator: one dataclass, one preset per size, and their checks."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+
+from mrgrid.errors import InputError
+
+#: HDRIs shipped inside bpy (``bpy/5.0/datafiles/studiolights/world``) with an outdoor sun.
+OUTDOOR_HDRIS = ("city", "courtyard", "forest", "sunrise", "sunset")
+
+
+class Size(StrEnum):
+    """Named size of a demo site."""
+
+    TINY = "tiny"
+    """Tests and CI: ≤ 10 small captures, a 3 × 3 grid, generated in about a minute."""
+    SMALL = "small"
+    """The demo and the evaluation: 24 captures, a 5 × 5 grid."""
+    PAPER = "paper"
+    """The paper's experiment (§6): 174 captures, 400 m × 400 m at 20 m → 21 × 21 points."""
+
+
+@dataclass(kw_only=True, frozen=True)
+class DemoSiteOptions:
+    """How to generate a synthetic heritage site (see ``docs/demo-site.md``)."""
+
+    seed: int = 0
+    """Seed of every random choice (terrain, layout, flight, noise, Cycles). Same seed → same site."""
+    n_captures: int = 8
+    """Number of aerial spherical captures (≥ 3)."""
+    width: int = 512
+    """Width of each equirectangular capture in pixels (height = width / 2)."""
+    height: int = 256
+    """Height of each equirectangular capture in pixels (must be width / 2)."""
+    samples: int = 16
+    """Cycles samples per pixel of the captures (denoised with OpenImageDenoise)."""
+    area_m: float = 80.0
+    """Side of the square grid area in metres, centred on the site origin."""
+    grid_spacing_m: float = 40.0
+    """Grid spacing in metres: ``area_m / grid_spacing_m + 1`` points along each axis."""
+    altitude_m: float = 50.0
+    """Mean flight altitude above the site origin in metres (also the grid altitude)."""
+    altitude_variation_m: float = 4.0
+    """Amplitude of the flight's altitude variation in metres."""
+    flight_margin_m: float = 20.0
+    """How far the flight path reaches beyond the grid area on each side, metres."""
+    speed_m_s: float = 4.0
+    """Ground speed of the vehicle, for the capture timestamps (metres per second)."""
+    attitude_sigma_deg: float = 2.0
+    """Standard deviation of the vehicle's roll and pitch, degrees."""
+    gps_sigma_h_m: float = 2.0
+    """Standard deviation of the GPS error in east and north, metres."""
+    gps_sigma_v_m: float = 3.0
+    """Standard deviation of the GPS error in height, metres."""
+    mask_elevation_deg: float = 60.0
+    """The vehicle hides everything above this elevation in the capture's frame (plus 4 struts)."""
+    terrain_size_m: float = 700.0
+    """Side of the square real-world terrain in metres (hills rise towards its edge)."""
+    terrain_cell_m: float = 4.0
+    """Spacing of the terrain heightfield's vertices in metres."""
+    texture_size_m: float = 340.0
+    """Side of the square covered by the detailed ground texture image, metres."""
+    texture_px: int = 1024
+    """Pixels along each side of the ground texture image."""
+    n_trees: int = 220
+    """Number of present-day trees."""
+    palace_detail: float = 0.35
+    """Tessellation of the virtual palace (1.0 = full size, several hundred thousand triangles)."""
+    survey_keep: float = 0.3
+    """Fraction of the true real-world triangles kept in the survey (MVS-like) mesh."""
+    survey_noise_m: float = 0.05
+    """Standard deviation of the survey mesh's vertex noise, metres."""
+    lat_deg: float = 34.69
+    """WGS84 latitude of the site origin (default Heijo Palace, Nara), degrees."""
+    lon_deg: float = 135.80
+    """WGS84 longitude of the site origin, degrees."""
+    height_m: float = 100.0
+    """WGS84 ellipsoidal height of the site origin (ground level), metres."""
+    date: str = "2025-05-01"
+    """Local calendar date (site's solar day) of the capture flight, YYYY-MM-DD."""
+    afternoon: bool = False
+    """Fly in the afternoon instead of the morning (the sun elevation is met twice a day)."""
+    hdri: str = "city"
+    """Which HDRI bundled with bpy lights the site (its sun sets the capture time)."""
+    threads: int = 2
+    """Cycles render threads (fixed, for reproducible renders)."""
+
+    # ----------------------------------------------------------------- derived
+    @property
+    def grid_counts(self) -> int:
+        """Grid points along each axis."""
+        return int(math.floor(self.area_m / self.grid_spacing_m + 1e-9)) + 1
+
+    def check(self, out_dir: str | Path | None = None) -> None:
+        """Raise ``InputError`` naming the field for any option that cannot work."""
+        where = None if out_dir is None else str(out_dir)
+
+        def bad(field: str, message: str) -> None:
+            raise InputError(where, message, field)
+
+        if self.n_captures < 3:
+            bad("n_captures", f"at least 3 captures are needed for SfM, got {self.n_captures}")
+        if self.width < 16 or self.height < 8 or self.width != 2 * self.height:
+            bad("width", f"equirectangular captures are 2:1 (width = 2 × height), got {self.width}×{self.height}")
+        positive = ("samples", "area_m", "grid_spacing_m", "altitude_m", "speed_m_s", "terrain_size_m",
+                    "terrain_cell_m", "texture_size_m", "texture_px", "palace_detail", "threads")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                bad(name, f"must be > 0, got {getattr(self, name)!r}")
+        nonneg = ("altitude_variation_m", "flight_margin_m", "attitude_sigma_deg", "gps_sigma_h_m",
+                  "gps_sigma_v_m", "survey_noise_m", "n_trees")
+        for name in nonneg:
+            if getattr(self, name) < 0:
+                bad(name, f"must be ≥ 0, got {getattr(self, name)!r}")
+        if self.grid_spacing_m > self.area_m:
+            bad("grid_spacing_m", f"spacing {self.grid_spacing_m} m exceeds the area {self.area_m} m")
+        if not 0 < self.survey_keep <= 1:
+            bad("survey_keep", f"must be in (0, 1], got {self.survey_keep}")
+        if not 10 <= self.mask_elevation_deg < 90:
+            bad("mask_elevation_deg", f"must be in [10, 90), got {self.mask_elevation_deg}")
+        if self.altitude_variation_m >= self.altitude_m - 15:
+            bad("altitude_variation_m", "the vehicle would fly lower than 15 m above the origin")
+        reach = self.area_m / 2 + self.flight_margin_m
+        if self.terrain_size_m / 2 < reach + 150 or self.texture_size_m / 2 < reach:
+            bad("terrain_size_m", f"terrain ({self.terrain_size_m} m) and texture ({self.texture_size_m} m) "
+                f"must extend ≥150 m and ≥0 m beyond the flight (±{reach:g} m)")
+        if self.terrain_size_m / self.terrain_cell_m > 2000:
+            bad("terrain_cell_m", "more than 2000 × 2000 terrain cells")
+        if self.hdri not in OUTDOOR_HDRIS:
+            bad("hdri", f"unknown HDRI {self.hdri!r}; choose one of {', '.join(OUTDOOR_HDRIS)}")
+        if abs(self.lat_deg) > 66 or abs(self.lon_deg) > 180:
+            bad("lat_deg", f"site must lie within ±66° latitude and ±180° longitude, got {self.lat_deg}, {self.lon_deg}")
+        try:
+            from datetime import date
+
+            date.fromisoformat(self.date)
+        except ValueError:
+            bad("date", f"expected YYYY-MM-DD, got {self.date!r}")
+
+
+#: The three named sizes (override any field with ``dataclasses.replace``).
+PRESETS: dict[Size, DemoSiteOptions] = {
+    Size.TINY: DemoSiteOptions(),
+    Size.SMALL: DemoSiteOptions(
+        n_captures=24, width=1024, height=512, samples=16, area_m=160.0, grid_spacing_m=40.0,
+        flight_margin_m=30.0, terrain_size_m=1000.0, terrain_cell_m=2.0, texture_size_m=440.0,
+        texture_px=2048, n_trees=450, palace_detail=1.0,
+    ),
+    Size.PAPER: DemoSiteOptions(
+        n_captures=174, width=2048, height=1024, samples=32, area_m=400.0, grid_spacing_m=20.0,
+        flight_margin_m=40.0, altitude_variation_m=8.0, terrain_size_m=1400.0, terrain_cell_m=1.0,
+        texture_size_m=800.0, texture_px=4096, n_trees=1200, palace_detail=1.0,
+    ),
+}
+
+
+def preset(size: str | Size, **overrides) -> DemoSiteOptions:
+    """The preset of ``size`` with ``overrides``; an unknown size is an ``InputError``."""
+    try:
+        key = Size(size)
+    except ValueError:
+        raise InputError(None, f"unknown size {size!r}; choose one of {', '.join(s.value for s in Size)}",
+                         "size") from None
+    return dataclasses.replace(PRESETS[key], **overrides)

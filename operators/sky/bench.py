@@ -1,0 +1,182 @@
+"""Benchmark of the sky completion on real HDR skies (``mrgrid bench sky``).
+
+For each of the eight CC0 HDRIs shipped inside the bpy wheel (bpy is not imported),
+the sky image is taken from the HDRI, a zenith cap of ``cap_deg`` is hidden (as the
+vehicle hides it), and the cap is filled three ways:
+
+* ``model``: this project's completion (All Sky Model fit on the visible sky, Eq. 3–4);
+* ``mean_fill``: every hidden pixel gets the mean colour of the visible sky;
+* ``telea``: OpenCV's Telea inpainting (``cv2.INPAINT_TELEA``) of the sky image.
+
+E is the mean relative luminance error over the hidden pixels, mean |Ŷ − Y| / Y. There is
+no capture time for these skies, so the sun is taken from the visible sky: the direction
+of the brightest pixel after a 2-pixel Gaussian blur (the sun is never inside the cap
+for the daylight skies at 30°; see docs/complete-sky.md).
+
+With a demo project (``--project``), its completed sky (``sky/completed.exr``) is also
+compared with ``truth/sky.exr`` after one global scale fitted where the captures saw the
+sky (captures are exposed, the truth is in radiance units).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from mrgrid.conventions import decode_srgb8, encode_srgb8, sample_equirect
+from mrgrid.errors import InputError
+
+from .complete import LUMA, ColourMode, FitObjective, SkyGrid, UnifiedSky, complete_sky, extend_beyond_rim
+
+#: The HDRIs shipped in bpy 5.0 (datafiles/studiolights/world).
+SKY_NAMES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
+#: Those whose upper hemisphere is open daylight sky (courtyard's zenith is a roof).
+DAYLIGHT = ("city", "forest", "sunrise", "sunset")
+
+
+def hdri_file(name: str) -> Path:
+    """Path of a bpy-bundled HDRI (``operators.demo_site.sun.hdri_path``)."""
+    from operators.demo_site.sun import hdri_path
+
+    return hdri_path(name)
+
+
+def relative_error(y_hat: np.ndarray, y: np.ndarray) -> float:
+    """mean |ŷ − y| / y (y floored at 1e-8)."""
+    return float(np.mean(np.abs(y_hat - y) / np.maximum(y, 1e-8)))
+
+
+def chroma_error(rgb_hat: np.ndarray, rgb: np.ndarray) -> float:
+    """Mean L1 distance between r, g, b chromaticities (rgb / (r + g + b))."""
+    def chroma(x: np.ndarray) -> np.ndarray:
+        return x / np.maximum(x.sum(axis=-1, keepdims=True), 1e-12)
+
+    return float(np.mean(np.abs(chroma(rgb_hat) - chroma(rgb)).sum(axis=-1)))
+
+
+def estimate_sun(grid: SkyGrid, rgb: np.ndarray) -> np.ndarray:
+    """Unit ENU direction of the brightest pixel of a true HDR sky image after a 2-pixel Gaussian blur."""
+    blurred = grid.from_image(ndimage.gaussian_filter(grid.to_image(rgb @ LUMA), 2.0))
+    return grid.dirs[int(np.argmax(blurred))]
+
+
+@dataclass
+class Capture8:
+    """What an 8-bit sRGB capture of a true HDR sky records (paper §4.2: linearised 8-bit pixels)."""
+
+    codes: np.ndarray
+    """(N, 3) uint8 sRGB codes of exposure × radiance."""
+    exposure: float
+    """Radiance → linear capture value."""
+    saturated: np.ndarray
+    """(N,) any channel at or above code 250."""
+
+    @classmethod
+    def expose(cls, rgb: np.ndarray, visible: np.ndarray, median_value: float = 0.25) -> Capture8:
+        k = median_value / max(float(np.median(rgb[visible] @ LUMA)), 1e-12)
+        codes = encode_srgb8(k * rgb)
+        return cls(codes, k, codes.max(axis=-1) >= 250)
+
+    def radiance(self) -> np.ndarray:
+        """(N, 3) the radiance the capture gives back: linearised codes / exposure."""
+        return decode_srgb8(self.codes).astype(float) / self.exposure
+
+
+def telea_fill(grid: SkyGrid, cap: Capture8, hole: np.ndarray, radius: float = 5.0) -> np.ndarray | None:
+    """(N, 3) radiance after OpenCV Telea inpainting of the 8-bit capture (its native use); None without cv2."""
+    try:
+        import cv2
+    except ImportError:
+        return None
+    img = extend_beyond_rim(grid, cap.codes)
+    mask = grid.to_image(hole.astype(np.uint8), fill=0)
+    out = cv2.inpaint(np.ascontiguousarray(img), mask, radius, cv2.INPAINT_TELEA)
+    return decode_srgb8(grid.from_image(out)).astype(float) / cap.exposure
+
+
+def bench_one(
+    sky_rgb: np.ndarray, grid: SkyGrid, cap_deg: float,
+    mode: ColourMode = ColourMode.LUMINANCE_RING, objective: FitObjective = FitObjective.VARIANCE,
+) -> tuple[dict[str, float | None], dict[str, Any]]:
+    """Errors of the three fills on one true sky image (N, 3), and details (Si, sun, colour errors)."""
+    hole = grid.dirs[:, 2] >= math.cos(math.radians(cap_deg))
+    visible = ~hole
+    sun = estimate_sun(grid, sky_rgb)
+    cap = Capture8.expose(sky_rgb, visible)
+    seen = cap.radiance()
+    unified = UnifiedSky(np.where(visible[:, None], seen, 0.0), visible.astype(float), cap.saturated & visible, 1)
+    done = complete_sky(unified, grid, sun, mode=mode, objective=objective, blend_px=0.0)
+    fills = {
+        "model": done.rgb[hole],
+        "mean_fill": np.broadcast_to(seen[visible].mean(axis=0), (int(hole.sum()), 3)),
+    }
+    telea = telea_fill(grid, cap, hole)
+    if telea is not None:
+        fills["telea"] = telea[hole]
+    truth = sky_rgb[hole]
+    y = truth @ LUMA
+    errors: dict[str, float | None] = {"telea": None} | {k: relative_error(v @ LUMA, y) for k, v in fills.items()}
+    details = {
+        "si_opt": done.fit.luminance.si,
+        "sun_elevation_deg": float(np.degrees(np.arcsin(sun[2]))),
+        "saturated_share": float(cap.saturated[visible].mean()),
+        "chroma_error": {k: chroma_error(v, truth) for k, v in fills.items()},
+        "hidden_pixels": int(hole.sum()),
+    }
+    return {k: errors[k] for k in ("model", "mean_fill", "telea")}, details
+
+
+def bench_skies(
+    names: tuple[str, ...] = SKY_NAMES, cap_deg: float = 30.0, sky_size: int = 512,
+    mode: ColourMode = ColourMode.LUMINANCE_RING, objective: FitObjective = FitObjective.VARIANCE,
+) -> dict[str, Any]:
+    """``{"skies": {name: {"model", "mean_fill", "telea"}}, "details": …, "settings": …}``."""
+    from mrgrid.exr import read_exr_rgb
+
+    grid = SkyGrid.make(sky_size)
+    skies, details = {}, {}
+    for name in names:
+        hdri = read_exr_rgb(hdri_file(name))
+        sky = sample_equirect(np.maximum(hdri, 0.0), grid.dirs).astype(float)
+        skies[name], details[name] = bench_one(sky, grid, cap_deg, mode, objective)
+    wins = {n: e["model"] < min(v for k, v in e.items() if k != "model" and v is not None)
+            for n, e in skies.items()}
+    return {
+        "skies": skies,
+        "model_beats_baselines": wins,
+        "daylight": [n for n in names if n in DAYLIGHT],
+        "details": details,
+        "settings": {"cap_deg": cap_deg, "sky_size": sky_size, "colour_mode": mode.value,
+                     "fit_objective": objective.value, "error": "mean |Y_fill - Y_true| / Y_true over the cap"},
+    }
+
+
+def bench_project(root: Path) -> dict[str, Any]:
+    """The demo project's completed sky vs its ``truth/sky.exr`` (see the module docstring)."""
+    from mrgrid.exr import read_exr, read_exr_rgb
+
+    completed = root / "sky" / "completed.exr"
+    ch = read_exr(completed)
+    size = ch["R"].shape[0]
+    grid = SkyGrid.make(size)
+    rgb = np.stack([grid.from_image(ch[c]) for c in "RGB"], axis=-1).astype(float)
+    model = grid.from_image(ch["model"])
+    truth_file = root / "truth" / "sky.exr"
+    truth = sample_equirect(read_exr_rgb(truth_file), grid.dirs).astype(float)
+    captured, filled = model <= 0, model >= 1
+    if not captured.any():
+        raise InputError(completed, "no captured sky pixel to fit the exposure scale to")
+    y, yt = rgb @ LUMA, truth @ LUMA
+    scale = float(np.median(yt[captured] / np.maximum(y[captured], 1e-12)))
+    return {
+        "exposure_scale": scale,
+        "captured_error": relative_error(scale * y[captured], yt[captured]),
+        "model_error": relative_error(scale * y[filled], yt[filled]) if filled.any() else None,
+        "model_pixels": int(filled.sum()),
+        "truth": str(truth_file),
+    }

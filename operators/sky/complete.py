@@ -1,0 +1,442 @@
+"""Sky completion on arrays: unify the captures' sky (Eq. 1), fit the All Sky Model (Eq. 3–4),
+fill and blend the hole, paste the completed sky back into each capture.
+
+Everything here works on linear float images and rotations; file I/O lives in
+``operators.complete_sky``. Sky images follow ``mrgrid.conventions.skyimg`` (equisolid,
+zenith at the centre, east right, north up; every pixel the same solid angle, so plain
+means over pixels are solid-angle means). Only the pixels inside the sky disk are
+stored, as flat arrays in ``SkyGrid.index`` order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+from scipy import ndimage
+
+from mrgrid.conventions import dirs_from_equirect_px, sample_equirect, skyimg_dirs, skyimg_px_from_dirs
+
+from .allsky import (
+    allsky_coefficients,
+    relative_luminance_from_geometry,
+    sky_geometry,
+    sky_index_grid,
+)
+
+#: Rec. 709 / sRGB luminance weights of linear R, G, B.
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+class ColourMode(StrEnum):
+    """How the model fill gets its colour (the All Sky Model is a luminance model)."""
+
+    LUMINANCE_RING = "luminance-ring"
+    """Fit Si and Lz on luminance; colour = the mean chromaticity of the valid ring around the hole."""
+    LUMINANCE_GLOBAL = "luminance-global"
+    """Fit Si and Lz on luminance; colour = the mean chromaticity of every fitted pixel."""
+    PER_CHANNEL = "per-channel"
+    """Fit Si and Lz separately for R, G and B."""
+
+
+class FitObjective(StrEnum):
+    """What the brute-force Si search minimises over the valid pixels V."""
+
+    VARIANCE = "variance"
+    """Var(Lz_acq), the paper's Eq. 4."""
+    RELATIVE_VARIANCE = "relative-variance"
+    """Var(Lz_acq) / mean(Lz_acq)²: Eq. 4 made independent of the overall scale of L."""
+
+
+@dataclass
+class SkyGrid:
+    """The pixels of a sky image that lie inside its disk."""
+
+    size: int
+    """Side of the square sky image, pixels."""
+    max_zenith: float
+    """Zenith angle on the disk's rim, radians."""
+    dirs: np.ndarray
+    """(N, 3) ``dirs_in_world`` of the N pixels inside the disk."""
+    index: np.ndarray
+    """(N,) flat indices of those pixels in the (size, size) image."""
+
+    @classmethod
+    def make(cls, size: int, max_zenith: float = math.pi / 2) -> SkyGrid:
+        dirs, valid = skyimg_dirs(size, max_zenith)
+        index = np.flatnonzero(valid)
+        return cls(size, max_zenith, dirs.reshape(-1, 3)[index], index)
+
+    @property
+    def n(self) -> int:
+        return int(self.index.size)
+
+    @property
+    def px_per_rad(self) -> float:
+        """Radial scale at the zenith, pixels per radian (f of r = 2 f sin(θ/2))."""
+        return self.size / (4 * math.sin(self.max_zenith / 2))
+
+    def to_image(self, values: np.ndarray, fill: float = 0.0) -> np.ndarray:
+        """Scatter flat per-pixel ``values`` (N[, C]) into a (size, size[, C]) image."""
+        values = np.asarray(values)
+        out = np.full((self.size * self.size, *values.shape[1:]), fill, dtype=values.dtype)
+        out[self.index] = values
+        return out.reshape(self.size, self.size, *values.shape[1:])
+
+    def from_image(self, img: np.ndarray) -> np.ndarray:
+        """The inside pixels of a (size, size[, C]) image, flat."""
+        return np.asarray(img).reshape(self.size * self.size, *np.shape(img)[2:])[self.index]
+
+
+# --------------------------------------------------------------------------- unify (Eq. 1)
+
+
+@dataclass
+class SkySamples:
+    """One capture seen in the sky image."""
+
+    rgb: np.ndarray
+    """(N, 3) linear colour."""
+    alpha: np.ndarray
+    """(N,) 1 where the capture saw the sky there (outside its missing area), else 0."""
+    saturated: np.ndarray
+    """(N,) True where a saturated capture pixel contributed."""
+
+
+def capture_to_sky(
+    rgb: np.ndarray, missing: np.ndarray, saturated: np.ndarray, world_from_pano: np.ndarray, grid: SkyGrid
+) -> SkySamples:
+    """Map one aligned capture into the sky image (paper §4.2.1: rotate by R_iᵀ, then project).
+
+    ``rgb`` (H, W, 3) linear; ``missing`` and ``saturated`` (H, W) bool. A sky pixel whose
+    bilinear footprint touches a missing capture pixel gets alpha 0 (no vehicle colour
+    bleeds in); one touching a saturated pixel is flagged saturated.
+    """
+    stack = np.concatenate(
+        [np.asarray(rgb, np.float32), missing[..., None].astype(np.float32), saturated[..., None].astype(np.float32)],
+        axis=-1,
+    )
+    dirs_in_pano = grid.dirs @ np.asarray(world_from_pano, float)  # rows: Rᵀ d
+    s = sample_equirect(stack, dirs_in_pano)
+    return SkySamples(rgb=s[:, :3], alpha=(s[:, 3] <= 1e-6).astype(np.float32), saturated=s[:, 4] > 1e-6)
+
+
+@dataclass
+class UnifiedSky:
+    """v_uni of Eq. 1 over the image set."""
+
+    rgb: np.ndarray
+    """(N, 3) Σ α_i v_i / Σ α_i, 0 where undefined."""
+    count: np.ndarray
+    """(N,) Σ α_i, the number of captures that saw each pixel."""
+    saturated: np.ndarray
+    """(N,) True where any contributing capture pixel was saturated."""
+    n_images: int
+    """How many captures were unified."""
+
+    @property
+    def defined(self) -> np.ndarray:
+        return self.count > 0
+
+
+class SkyAccumulator:
+    """Running sums of Eq. 1, one capture at a time (memory independent of the image count)."""
+
+    def __init__(self, grid: SkyGrid):
+        self.sum = np.zeros((grid.n, 3))
+        self.count = np.zeros(grid.n)
+        self.saturated = np.zeros(grid.n, bool)
+        self.n_images = 0
+
+    def add(self, s: SkySamples) -> None:
+        self.sum += s.alpha[:, None] * s.rgb
+        self.count += s.alpha
+        self.saturated |= s.saturated & (s.alpha > 0)
+        self.n_images += 1
+
+    def result(self) -> UnifiedSky:
+        rgb = self.sum / np.maximum(self.count, 1)[:, None]
+        return UnifiedSky(rgb, self.count.copy(), self.saturated.copy(), self.n_images)
+
+
+# --------------------------------------------------------------------------- fit (Eq. 3–4)
+
+
+@dataclass
+class ChannelFit:
+    """The Si search on one quantity (luminance, or one colour channel)."""
+
+    sky_indices: np.ndarray
+    """The Si values tried."""
+    objective: np.ndarray
+    """The objective at each Si (NaN where not evaluated)."""
+    si: float
+    """The chosen Si (argmin, or the fixed override)."""
+    lz: float
+    """Zenith luminance: mean of Lz_acq over V at ``si``."""
+
+
+def fit_channel(
+    la: np.ndarray,
+    geom: tuple[np.ndarray, np.ndarray, float],
+    sky_indices: np.ndarray,
+    objective: FitObjective,
+    fixed_si: float | None = None,
+) -> ChannelFit:
+    """Brute-force Si_opt = argmin over ``sky_indices`` of the objective of Lz_acq = La / L (Eq. 4).
+
+    ``la`` (M,) are the acquired values of the valid pixels V and ``geom`` their
+    ``sky_geometry``. With ``fixed_si`` the search is still reported but Si is fixed.
+    """
+    la = np.asarray(la, float)
+    if la.size == 0:
+        raise ValueError("no valid, unsaturated sky pixel to fit the sky model to")
+    obj = np.full(len(sky_indices), np.nan)
+    lzs = np.full(len(sky_indices), np.nan)
+    for k, si in enumerate(sky_indices):
+        lz = la / relative_luminance_from_geometry(*geom, allsky_coefficients(si))
+        mean = float(lz.mean())
+        lzs[k] = mean
+        var = float(lz.var())
+        obj[k] = var if objective is FitObjective.VARIANCE else var / max(mean * mean, 1e-300)
+    if fixed_si is None:
+        k = int(np.nanargmin(obj))
+        return ChannelFit(np.asarray(sky_indices), obj, float(sky_indices[k]), float(lzs[k]))
+    lz_fixed = la / relative_luminance_from_geometry(*geom, allsky_coefficients(fixed_si))
+    return ChannelFit(np.asarray(sky_indices), obj, float(fixed_si), float(lz_fixed.mean()))
+
+
+@dataclass
+class SkyFit:
+    """The fitted sky model: per output channel (R, G, B) a Si and a zenith value."""
+
+    luminance: ChannelFit
+    """The fit on luminance (always done; reported as Si_opt in the luminance modes)."""
+    channels: list[ChannelFit] | None
+    """Per-channel fits (``PER_CHANNEL`` mode), else None."""
+    chroma: np.ndarray
+    """(3,) colour of the fill per unit luminance (luminance modes); ones in per-channel mode."""
+    n_fit: int
+    """|V| used (after subsampling)."""
+
+    def rgb_zenith(self) -> np.ndarray:
+        """(3,) zenith value of R, G, B."""
+        if self.channels is not None:
+            return np.array([c.lz for c in self.channels])
+        return self.luminance.lz * self.chroma
+
+    def model(self, dirs: np.ndarray, sun_dir: np.ndarray) -> np.ndarray:
+        """(M, 3) model sky Lz · L(γ, Si) for ``dirs`` (M, 3)."""
+        geom = sky_geometry(dirs, sun_dir)
+        fits = self.channels or [self.luminance] * 3
+        lz = self.rgb_zenith()
+        cache: dict[float, np.ndarray] = {}
+        out = np.empty((len(dirs), 3))
+        for c, f in enumerate(fits):
+            if f.si not in cache:
+                cache[f.si] = relative_luminance_from_geometry(*geom, allsky_coefficients(f.si))
+            out[:, c] = lz[c] * cache[f.si]
+        return out
+
+
+def fit_sky(
+    rgb: np.ndarray,
+    dirs: np.ndarray,
+    sun_dir: np.ndarray,
+    mode: ColourMode,
+    objective: FitObjective,
+    *,
+    ring: np.ndarray | None = None,
+    fixed_si: float | None = None,
+    si_step: float = 0.1,
+) -> SkyFit:
+    """Fit the All Sky Model to the valid pixels ``rgb`` (M, 3) at ``dirs`` (M, 3).
+
+    ``ring`` (M,) bool marks the pixels whose mean chromaticity colours the fill in
+    ``LUMINANCE_RING`` mode (falls back to all pixels when empty or None).
+    """
+    grid = sky_index_grid(si_step)
+    geom = sky_geometry(dirs, sun_dir)
+    y = rgb @ LUMA
+    lum = fit_channel(y, geom, grid, objective, fixed_si)
+    channels = None
+    chroma = np.ones(3)
+    if mode is ColourMode.PER_CHANNEL:
+        channels = [fit_channel(rgb[:, c], geom, grid, objective, fixed_si) for c in range(3)]
+    else:
+        sel = ring if (mode is ColourMode.LUMINANCE_RING and ring is not None and ring.any()) else slice(None)
+        chroma = rgb[sel].sum(axis=0) / max(float(y[sel].sum()), 1e-30)
+    return SkyFit(lum, channels, chroma, int(len(y)))
+
+
+# --------------------------------------------------------------------------- fill + blend
+
+
+@dataclass
+class CompletedSky:
+    """The completed sky image and where each part came from."""
+
+    rgb: np.ndarray
+    """(N, 3) linear colour, HDR."""
+    model_weight: np.ndarray
+    """(N,) share of the model in each pixel: 1 in the hole, 0 where only captures, between in the blend."""
+    fit: SkyFit
+    """The model that filled the hole."""
+    stats: dict[str, float] = field(default_factory=dict)
+    """Pixel shares (see ``complete_sky``)."""
+
+
+def _distance_outside(grid: SkyGrid, region: np.ndarray) -> np.ndarray:
+    """(N,) distance in pixels from each inside pixel to the nearest pixel of ``region`` (N,) bool."""
+    if not region.any():
+        return np.full(grid.n, np.inf)
+    img = grid.to_image(~region, fill=True)
+    return grid.from_image(ndimage.distance_transform_edt(img))
+
+
+def ramp(distance: np.ndarray, width_px: float) -> np.ndarray:
+    """Alpha-blend weight: 1 at distance 0 (inside the hole), falling linearly to 0 at ``width_px``."""
+    if width_px <= 0:
+        return (distance <= 0).astype(float)
+    return np.clip(1.0 - distance / (width_px + 1.0), 0.0, 1.0)
+
+
+def complete_sky(
+    unified: UnifiedSky,
+    grid: SkyGrid,
+    sun_dir: np.ndarray,
+    *,
+    mode: ColourMode = ColourMode.LUMINANCE_RING,
+    objective: FitObjective = FitObjective.VARIANCE,
+    fixed_si: float | None = None,
+    si_step: float = 0.1,
+    gain: float = 1.0,
+    blend_px: float = 8.0,
+    saturation_excluded: bool = True,
+    fit_max_pixels: int = 200_000,
+    min_fit_elevation: float = 0.0,
+) -> CompletedSky:
+    """Fill what Eq. 1 leaves undefined with gain · Lz · L(γ, Si_opt) and alpha-blend the boundary.
+
+    V = defined, unsaturated pixels at elevation ≥ ``min_fit_elevation``, subsampled
+    evenly to at most ``fit_max_pixels`` (equal solid angle per pixel keeps the mean).
+    The blend replaces captured pixels within ``blend_px`` of the hole by a linear ramp
+    from the model (at the hole) to the captures.
+    """
+    hole = ~unified.defined
+    valid = unified.defined & (grid.dirs[:, 2] >= math.sin(min_fit_elevation))
+    if saturation_excluded:
+        valid &= ~unified.saturated
+    vidx = np.flatnonzero(valid)
+    if vidx.size == 0:
+        raise ValueError("no valid, unsaturated sky pixel to fit the sky model to")
+    if vidx.size > fit_max_pixels:
+        vidx = vidx[np.linspace(0, vidx.size - 1, fit_max_pixels).round().astype(int)]
+    dist = _distance_outside(grid, hole)
+    ring = dist[vidx] <= max(blend_px, 1.0) * 2
+    fit = fit_sky(unified.rgb[vidx], grid.dirs[vidx], sun_dir, mode, objective, ring=ring, fixed_si=fixed_si, si_step=si_step)
+    weight = np.where(hole, 1.0, ramp(dist, blend_px))
+    rgb = unified.rgb.copy()
+    need = weight > 0
+    if need.any():
+        model = gain * fit.model(grid.dirs[need], sun_dir)
+        w = weight[need, None]
+        rgb[need] = (1 - w) * unified.rgb[need] + w * model
+    n = grid.n
+    stats = {
+        "sky_pixels": n,
+        "captured_share": float(unified.defined.sum() / n),
+        "model_share": float(hole.sum() / n),
+        "blend_share": float(((weight > 0) & ~hole).sum() / n),
+        "saturated_share": float(unified.saturated.sum() / n),
+        "fit_pixels": int(vidx.size),
+    }
+    return CompletedSky(rgb, weight, fit, stats)
+
+
+# --------------------------------------------------------------------------- paste back
+
+
+def sample_skyimg(img: np.ndarray, dirs: np.ndarray, max_zenith: float = math.pi / 2) -> np.ndarray:
+    """Bilinear sample of a sky image (S, S[, C]) along ``dirs_in_world`` (..., 3); edges clamp."""
+    size = img.shape[0]
+    px = skyimg_px_from_dirs(dirs, size, max_zenith)
+    x = np.nan_to_num(px[..., 0] - 0.5)
+    y = np.nan_to_num(px[..., 1] - 0.5)
+    x0 = np.clip(np.floor(x), 0, size - 2)
+    y0 = np.clip(np.floor(y), 0, size - 2)
+    fx, fy = np.clip(x - x0, 0, 1), np.clip(y - y0, 0, 1)
+    c0, r0 = x0.astype(np.int64), y0.astype(np.int64)
+    if img.ndim == 3:
+        fx, fy = fx[..., None], fy[..., None]
+    top = img[r0, c0] * (1 - fx) + img[r0, c0 + 1] * fx
+    bottom = img[r0 + 1, c0] * (1 - fx) + img[r0 + 1, c0 + 1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def extend_beyond_rim(grid: SkyGrid, values: np.ndarray) -> np.ndarray:
+    """A (S, S[, C]) image of ``values`` whose pixels outside the disk copy the nearest inside pixel.
+
+    So that bilinear samples on the rim (the horizon) never mix in the empty corners.
+    """
+    inside = grid.to_image(np.ones(grid.n, bool), fill=False)
+    _, (rows, cols) = ndimage.distance_transform_edt(~inside, return_indices=True)
+    return grid.to_image(values)[rows, cols]
+
+
+def paste_weight(missing: np.ndarray, width_px: float) -> np.ndarray:
+    """(H, W) blend weight of the completed sky in an equirect capture: 1 in the missing area,
+    a linear ramp to 0 over ``width_px`` pixels outside it (distances wrap in longitude)."""
+    if not missing.any():
+        return np.zeros(missing.shape)
+    pad = int(math.ceil(width_px)) + 1
+    padded = np.pad(~missing, ((0, 0), (pad, pad)), mode="wrap")
+    dist = ndimage.distance_transform_edt(padded)[:, pad:-pad]
+    return np.where(missing, 1.0, ramp(dist, width_px))
+
+
+@dataclass
+class PasteResult:
+    """A capture with the completed sky pasted in."""
+
+    rgb: np.ndarray
+    """(H, W, 3) linear float32."""
+    stats: dict[str, float]
+    """Counts: masked pixels, how many were filled and from which source."""
+
+
+def paste_sky(
+    rgb: np.ndarray,
+    missing: np.ndarray,
+    weight: np.ndarray,
+    world_from_pano: np.ndarray,
+    sky_rgb_img: np.ndarray,
+    sky_model_img: np.ndarray,
+    max_zenith: float = math.pi / 2,
+) -> PasteResult:
+    """Blend the completed sky (S, S, 3) into a linear capture (H, W, 3) where ``weight`` (H, W) > 0.
+
+    Only directions within ``max_zenith`` of the world zenith get sky; masked pixels below
+    it keep the capture (the vehicle) and are counted as unfilled.
+    """
+    h, w = missing.shape
+    out = np.array(rgb, dtype=np.float32, copy=True)
+    rows, cols = np.nonzero(weight > 0)
+    dirs_in_pano = dirs_from_equirect_px(np.stack([cols + 0.5, rows + 0.5], axis=-1), w, h)
+    dirs_in_world = dirs_in_pano @ np.asarray(world_from_pano, float).T
+    sky = dirs_in_world[:, 2] >= math.cos(max_zenith) - 1e-12
+    rows, cols, dirs_in_world = rows[sky], cols[sky], dirs_in_world[sky]
+    a = weight[rows, cols][:, None]
+    out[rows, cols] = (1 - a) * out[rows, cols] + a * sample_skyimg(sky_rgb_img, dirs_in_world, max_zenith)
+    filled = missing[rows, cols]
+    from_model = sample_skyimg(sky_model_img, dirs_in_world[filled], max_zenith)
+    n_missing = int(missing.sum())
+    stats = {
+        "missing_pixels": n_missing,
+        "filled_pixels": int(filled.sum()),
+        "unfilled_pixels": n_missing - int(filled.sum()),
+        "filled_by_model_share": float(from_model.mean()) if from_model.size else 0.0,
+    }
+    return PasteResult(out, stats)

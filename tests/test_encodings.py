@@ -1,0 +1,238 @@
+"""Colour and depth encodings: round trips within the documented bounds, files, GLSL decode."""
+
+from importlib import resources
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mrgrid.conventions.colour import linear_to_srgb
+from mrgrid.encodings import (
+    COLOUR_CODECS,
+    DEFAULT_DEPTH_PARAMS,
+    DEPTH_CODECS,
+    depth_param_problems,
+)
+from mrgrid.errors import InputError
+from mrgrid.pointfiles import (
+    image_size,
+    read_colour,
+    read_depth,
+    read_depth_codes,
+    write_colour,
+    write_depth,
+)
+
+RNG = np.random.default_rng(7)
+QUANTIZED = ("png16-inverse", "png16-linear", "png8-linear")
+PARAMS = {"exr-float32": {}, "png16-inverse": {"near_m": 0.5},
+          "png16-linear": {"near_m": 2.0, "far_m": 1500.0}, "png8-linear": {"near_m": 2.0, "far_m": 1500.0}}
+
+
+def _depths_in_range(name: str, n: int = 200_000) -> np.ndarray:
+    lo, hi = DEPTH_CODECS[name].valid_range(PARAMS[name])
+    hi = min(hi, 1e6)
+    return np.exp(RNG.uniform(np.log(lo), np.log(hi), n))
+
+
+# ---------------------------------------------------------------------- colour
+def test_srgb8_every_code_round_trips_exactly():
+    c = COLOUR_CODECS["png-srgb8"]
+    codes = np.arange(256, dtype=np.uint8)
+    assert np.array_equal(c.encode(c.decode(codes)), codes)
+
+
+def test_srgb8_error_within_half_a_code():
+    c = COLOUR_CODECS["png-srgb8"]
+    lin = RNG.uniform(0, 1, (100_000, 3))
+    back = c.decode(c.encode(lin))
+    err_encoded = np.abs(linear_to_srgb(back) - linear_to_srgb(lin))
+    assert err_encoded.max() <= 0.5 / 255 + 1e-6
+    assert np.abs(back - lin).max() <= 0.0045
+    assert np.array_equal(c.encode(np.array([[-1.0, 2.0, np.inf]])), [[0, 255, 255]])
+
+
+def test_half_linear_relative_error():
+    c = COLOUR_CODECS["exr-half-linear"]
+    lin = np.exp(RNG.uniform(np.log(1e-4), np.log(6e4), (50_000, 3)))
+    back = c.decode(c.encode(lin))
+    assert (np.abs(back - lin) / lin).max() <= 2.0**-11
+    with pytest.raises(ValueError, match="NaN"):
+        c.encode(np.array([np.nan, 0, 0]))
+
+
+# ----------------------------------------------------------------------- depth
+@pytest.mark.parametrize("name", list(DEPTH_CODECS))
+def test_depth_round_trip_within_documented_bound(name):
+    codec, p = DEPTH_CODECS[name], PARAMS[name]
+    d = _depths_in_range(name)
+    err = np.abs(codec.decode(codec.encode(d, p), p).astype(np.float64) - d)
+    bound = codec.error_bound(d, p)
+    # float32 output adds at most 2^-24 relative on top of the quantization
+    assert np.all(err <= bound + d * 2.0**-23), name
+    if name in QUANTIZED:  # the bound is tight, not a loose guess
+        assert (err / bound).max() > 0.95
+
+
+@pytest.mark.parametrize("name", list(DEPTH_CODECS))
+def test_depth_sky_round_trips_and_is_never_confused(name):
+    codec, p = DEPTH_CODECS[name], PARAMS[name]
+    d = np.array([np.inf, 1e30, 1e9, p.get("near_m", 1.0), 3.0])
+    back = codec.decode(codec.encode(d, p), p)
+    assert np.isinf(back[0])
+    assert np.all(np.isfinite(back[1:])), "a finite depth must never decode as sky"
+
+
+def test_depth_sentinel_codes():
+    assert DEPTH_CODECS["png16-inverse"].encode(np.array([np.inf]), PARAMS["png16-inverse"])[0] == 0
+    assert DEPTH_CODECS["png16-linear"].encode(np.array([np.inf]), PARAMS["png16-linear"])[0] == 65535
+    assert DEPTH_CODECS["png8-linear"].encode(np.array([np.inf]), PARAMS["png8-linear"])[0] == 255
+    assert DEPTH_CODECS["png16-inverse"].encode(np.array([1e12]), PARAMS["png16-inverse"])[0] == 1
+
+
+@pytest.mark.parametrize("name", QUANTIZED)
+def test_depth_outside_range_is_clamped(name):
+    codec, p = DEPTH_CODECS[name], PARAMS[name]
+    lo, hi = codec.valid_range(p)
+    back = codec.decode(codec.encode(np.array([lo / 10, hi * 10]), p), p)
+    assert back == pytest.approx([lo, hi], rel=1e-6)
+
+
+@pytest.mark.parametrize("name", list(DEPTH_CODECS))
+@pytest.mark.parametrize("bad", [np.nan, 0.0, -1.0, -np.inf])
+def test_depth_refuses_nan_and_non_positive(name, bad):
+    with pytest.raises(ValueError, match="depth must be > 0"):
+        DEPTH_CODECS[name].encode(np.array([1.0, bad]), PARAMS[name])
+
+
+@settings(max_examples=200, deadline=None)
+@given(near=st.floats(0.01, 100.0), frac=st.floats(1.0, 65535.0))
+def test_inverse_depth_bound_property(near, frac):
+    codec, p = DEPTH_CODECS["png16-inverse"], {"near_m": near}
+    d = np.array([near * frac])
+    err = abs(float(codec.decode(codec.encode(d, p), p)[0]) - d[0])
+    assert err <= codec.error_bound(d, p)[0] + d[0] * 2.0**-23
+    # equivalently, the inverse depth is off by at most half a code
+    assert abs(1 / float(codec.decode(codec.encode(d, p), p)[0]) - 1 / d[0]) <= (1 + 1e-6) / (2 * 65535 * near)
+
+
+def test_depth_param_problems():
+    assert depth_param_problems("png16-linear", {"near_m": 1.0, "far_m": 10.0}) == []
+    assert depth_param_problems("png16-linear", {"near_m": 5.0, "far_m": 1.0})[0][0] == "far_m"
+    assert depth_param_problems("png16-inverse", {"near_m": 0})[0][0] == "near_m"
+    assert depth_param_problems("png8-linear", {"near_m": True, "far_m": 3.0})[0][0] == "near_m"
+
+
+def test_registries_agree():
+    assert set(DEFAULT_DEPTH_PARAMS) == set(DEPTH_CODECS)
+    for name, p in DEFAULT_DEPTH_PARAMS.items():
+        assert set(p) == set(DEPTH_CODECS[name].params) and not depth_param_problems(name, p)
+    ids = [c.glsl_id for c in DEPTH_CODECS.values() if c.glsl_id]
+    assert sorted(ids) == [1, 2, 3]
+
+
+# ----------------------------------------------------------------------- files
+def _strip(s=4, c=None):
+    shape = (6 * s, s) if c is None else (6 * s, s, c)
+    return shape
+
+
+@pytest.mark.parametrize("name", list(COLOUR_CODECS))
+def test_colour_file_round_trip(tmp_path, name):
+    codec = COLOUR_CODECS[name]
+    rgb = RNG.uniform(0, 1, _strip(4, 3))
+    path = write_colour(tmp_path / f"c{codec.extension}", name, rgb)
+    back = read_colour(path, name)
+    assert back.shape == rgb.shape and back.dtype == np.float32
+    assert np.allclose(back, codec.decode(codec.encode(rgb)))
+    assert image_size(path) == (4, 24)
+    assert [p.name for p in tmp_path.iterdir()] == [path.name], "no temporary file left"
+
+
+@pytest.mark.parametrize("name", list(DEPTH_CODECS))
+def test_depth_file_round_trip(tmp_path, name):
+    codec, p = DEPTH_CODECS[name], PARAMS[name]
+    d = RNG.uniform(3.0, 1000.0, _strip(4))
+    d[0, :2] = np.inf
+    path = write_depth(tmp_path / f"d{codec.extension}", name, d, p)
+    assert np.array_equal(read_depth_codes(path, name), codec.encode(d, p))
+    back = read_depth(path, name, p)
+    assert np.isinf(back[0, :2]).all() and np.isfinite(back[1:]).all()
+    assert image_size(path) == (4, 24)
+
+
+def test_strip_shape_and_file_kind_are_checked(tmp_path):
+    with pytest.raises(ValueError, match="cube strip"):
+        write_depth(tmp_path / "d.png", "png16-inverse", np.ones((8, 4)), PARAMS["png16-inverse"])
+    with pytest.raises(ValueError, match="cube strip"):
+        write_colour(tmp_path / "c.png", "png-srgb8", np.ones((24, 4)))
+    colour = write_colour(tmp_path / "c.png", "png-srgb8", np.ones((24, 4, 3)) * 0.5)
+    with pytest.raises(InputError, match="16-bit greyscale PNG"):
+        read_depth(colour, "png16-inverse", PARAMS["png16-inverse"])
+    (tmp_path / "junk.png").write_bytes(b"not a png")
+    with pytest.raises(InputError, match="junk.png"):
+        read_colour(tmp_path / "junk.png", "png-srgb8")
+    depth = write_depth(tmp_path / "d.exr", "exr-float32", np.ones((24, 4)), {})
+    with pytest.raises(InputError, match="R"):
+        read_colour(depth, "exr-half-linear")
+
+
+# ------------------------------------------------------------------------ GLSL
+VERTEX = """#version 330
+in vec2 in_pos;
+void main() { gl_Position = vec4(in_pos, 0.0, 1.0); }
+"""
+FRAGMENT = """
+uniform sampler2D u_codes;
+out float f_depth;
+void main() {
+    float v = texelFetch(u_codes, ivec2(gl_FragCoord.xy), 0).r;
+    f_depth = mrgrid_decode_depth(v);
+}
+"""
+
+
+def _gl_decode(ctx, name, codes, params):
+    import moderngl
+
+    h, w = codes.shape
+    tex = ctx.texture((w, h), 1, np.ascontiguousarray(codes).tobytes(), dtype="nu2" if codes.dtype == np.uint16 else "f1")
+    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+    out = ctx.texture((w, h), 1, dtype="f4")
+    fbo = ctx.framebuffer([out])
+    src = resources.files("mrgrid").joinpath("glsl", "depth.glsl").read_text("utf-8")
+    prog = ctx.program(vertex_shader=VERTEX, fragment_shader="#version 330\n" + src + FRAGMENT)
+    values = {"u_depth_encoding": DEPTH_CODECS[name].glsl_id, "u_depth_near_m": params["near_m"],
+              "u_depth_far_m": params.get("far_m", 0.0), "u_codes": 0}
+    for key, value in values.items():
+        if key in prog:
+            prog[key].value = value
+    vbo = ctx.buffer(np.array([-1, -1, 3, -1, -1, 3], dtype="f4").tobytes())
+    vao = ctx.vertex_array(prog, [(vbo, "2f", "in_pos")])
+    fbo.use()
+    ctx.viewport = (0, 0, w, h)
+    tex.use(0)
+    vao.render(vertices=3)
+    return np.frombuffer(fbo.read(components=1, dtype="f4"), dtype=np.float32).reshape(h, w)
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("name", QUANTIZED)
+def test_glsl_decode_matches_numpy(name):
+    moderngl = pytest.importorskip("moderngl")
+    try:
+        ctx = moderngl.create_standalone_context(backend="egl")
+    except Exception as exc:  # noqa: BLE001 - no EGL here: nothing to test against
+        pytest.skip(f"no EGL OpenGL context: {exc}")
+    codec, p = DEPTH_CODECS[name], PARAMS[name]
+    dtype = np.uint16 if codec.max_code == 65535 else np.uint8
+    codes = RNG.integers(0, codec.max_code + 1, size=(32, 64)).astype(dtype)
+    codes.flat[:4] = [0, 1, codec.max_code - 1, codec.max_code]  # sentinels and the range ends
+    got = _gl_decode(ctx, name, codes, p)
+    want = codec.decode(codes, p)
+    sky = np.isinf(want)
+    assert sky.any() and np.all(got[sky] >= 0.5e30), "sky must decode to MRGRID_DEPTH_SKY"
+    assert np.all(got[~sky] < 1e29)
+    assert np.abs(got[~sky] / want[~sky] - 1).max() <= 1e-4
+    ctx.release()
