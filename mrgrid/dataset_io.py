@@ -1,13 +1,12 @@
 """JSON form of a dataset manifest: strict loading and the dict ↔ dataclass conversion.
 
-``load_json`` refuses what Python's ``json`` accepts but JSON does not: the literals
-``NaN``/``Infinity`` become ``NonFinite`` markers that validation reports by field, and a
-key repeated in one object is an error (``json`` would silently keep the last).
+``load_json`` reads strictly through ``mrgrid.jsonio``: the literals ``NaN``/``Infinity``
+become ``NonFinite`` markers that validation reports by field, and a key repeated in
+one object is an error.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -28,39 +27,14 @@ from .dataset import (
 )
 from .dataset_schema import NonFinite
 from .dataset_validation import FORMAT_NAME, FORMAT_VERSION
-from .errors import InputError
 from .grid import GridSpec
-
-
-class _DuplicateKey(ValueError):
-    pass
-
-
-def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in pairs:
-        if k in out:
-            raise _DuplicateKey(k)
-        out[k] = v
-    return out
+from .jsonio import read_json
 
 
 def load_json(path: str | Path) -> Any:
-    """Parse a JSON file strictly; raises ``InputError`` naming the file (and line) on failure."""
-    try:
-        text = Path(path).read_text("utf-8")
-    except FileNotFoundError:
-        raise InputError(path, "no such file") from None
-    except UnicodeDecodeError:
-        raise InputError(path, "not UTF-8 text") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot read: {exc.strerror or exc}") from None
-    try:
-        return json.loads(text, parse_constant=NonFinite, object_pairs_hook=_no_duplicates)
-    except _DuplicateKey as exc:
-        raise InputError(path, f"not valid: key {exc.args[0]!r} appears twice in one JSON object") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(path, f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
+    """Parse a manifest file strictly (``mrgrid.jsonio``); NaN/Infinity become ``NonFinite``
+    markers that validation reports by field."""
+    return read_json(path, parse_constant=NonFinite)
 
 
 # ------------------------------------------------------------------- to JSON

@@ -75,8 +75,10 @@ class CompleteSkyOptions:
     """Step of the brute-force Si search over 0…2 (the paper uses 0.1)."""
     fit_objective: FitObjective = FitObjective.VARIANCE
     """What the Si search minimises: the paper's variance of Lz, or the scale-free relative variance."""
-    colour_mode: ColourMode = ColourMode.LUMINANCE_RING
+    colour_mode: ColourMode = ColourMode.PER_CHANNEL
     """Colour of the model fill: luminance fit + chromaticity of the ring around the hole, + global chromaticity, or per channel."""
+    zenith_ring_deg: float | None = 3.0
+    """Take Lz (and the fill's chromaticity) from the valid pixels within this angle of the hole; None = the paper's mean over all valid pixels."""
     model_gain: float = 1.0
     """Artist override: multiply the model-filled sky by this (the paper notes model skies come out too dark)."""
     blend_width_deg: float = 2.0
@@ -101,6 +103,7 @@ class CompleteSkyOptions:
             ("si_step", 0 < self.si_step <= 2.0, "expected 0 < step ≤ 2"),
             ("model_gain", math.isfinite(self.model_gain) and self.model_gain > 0, "expected a positive number"),
             ("blend_width_deg", 0 <= self.blend_width_deg <= 45, "expected 0 … 45"),
+            ("zenith_ring_deg", self.zenith_ring_deg is None or 0 < self.zenith_ring_deg <= 90, "expected 0 < degrees ≤ 90"),
             ("saturation_code", 1 <= self.saturation_code <= 256, "expected 1 … 256 (256: nothing is saturated)"),
             ("min_fit_elevation_deg", -90 <= self.min_fit_elevation_deg < 90, "expected −90 … 90"),
             ("fit_max_pixels", self.fit_max_pixels >= 100, "expected at least 100"),
@@ -367,6 +370,7 @@ def _build_sky(
         si_step=options.si_step, gain=options.model_gain,
         blend_px=math.radians(options.blend_width_deg) * grid.px_per_rad,
         fit_max_pixels=options.fit_max_pixels, min_fit_elevation=math.radians(options.min_fit_elevation_deg),
+        ring_px=None if options.zenith_ring_deg is None else math.radians(options.zenith_ring_deg) * grid.px_per_rad,
     )
     timings["fit_fill_s"] = time.monotonic() - t0
     _write_sky_images(sky_dir, grid, unified, done)
@@ -415,7 +419,11 @@ def _fit_summary(unified: UnifiedSky, done: CompletedSky, options: CompleteSkyOp
             "objective": options.fit_objective.value,
             "search": search,
         },
-        "zenith_luminance": {"luminance": fit.luminance.lz, "rgb": [float(x) for x in fit.rgb_zenith()]},
+        "zenith_luminance": {
+            "luminance": fit.luminance.lz, "rgb": [float(x) for x in fit.rgb_zenith()],
+            "from": "ring" if options.zenith_ring_deg is not None and fit.n_ref != fit.n_fit else "all valid pixels",
+            "pixels": fit.n_ref,
+        },
         "colour": {"mode": options.colour_mode.value, "chroma_rgb_per_luminance": [float(x) for x in fit.chroma]},
         "model_gain": options.model_gain,
         "sky_image": {**done.stats, "images_unified": unified.n_images},

@@ -114,7 +114,8 @@ def test_inverse_depth_bound_property(near, frac):
     err = abs(float(codec.decode(codec.encode(d, p), p)[0]) - d[0])
     assert err <= codec.error_bound(d, p)[0] + d[0] * 2.0**-23
     # equivalently, the inverse depth is off by at most half a code
-    assert abs(1 / float(codec.decode(codec.encode(d, p), p)[0]) - 1 / d[0]) <= (1 + 1e-6) / (2 * 65535 * near)
+    inv_err = abs(1 / float(codec.decode(codec.encode(d, p), p)[0]) - 1 / d[0])
+    assert inv_err <= 1 / (2 * 65535 * near) + 2.0**-23 / d[0]  # + float32 rounding of the output
 
 
 def test_depth_param_problems():

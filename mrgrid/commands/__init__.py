@@ -12,4 +12,5 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mrgrid.commands.run",
     "mrgrid.commands.steps",
     "mrgrid.commands.validate",
+    "mrgrid.commands.bench",
 )

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from .. import steps
 from ..project import Project
-from ..steps import STEPS, run_pipeline
+from ..steps import run_pipeline
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -14,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run every available pipeline step in order, skipping steps already complete",
         description=(
             "Run the pipeline steps in order ("
-            + (", ".join(s.name for s in STEPS) or "none registered yet")
+            + (", ".join(s.name for s in steps.STEPS) or "none registered yet")
             + "). A step whose outputs are complete and valid is skipped; an interrupted "
             "step resumes. Step options come from project.json (steps.<name>)."
         ),
@@ -27,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    known = {s.name for s in STEPS}
+    known = {s.name for s in steps.STEPS}
     for name in args.only or []:
         if name not in known:
             args.parser.error(f"unknown step {name!r}; known: {', '.join(sorted(known)) or 'none'}")

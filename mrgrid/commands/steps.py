@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import argparse
 
+from .. import steps
 from ..options import add_options_arguments, options_from_args
 from ..progress import Progress
 from ..project import Project
-from ..steps import STEPS, StepInfo, run_step
+from ..steps import StepInfo, run_step
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    for info in STEPS:
+    for info in steps.STEPS:  # read at call time: tests swap the registry
         p = sub.add_parser(info.name, help=info.summary, description=info.summary)
         p.add_argument("project", help="the project folder")
         p.add_argument("--progress", choices=["auto", "bar", "lines", "none"], default="auto")

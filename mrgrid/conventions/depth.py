@@ -1,7 +1,8 @@
 """Depth convention: radial distance in metres from the view centre along the texel's ray.
 
 Offline (float EXR) the sky/background is ``SKY_DEPTH`` = +inf.  The online dataset
-stores depth with its own 8-bit/16-bit code whose maximum means sky (dataset format).
+stores depth with an 8-bit/16-bit code with a reserved sky code (0 for png16-inverse,
+the maximum for the linear codes; see ``mrgrid.encodings``).
 
 Blender fact (Cycles ``camera_z_depth`` in ``intern/cycles/kernel/camera/camera.h``,
 proved by ``tests/test_conventions_blender.py``): the Z ("Depth") pass is PLANAR for a

@@ -38,7 +38,8 @@ def build_site(project: Project, plan) -> tuple[dict, list[Path]]:
     scene.configure_render(o.samples, o.threads, o.seed, o.width, o.height)
     truth = project.path("truth")
     scene.world_from_sky(truth / "sky.exr")
-    meshes = scene.build_real(plan.layout, o.terrain_cell_m, truth / "terrain_albedo.png", gate_detail=0.5)
+    meshes = scene.build_real(plan.layout, o.terrain_cell_m, truth / "terrain_albedo.png", gate_detail=0.5,
+                               eye_z=o.altitude_m)
     virtual = scene.append_collection(project.path("virtual", "palace.blend"), PALACE_COLLECTION, scene.VIRTUAL)
     virtual.hide_render = True
     cam = scene.camera()

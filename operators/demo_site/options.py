@@ -85,7 +85,7 @@ class DemoSiteOptions:
     """Local calendar date (site's solar day) of the capture flight, YYYY-MM-DD."""
     afternoon: bool = False
     """Fly in the afternoon instead of the morning (the sun elevation is met twice a day)."""
-    hdri: str = "city"
+    hdri: str = "sunrise"
     """Which HDRI bundled with bpy lights the site (its sun sets the capture time)."""
     threads: int = 2
     """Cycles render threads (fixed, for reproducible renders)."""

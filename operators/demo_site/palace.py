@@ -53,7 +53,7 @@ class HallSpec:
     """Column diameter, metres."""
     overhang_m: float = 3.5
     """Roof overhang beyond the outer column lines, metres."""
-    roof_rise: float = 0.55
+    roof_rise: float = 0.8
     """Ridge height above the eaves as a fraction of the roof's half-depth."""
     hip_gable: bool = True
     """Hip-and-gable (irimoya) roof; False gives a plain gable roof (corridors)."""
@@ -194,7 +194,7 @@ CORRIDOR_BAY = 4.0
 def buildings(detail: float = 1.0) -> list[tuple[str, PartMesh, float, tuple[float, float]]]:
     """The palace's buildings: (name, mesh in local frame, rotation about z, (x, y) position)."""
     x0, y0, x1, y1 = COMPOUND
-    main = HallSpec(9, 4, bay_m=4.5, podium_m=2.2, column_m=6.0, column_d_m=0.75, overhang_m=4.5)
+    main = HallSpec(9, 4, bay_m=4.5, podium_m=2.5, column_m=7.0, column_d_m=0.75, overhang_m=4.5)
     side = HallSpec(5, 2, bay_m=4.0, podium_m=1.0, column_m=4.5, column_d_m=0.55, overhang_m=3.0,
                     walls="sides+back")
     gate = HallSpec(5, 2, bay_m=3.8, podium_m=1.2, column_m=5.0, column_d_m=0.6, overhang_m=3.2,

@@ -207,7 +207,7 @@ def _write_ply(path: Path, v: np.ndarray, f: np.ndarray) -> Path:
 
 def _write_meshes(project: Project, plan: Plan, meshes: dict) -> tuple[dict, list[Path]]:
     o = plan.options
-    real = concat([meshes["terrain"], meshes["water"], meshes["structures"]])
+    real = concat([meshes["terrain"], meshes["mountains"], meshes["water"], meshes["structures"]])
     virtual = concat([(m.vertices @ flight.rot_z(rot).T + [x, y, 0.0], m.faces)
                       for _, m, rot, (x, y) in palace.buildings(o.palace_detail)])
     files = [_write_ply(project.path("truth", "real_mesh.ply"), *real),

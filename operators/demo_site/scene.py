@@ -172,11 +172,15 @@ def terrain_material(image: bpy.types.Image):
     nt.links.new(nt.nodes.new("ShaderNodeUVMap").outputs["UV"], tex.inputs["Vector"])
     ground = _mix_color(nt, 1.0, tex.outputs["Color"], _detail(nt, coord), "MULTIPLY")
     canopy = _noise(nt, 0.12, 6.0, coord)
+    patches = _noise(nt, 0.004, 4.0, coord)
     ramp = nt.nodes.new("ShaderNodeValToRGB")
-    ramp.color_ramp.elements[0].color = (0.025, 0.045, 0.018, 1)
-    ramp.color_ramp.elements[1].color = (0.075, 0.11, 0.04, 1)
-    nt.links.new(canopy.outputs["Fac"], ramp.inputs["Fac"])
-    forest = _mix_color(nt, 1.0, ramp.outputs["Color"], _detail(nt, coord, ((1.1, 0.3),)), "MULTIPLY")
+    ramp.color_ramp.elements[0].position = 0.3
+    ramp.color_ramp.elements[0].color = (0.015, 0.03, 0.012, 1)
+    ramp.color_ramp.elements[1].position = 0.7
+    ramp.color_ramp.elements[1].color = (0.09, 0.12, 0.045, 1)
+    nt.links.new(_math(nt, "ADD", _math(nt, "MULTIPLY", canopy.outputs["Fac"], 0.4),
+                       _math(nt, "MULTIPLY", patches.outputs["Fac"], 0.6)), ramp.inputs["Fac"])
+    forest = _mix_color(nt, 1.0, ramp.outputs["Color"], _detail(nt, coord, ((1.1, 0.3), (0.25, 0.25))), "MULTIPLY")
     color = _mix_color(nt, tex.outputs["Alpha"], forest, ground)
     nt.links.new(color, bsdf.inputs["Base Color"])
     fine = _noise(nt, 2.5, 2.0, coord)
@@ -249,7 +253,8 @@ def build_palace(detail: float) -> bpy.types.Collection:
     return col
 
 
-def build_real(layout: terrain.SiteLayout, cell: float, texture_png: Path, gate_detail: float) -> dict:
+def build_real(layout: terrain.SiteLayout, cell: float, texture_png: Path, gate_detail: float,
+               eye_z: float) -> dict:
     """The real world's objects in collection ``real``; returns the numpy meshes too (for truth files)."""
     col = collection(REAL)
     image = bpy.data.images.load(str(texture_png))
@@ -257,11 +262,13 @@ def build_real(layout: terrain.SiteLayout, cell: float, texture_png: Path, gate_
     mats = real_materials(image)
     v, f, uv = terrain.terrain_mesh(layout, cell)
     mesh_object("real_terrain", v, f, col, materials=[mats["terrain"]], uv=uv, smooth=True)
+    mv, mf, muv = terrain.mountain_mesh(layout, eye_z)
+    mesh_object("real_mountains", mv, mf, col, materials=[mats["terrain"]], uv=muv, smooth=True)
     wv, wf = terrain.water_mesh(layout)
     mesh_object("real_water", wv, wf, col, materials=[mats["water"]])
     st = terrain.structures_mesh(layout, gate_detail)
     part_object("real_structures", st, col, mats)
-    return {"terrain": (v, f), "water": (wv, wf), "structures": (st.vertices, st.faces)}
+    return {"terrain": (v, f), "mountains": (mv, mf), "water": (wv, wf), "structures": (st.vertices, st.faces)}
 
 
 def append_collection(blend: Path, name: str, rename: str) -> bpy.types.Collection:

@@ -107,6 +107,12 @@ def distances_to_mesh(points: np.ndarray, v: np.ndarray, f: np.ndarray, k: int =
     return out
 
 
+def crop(v: np.ndarray, f: np.ndarray, half: float) -> tuple[np.ndarray, np.ndarray]:
+    """The faces whose centroid lies within |x|, |y| ≤ ``half`` (vertices kept as they are)."""
+    c = v[f].mean(axis=1)
+    return v, f[(np.abs(c[:, 0]) <= half) & (np.abs(c[:, 1]) <= half)]
+
+
 def _stats(d: np.ndarray) -> dict[str, float]:
     return {"mean_m": float(d.mean()), "rms_m": float(np.sqrt((d ** 2).mean())),
             "p50_m": float(np.percentile(d, 50)), "p95_m": float(np.percentile(d, 95)),
@@ -120,6 +126,8 @@ def mesh_error(test: tuple[np.ndarray, np.ndarray], truth: tuple[np.ndarray, np.
     ``region``: only samples with |x|, |y| ≤ region count (the flight's neighbourhood).
     """
     rng = np.random.default_rng([seed, 43])
+    if region:
+        test, truth = crop(*test, region + 2 * max_edge + 10), crop(*truth, region + 2 * max_edge + 10)
     tv, tf = split_long_edges(*truth, max_edge)
     sv, sf = split_long_edges(*test, max_edge)
 

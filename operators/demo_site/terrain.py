@@ -159,7 +159,7 @@ def make_layout(seed: int, terrain_size: float, texture_size: float, flight_reac
     layout = SiteLayout(
         terrain_size=terrain_size, texture_size=texture_size, flight_reach=flight_reach,
         relief=_random_waves(rng, 24, 30.0, 400.0, 2.2), hills=_random_waves(rng, 12, 80.0, 600.0, 1.0),
-        hill_height=altitude + 30.0, pond=pond, roads_x=roads_x, roads_y=roads_y,
+        hill_height=0.5 * altitude, pond=pond, roads_x=roads_x, roads_y=roads_y,
         block_origin=(float(rng.uniform(0, 109)), float(rng.uniform(0, 109))),
         field_hash=int(rng.integers(1, 2**31 - 1)), buildings=(), trees=np.zeros((0, 7)), flat_zones=flat,
     )
@@ -260,6 +260,39 @@ def terrain_mesh(layout: SiteLayout, cell: float) -> tuple[np.ndarray, np.ndarra
     v = np.stack([gx, gy, gz], -1).reshape(-1, 3)
     uv = (v[:, :2] + layout.texture_size / 2) / layout.texture_size
     return v, grid_faces(n, n), uv
+
+
+def mountain_mesh(layout: SiteLayout, eye_z: float, outer: float = 4000.0, n_angles: int = 256,
+                  n_rings: int = 14) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices, faces, uv) of a coarse ring of distant hills around the terrain square.
+
+    Its inner edge runs 12 m inside the square, 0.5 m under the terrain (hidden by it);
+    seen from the site centre at ``eye_z`` the crest stands 2.5–4.5° above the horizon,
+    the basin's surrounding mountains, so the HDRI's own distant ground never shows.
+    """
+    half = layout.terrain_size / 2 - 12.0
+    a = 2 * np.pi * np.arange(n_angles) / n_angles
+    dirs = np.stack([np.cos(a), np.sin(a)], -1)
+    inner = dirs * (half / np.abs(dirs).max(axis=1))[:, None]
+    r_in = np.linalg.norm(inner, axis=1)
+    crest_r = 0.6 * outer
+    mod = _waves(layout.hills, 1000 * np.cos(a), 1000 * np.sin(a)) / max(np.abs(layout.hills[:, 3]).sum(), 1e-9)
+    crest_el = np.radians(3.5 + 1.0 * mod)
+    crest_z = eye_z + crest_r * np.tan(crest_el)
+    t = np.linspace(0, 1, n_rings)[:, None]
+    r = r_in[None] + (outer - r_in[None]) * t
+    xy = dirs[None] * r[..., None]
+    h_in = layout.height(inner[:, 0], inner[:, 1]) - 0.5
+    ramp = _smooth(np.clip((r - r_in[None]) / (crest_r - r_in[None]), 0, 1))
+    z = h_in[None] + (crest_z[None] - h_in[None]) * ramp
+    v = np.concatenate([xy.reshape(-1, 2), z.reshape(-1, 1)], 1)
+    i, j = np.meshgrid(np.arange(n_angles), np.arange(n_rings - 1))
+    i2 = (i + 1) % n_angles
+    a0, b0 = j * n_angles + i, j * n_angles + i2
+    a1, b1 = a0 + n_angles, b0 + n_angles
+    f = np.concatenate([np.stack([a0, b0, b1], -1).reshape(-1, 3), np.stack([a0, b1, a1], -1).reshape(-1, 3)])
+    uv = (v[:, :2] + layout.texture_size / 2) / layout.texture_size
+    return v, f.astype(np.int64), uv
 
 
 def water_mesh(layout: SiteLayout, sides: int = 48) -> tuple[np.ndarray, np.ndarray]:

@@ -20,6 +20,8 @@ sky (captures are exposed, the truth is in radiance units).
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +33,15 @@ from scipy import ndimage
 from mrgrid.conventions import decode_srgb8, encode_srgb8, sample_equirect
 from mrgrid.errors import InputError
 
-from .complete import LUMA, ColourMode, FitObjective, SkyGrid, UnifiedSky, complete_sky, extend_beyond_rim
+from .complete import (
+    LUMA,
+    ColourMode,
+    FitObjective,
+    SkyGrid,
+    UnifiedSky,
+    complete_sky,
+    extend_beyond_rim,
+)
 
 #: The HDRIs shipped in bpy 5.0 (datafiles/studiolights/world).
 SKY_NAMES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
@@ -102,6 +112,7 @@ def telea_fill(grid: SkyGrid, cap: Capture8, hole: np.ndarray, radius: float = 5
 def bench_one(
     sky_rgb: np.ndarray, grid: SkyGrid, cap_deg: float,
     mode: ColourMode = ColourMode.LUMINANCE_RING, objective: FitObjective = FitObjective.VARIANCE,
+    ring_deg: float | None = 3.0,
 ) -> tuple[dict[str, float | None], dict[str, Any]]:
     """Errors of the three fills on one true sky image (N, 3), and details (Si, sun, colour errors)."""
     hole = grid.dirs[:, 2] >= math.cos(math.radians(cap_deg))
@@ -110,7 +121,8 @@ def bench_one(
     cap = Capture8.expose(sky_rgb, visible)
     seen = cap.radiance()
     unified = UnifiedSky(np.where(visible[:, None], seen, 0.0), visible.astype(float), cap.saturated & visible, 1)
-    done = complete_sky(unified, grid, sun, mode=mode, objective=objective, blend_px=0.0)
+    ring_px = None if ring_deg is None else math.radians(ring_deg) * grid.px_per_rad
+    done = complete_sky(unified, grid, sun, mode=mode, objective=objective, blend_px=0.0, ring_px=ring_px)
     fills = {
         "model": done.rgb[hole],
         "mean_fill": np.broadcast_to(seen[visible].mean(axis=0), (int(hole.sum()), 3)),
@@ -134,6 +146,7 @@ def bench_one(
 def bench_skies(
     names: tuple[str, ...] = SKY_NAMES, cap_deg: float = 30.0, sky_size: int = 512,
     mode: ColourMode = ColourMode.LUMINANCE_RING, objective: FitObjective = FitObjective.VARIANCE,
+    ring_deg: float | None = 3.0,
 ) -> dict[str, Any]:
     """``{"skies": {name: {"model", "mean_fill", "telea"}}, "details": …, "settings": …}``."""
     from mrgrid.exr import read_exr_rgb
@@ -143,7 +156,7 @@ def bench_skies(
     for name in names:
         hdri = read_exr_rgb(hdri_file(name))
         sky = sample_equirect(np.maximum(hdri, 0.0), grid.dirs).astype(float)
-        skies[name], details[name] = bench_one(sky, grid, cap_deg, mode, objective)
+        skies[name], details[name] = bench_one(sky, grid, cap_deg, mode, objective, ring_deg)
     wins = {n: e["model"] < min(v for k, v in e.items() if k != "model" and v is not None)
             for n, e in skies.items()}
     return {
@@ -152,7 +165,7 @@ def bench_skies(
         "daylight": [n for n in names if n in DAYLIGHT],
         "details": details,
         "settings": {"cap_deg": cap_deg, "sky_size": sky_size, "colour_mode": mode.value,
-                     "fit_objective": objective.value, "error": "mean |Y_fill - Y_true| / Y_true over the cap"},
+                     "fit_objective": objective.value, "zenith_ring_deg": ring_deg, "error": "mean |Y_fill - Y_true| / Y_true over the cap"},
     }
 
 
@@ -180,3 +193,42 @@ def bench_project(root: Path) -> dict[str, Any]:
         "model_pixels": int(filled.sum()),
         "truth": str(truth_file),
     }
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Flags of ``mrgrid bench sky``."""
+    p.add_argument("--json", action="store_true", help="print the whole result as JSON on stdout")
+    p.add_argument("--skies", nargs="+", choices=SKY_NAMES, default=list(SKY_NAMES), help="which skies (default: all eight)")
+    p.add_argument("--cap-deg", type=float, default=30.0, help="zenith angle of the hidden cap, degrees (default: 30)")
+    p.add_argument("--sky-size", type=int, default=512, help="side of the sky image, pixels (default: 512)")
+    p.add_argument("--colour-mode", choices=[m.value for m in ColourMode], help="override the step's default")
+    p.add_argument("--fit-objective", choices=[m.value for m in FitObjective], help="override the step's default")
+    p.add_argument("--zenith-ring-deg", type=float, help="override the step's default (0 = the paper's mean over all of V)")
+    p.add_argument("--project", type=Path, help="also compare a completed demo project with its truth/sky.exr")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Handler of ``mrgrid bench sky``."""
+    from operators.complete_sky import CompleteSkyOptions
+
+    d = CompleteSkyOptions()
+    ring = d.zenith_ring_deg if args.zenith_ring_deg is None else (args.zenith_ring_deg or None)
+    result = bench_skies(
+        tuple(args.skies), args.cap_deg, args.sky_size,
+        ColourMode(args.colour_mode) if args.colour_mode else d.colour_mode,
+        FitObjective(args.fit_objective) if args.fit_objective else d.fit_objective,
+        ring,
+    )
+    if args.project is not None:
+        result["demo"] = bench_project(args.project)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"{'sky':<10} {'model':>8} {'mean_fill':>10} {'telea':>8}   (mean relative luminance error in the cap)")
+    for name, e in result["skies"].items():
+        telea = "n/a" if e["telea"] is None else f"{e['telea']:.3f}"
+        mark = "" if result["model_beats_baselines"][name] else "   model does not win"
+        print(f"{name:<10} {e['model']:>8.3f} {e['mean_fill']:>10.3f} {telea:>8}{mark}")
+    if "demo" in result:
+        print(f"demo project: model-filled error {result['demo']['model_error']}, captured {result['demo']['captured_error']:.3f}")
+    return 0

@@ -17,7 +17,12 @@ from enum import StrEnum
 import numpy as np
 from scipy import ndimage
 
-from mrgrid.conventions import dirs_from_equirect_px, sample_equirect, skyimg_dirs, skyimg_px_from_dirs
+from mrgrid.conventions import (
+    dirs_from_equirect_px,
+    sample_equirect,
+    skyimg_dirs,
+    skyimg_px_from_dirs,
+)
 
 from .allsky import (
     allsky_coefficients,
@@ -171,41 +176,45 @@ class ChannelFit:
     sky_indices: np.ndarray
     """The Si values tried."""
     objective: np.ndarray
-    """The objective at each Si (NaN where not evaluated)."""
+    """The objective at each Si."""
     si: float
     """The chosen Si (argmin, or the fixed override)."""
     lz: float
-    """Zenith luminance: mean of Lz_acq over V at ``si``."""
+    """Zenith value: mean of Lz_acq = La / L(Si) over the reference pixels (all of V, or the ring)."""
 
 
-def fit_channel(
-    la: np.ndarray,
-    geom: tuple[np.ndarray, np.ndarray, float],
-    sky_indices: np.ndarray,
-    objective: FitObjective,
-    fixed_si: float | None = None,
-) -> ChannelFit:
-    """Brute-force Si_opt = argmin over ``sky_indices`` of the objective of Lz_acq = La / L (Eq. 4).
-
-    ``la`` (M,) are the acquired values of the valid pixels V and ``geom`` their
-    ``sky_geometry``. With ``fixed_si`` the search is still reported but Si is fixed.
-    """
+def search_sky_index(
+    la: np.ndarray, geom: tuple[np.ndarray, np.ndarray, float], sky_indices: np.ndarray, objective: FitObjective
+) -> np.ndarray:
+    """The objective of Lz_acq = La / L(γ, Si) over V for every Si in ``sky_indices`` (Eq. 4)."""
     la = np.asarray(la, float)
     if la.size == 0:
         raise ValueError("no valid, unsaturated sky pixel to fit the sky model to")
-    obj = np.full(len(sky_indices), np.nan)
-    lzs = np.full(len(sky_indices), np.nan)
+    obj = np.empty(len(sky_indices))
     for k, si in enumerate(sky_indices):
         lz = la / relative_luminance_from_geometry(*geom, allsky_coefficients(si))
-        mean = float(lz.mean())
-        lzs[k] = mean
         var = float(lz.var())
-        obj[k] = var if objective is FitObjective.VARIANCE else var / max(mean * mean, 1e-300)
-    if fixed_si is None:
-        k = int(np.nanargmin(obj))
-        return ChannelFit(np.asarray(sky_indices), obj, float(sky_indices[k]), float(lzs[k]))
-    lz_fixed = la / relative_luminance_from_geometry(*geom, allsky_coefficients(fixed_si))
-    return ChannelFit(np.asarray(sky_indices), obj, float(fixed_si), float(lz_fixed.mean()))
+        obj[k] = var if objective is FitObjective.VARIANCE else var / max(float(lz.mean()) ** 2, 1e-300)
+    return obj
+
+
+def zenith_value(la: np.ndarray, geom: tuple[np.ndarray, np.ndarray, float], si: float) -> float:
+    """Lz = mean of La / L(γ, Si) (Eq. 3 averaged)."""
+    return float(np.mean(np.asarray(la, float) / relative_luminance_from_geometry(*geom, allsky_coefficients(si))))
+
+
+def fit_channel(
+    la: np.ndarray, geom: tuple[np.ndarray, np.ndarray, float], la_ref: np.ndarray,
+    geom_ref: tuple[np.ndarray, np.ndarray, float], sky_indices: np.ndarray, objective: FitObjective,
+    fixed_si: float | None = None,
+) -> ChannelFit:
+    """Si_opt = argmin of the objective over V (``la``, ``geom``); Lz over the reference pixels.
+
+    With ``fixed_si`` the search is still run and reported, but Si is the fixed value.
+    """
+    obj = search_sky_index(la, geom, sky_indices, objective)
+    si = float(sky_indices[int(np.argmin(obj))]) if fixed_si is None else float(fixed_si)
+    return ChannelFit(np.asarray(sky_indices), obj, si, zenith_value(la_ref, geom_ref, si))
 
 
 @dataclass
@@ -219,7 +228,9 @@ class SkyFit:
     chroma: np.ndarray
     """(3,) colour of the fill per unit luminance (luminance modes); ones in per-channel mode."""
     n_fit: int
-    """|V| used (after subsampling)."""
+    """|V| used for the Si search (after subsampling)."""
+    n_ref: int
+    """How many pixels gave Lz (and the chromaticity)."""
 
     def rgb_zenith(self) -> np.ndarray:
         """(3,) zenith value of R, G, B."""
@@ -248,27 +259,32 @@ def fit_sky(
     mode: ColourMode,
     objective: FitObjective,
     *,
-    ring: np.ndarray | None = None,
+    ref_rgb: np.ndarray | None = None,
+    ref_dirs: np.ndarray | None = None,
     fixed_si: float | None = None,
     si_step: float = 0.1,
 ) -> SkyFit:
     """Fit the All Sky Model to the valid pixels ``rgb`` (M, 3) at ``dirs`` (M, 3).
 
-    ``ring`` (M,) bool marks the pixels whose mean chromaticity colours the fill in
-    ``LUMINANCE_RING`` mode (falls back to all pixels when empty or None).
+    Si comes from all of them (Eq. 4). Lz and the fill's chromaticity come from the
+    reference pixels ``ref_rgb``/``ref_dirs`` (the ring around the hole), or from all
+    fitted pixels when those are None or empty (the paper's L̄z).
     """
+    if ref_rgb is None or ref_dirs is None or len(ref_rgb) == 0:
+        ref_rgb, ref_dirs = rgb, dirs
     grid = sky_index_grid(si_step)
-    geom = sky_geometry(dirs, sun_dir)
-    y = rgb @ LUMA
-    lum = fit_channel(y, geom, grid, objective, fixed_si)
+    geom, geom_ref = sky_geometry(dirs, sun_dir), sky_geometry(ref_dirs, sun_dir)
+    y, y_ref = rgb @ LUMA, ref_rgb @ LUMA
+    lum = fit_channel(y, geom, y_ref, geom_ref, grid, objective, fixed_si)
     channels = None
     chroma = np.ones(3)
     if mode is ColourMode.PER_CHANNEL:
-        channels = [fit_channel(rgb[:, c], geom, grid, objective, fixed_si) for c in range(3)]
+        channels = [fit_channel(rgb[:, c], geom, ref_rgb[:, c], geom_ref, grid, objective, fixed_si) for c in range(3)]
+    elif mode is ColourMode.LUMINANCE_RING:
+        chroma = ref_rgb.sum(axis=0) / max(float(y_ref.sum()), 1e-30)
     else:
-        sel = ring if (mode is ColourMode.LUMINANCE_RING and ring is not None and ring.any()) else slice(None)
-        chroma = rgb[sel].sum(axis=0) / max(float(y[sel].sum()), 1e-30)
-    return SkyFit(lum, channels, chroma, int(len(y)))
+        chroma = rgb.sum(axis=0) / max(float(y.sum()), 1e-30)
+    return SkyFit(lum, channels, chroma, int(len(y)), int(len(y_ref)))
 
 
 # --------------------------------------------------------------------------- fill + blend
@@ -317,13 +333,16 @@ def complete_sky(
     saturation_excluded: bool = True,
     fit_max_pixels: int = 200_000,
     min_fit_elevation: float = 0.0,
+    ring_px: float | None = 8.0,
 ) -> CompletedSky:
     """Fill what Eq. 1 leaves undefined with gain · Lz · L(γ, Si_opt) and alpha-blend the boundary.
 
-    V = defined, unsaturated pixels at elevation ≥ ``min_fit_elevation``, subsampled
-    evenly to at most ``fit_max_pixels`` (equal solid angle per pixel keeps the mean).
-    The blend replaces captured pixels within ``blend_px`` of the hole by a linear ramp
-    from the model (at the hole) to the captures.
+    V = defined, unsaturated pixels at elevation ≥ ``min_fit_elevation``; Si is searched on
+    V subsampled evenly to at most ``fit_max_pixels`` (equal solid angle per pixel keeps
+    the mean). Lz and the chromaticity come from the pixels of V within ``ring_px`` of the
+    hole (all of V when ``ring_px`` is None or the ring is empty: the paper's L̄z). The
+    blend replaces captured pixels within ``blend_px`` of the hole by a linear ramp from
+    the model (at the hole) to the captures.
     """
     hole = ~unified.defined
     valid = unified.defined & (grid.dirs[:, 2] >= math.sin(min_fit_elevation))
@@ -335,8 +354,11 @@ def complete_sky(
     if vidx.size > fit_max_pixels:
         vidx = vidx[np.linspace(0, vidx.size - 1, fit_max_pixels).round().astype(int)]
     dist = _distance_outside(grid, hole)
-    ring = dist[vidx] <= max(blend_px, 1.0) * 2
-    fit = fit_sky(unified.rgb[vidx], grid.dirs[vidx], sun_dir, mode, objective, ring=ring, fixed_si=fixed_si, si_step=si_step)
+    ring = np.flatnonzero(valid & (dist <= ring_px)) if ring_px is not None else np.zeros(0, int)
+    fit = fit_sky(
+        unified.rgb[vidx], grid.dirs[vidx], sun_dir, mode, objective,
+        ref_rgb=unified.rgb[ring], ref_dirs=grid.dirs[ring], fixed_si=fixed_si, si_step=si_step,
+    )
     weight = np.where(hole, 1.0, ramp(dist, blend_px))
     rgb = unified.rgb.copy()
     need = weight > 0
@@ -352,6 +374,7 @@ def complete_sky(
         "blend_share": float(((weight > 0) & ~hole).sum() / n),
         "saturated_share": float(unified.saturated.sum() / n),
         "fit_pixels": int(vidx.size),
+        "zenith_pixels": fit.n_ref,
     }
     return CompletedSky(rgb, weight, fit, stats)
 

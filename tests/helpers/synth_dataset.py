@@ -169,3 +169,9 @@ def make_dataset(
         created_utc=FIXED_TIME,
     )
     return write_manifest(manifest, root)
+
+
+def tree_snapshot(root: str | Path) -> dict[str, tuple[int, int]]:
+    """{relative path: (size, mtime_ns)} of everything under ``root``: compare to prove nothing was written."""
+    root = Path(root)
+    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns) for p in sorted(root.rglob("*"))}
