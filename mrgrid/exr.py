@@ -44,15 +44,19 @@ def write_exr(
     image: np.ndarray | Mapping[str, np.ndarray],
     half: bool = True,
     header: Mapping[str, Any] | None = None,
+    float_channels: tuple[str, ...] = (),
 ) -> Path:
     """Write ``image`` (see the module docstring) to ``path`` atomically; returns the path.
 
     ``header`` adds string attributes (provenance, colour space notes) to the file's header.
+    ``float_channels`` stay 32-bit even when ``half`` (e.g. depth ``Z`` beside half RGB).
     """
     import OpenEXR
 
-    dtype = np.float16 if half else np.float32
-    chans = {k: np.ascontiguousarray(v, dtype=dtype) for k, v in _as_channels(image).items()}
+    def dtype(name: str) -> type:
+        return np.float16 if half and name not in float_channels else np.float32
+
+    chans = {k: np.ascontiguousarray(v, dtype=dtype(k)) for k, v in _as_channels(image).items()}
     hdr: dict[str, Any] = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     for k, v in (header or {}).items():
         hdr[str(k)] = str(v)

@@ -241,7 +241,7 @@ def _write_figures(project: Project, plan: Plan) -> list[Path]:
     out = [figs / "contact_sheet.png"]
     figures.save_small_png(out[0], sheet)
     half = min(o.texture_size_m / 2, o.area_m / 2 + o.flight_margin_m + 90.0)
-    top = capture.render_top_view(half, 640 if o.n_captures <= 12 else 768)
+    top = capture.render_top_view(half, 512 if o.n_captures <= 12 else 768, 8 if o.n_captures <= 12 else 16)
     x0, y0, x1, y1 = palace.COMPOUND
     ann = figures.annotate_top_view(top, half, plan.flight.centres, plan.flight.gps_enu, plan.grid.positions()[:, :2],
                                     [(x0, y0, x1, y1)], f"demo site seed {o.seed}: {o.n_captures} captures, "
