@@ -208,3 +208,33 @@ def test_bad_options_name_the_option(fresh):
     project, _ = fresh
     _expect(project, "option sky_index: expected 0 … 2", CompleteSkyOptions(sky_index=2.5))
     _expect(project, "option model_gain", CompleteSkyOptions(model_gain=0))
+
+
+def test_bench_against_a_truth_sky(fresh):
+    # The demo-site comparison: sky/completed.exr vs truth/sky.exr (an equirect in radiance units).
+    from mrgrid.exr import write_exr
+    from operators.sky.bench import bench_project
+
+    project, sky = fresh
+    dirs = equirect_dirs(512, 256)
+    truth = np.where((dirs[..., 2] > 0)[..., None], sky.radiance(dirs), 0.05) * 3.0  # another exposure
+    write_exr(project.root / "truth" / "sky.exr", truth.astype(np.float32), half=False)
+    r = bench_project(project.root)
+    assert r["exposure_scale"] == pytest.approx(3.0, rel=0.01)
+    assert r["model_error"] < 0.01 and r["captured_error"] < 0.01
+
+
+def test_bench_sky_on_the_bundled_hdris(capsys):
+    import importlib.util
+
+    if importlib.util.find_spec("bpy") is None:
+        pytest.skip("the HDR skies ship inside the bpy wheel")
+    skies = ["city", "sunrise", "sunset"]
+    assert main(["bench", "sky", "--json", "--sky-size", "128", "--skies", *skies]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert sorted(result["skies"]) == sorted(skies)
+    for name, e in result["skies"].items():
+        assert set(e) == {"model", "mean_fill", "telea"}
+        assert e["model"] < e["mean_fill"], name
+        if e["telea"] is not None:  # OpenCV installed
+            assert e["model"] < e["telea"], name
