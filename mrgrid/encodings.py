@@ -11,6 +11,10 @@ Colour values in memory are always **linear** RGB float (scene-referred):
 - ``png-srgb8``: 8-bit RGB PNG, sRGB transfer curve, clipped to [0, 1] (the online
   default; load it into an sRGB texture so sampling returns linear values).
 - ``exr-half-linear``: half-float RGB OpenEXR (channels R, G, B), linear Rec.709 (offline).
+- ``webp-srgb8``: 8-bit RGB WebP, the same sRGB codes as png-srgb8; lossless by default
+  (then identical to png-srgb8 after decoding), lossy when the writer is given a quality
+  (``mrgrid.pointfiles.write_colour``; docs/online-dataset.md gives the measured error).
+  WebP images are at most 16383 pixels high, so S ≤ 2730.
 
 Depth values in memory are radial distances in metres, float, sky/background = +inf
 (``N`` is the largest code, 65535 or 255):
@@ -89,6 +93,9 @@ COLOUR_CODECS: dict[str, ColourCodec] = {
                     "±0.5/255 in sRGB-encoded value (≤ 0.0045 linear) for linear values in [0, 1]"),
         ColourCodec("exr-half-linear", ".exr", "linear-rec709", _encode_half, _decode_half,
                     "half-float rounding: ≤ 2⁻¹¹ relative for |v| in [6.1e-5, 65504]"),
+        ColourCodec("webp-srgb8", ".webp", "srgb", _encode_srgb8, _decode_srgb8,
+                    "lossless: as png-srgb8; lossy: the writer's quality sets it "
+                    "(docs/online-dataset.md: ≥ 40 dB PSNR at quality 90 on the demo site)"),
     )
 }
 
@@ -201,6 +208,9 @@ DEPTH_CODECS: dict[str, DepthCodec] = {
                    "absolute ≤ (far − near)/508 for near ≤ d ≤ far"),
     )
 }
+
+#: Largest image side WebP can store (the format's 14-bit dimensions).
+WEBP_MAX_SIDE = 16383
 
 #: Parameters a producer may start from (the manifest always records the ones used).
 DEFAULT_DEPTH_PARAMS: dict[str, dict[str, float]] = {

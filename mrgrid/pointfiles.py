@@ -2,8 +2,8 @@
 
 A point file is ONE image of height 6·S and width S (the six faces stacked top to
 bottom, see ``mrgrid.encodings``). Colour comes back as linear RGB float32 (6S, S, 3),
-depth as radial metres float32 (6S, S) with sky = +inf. PNG files are written with
-Pillow, EXR files with OpenEXR (ZIP compression), always atomically.
+depth as radial metres float32 (6S, S) with sky = +inf. PNG and WebP files are written
+with Pillow, EXR files with OpenEXR (ZIP compression), always atomically.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path
-from .encodings import COLOUR_CODECS, DEPTH_CODECS, Params
+from .encodings import COLOUR_CODECS, DEPTH_CODECS, WEBP_MAX_SIDE, Params
 from .errors import InputError
 from .exr import exr_size, read_exr, read_exr_rgb, write_exr
 
@@ -32,25 +32,47 @@ def _write_png(path: Path, codes: np.ndarray) -> None:
         Image.fromarray(codes).save(tmp, format="PNG")
 
 
-def _read_png(path: Path, modes: tuple[str, ...], what: str) -> np.ndarray:
+def _write_webp(path: Path, codes: np.ndarray, quality: int | None) -> None:
+    from PIL import Image
+
+    if max(codes.shape[:2]) > WEBP_MAX_SIDE:
+        raise ValueError(f"{codes.shape=} but WebP stores at most {WEBP_MAX_SIDE} pixels a side "
+                         f"(face size ≤ {WEBP_MAX_SIDE // 6})")
+    if quality is not None and not 0 <= quality <= 100:
+        raise ValueError(f"{quality=} but expected 0 … 100 (or None for lossless)")
+    opts = {"lossless": True, "quality": 100, "method": 6, "exact": True} if quality is None else \
+        {"lossless": False, "quality": int(quality), "method": 6}
+    with atomic_path(path) as tmp:
+        Image.fromarray(codes).save(tmp, format="WEBP", **opts)
+
+
+def _read_png(path: Path, modes: tuple[str, ...], what: str, fmt: str = "PNG") -> np.ndarray:
     from PIL import Image
 
     try:
         with Image.open(path) as im:
-            if im.format != "PNG" or im.mode not in modes:
+            if im.format != fmt or im.mode not in modes:
                 raise InputError(path, f"expected {what}, got {im.format} mode {im.mode}")
             return np.array(im)
     except (OSError, SyntaxError) as exc:
-        raise InputError(path, f"cannot read PNG: {exc}") from exc
+        raise InputError(path, f"cannot read {fmt}: {exc}") from exc
 
 
-def write_colour(path: str | Path, encoding: str, linear_rgb: np.ndarray) -> Path:
-    """Write a (6S, S, 3) linear RGB strip atomically in colour ``encoding``."""
+def write_colour(path: str | Path, encoding: str, linear_rgb: np.ndarray, *,
+                 quality: int | None = None) -> Path:
+    """Write a (6S, S, 3) linear RGB strip atomically in colour ``encoding``.
+
+    ``quality`` (0 … 100) makes a ``webp-srgb8`` file lossy; None (the default) keeps
+    every encoding lossless up to its documented rounding."""
     rgb = np.asarray(linear_rgb)
     _strip_shape(rgb, 3)
     codes = COLOUR_CODECS[encoding].encode(rgb)
+    if quality is not None and encoding != "webp-srgb8":
+        raise ValueError(f"quality applies to webp-srgb8 only, not {encoding!r}")
     if encoding == "png-srgb8":
         _write_png(Path(path), codes)
+    elif encoding == "webp-srgb8":
+        _write_webp(Path(path), codes, quality)
     else:
         write_exr(path, codes, half=True)
     return Path(path)
@@ -61,6 +83,8 @@ def read_colour(path: str | Path, encoding: str) -> np.ndarray:
     path = Path(path)
     if encoding == "png-srgb8":
         codes = _read_png(path, ("RGB",), "an 8-bit RGB PNG")
+    elif encoding == "webp-srgb8":
+        codes = _read_png(path, ("RGB",), "an 8-bit RGB WebP", fmt="WEBP")
     else:
         codes = read_exr_rgb(path)
     return COLOUR_CODECS[encoding].decode(codes)

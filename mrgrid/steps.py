@@ -156,3 +156,45 @@ STEPS.append(
         options="operators.complete_sky:CompleteSkyOptions",
     )
 )
+
+STEPS.append(
+    StepInfo(
+        name="resample",
+        summary="Resample the captures to every grid point's real-world cube map (offline VDTM on the GPU, OpenGL via EGL)",
+        run="operators.resample:run_resample",
+        status="operators.resample:resample_status",
+        options="operators.resample:ResampleOptions",
+        needs=("moderngl",),
+    )
+)
+
+STEPS.append(
+    StepInfo(
+        name="bake",
+        summary="Bake the MR cube map of every grid point with Cycles: IBL from the real view, differential shadows on the real mesh, the artist's lights",
+        run="operators.bake:run_bake",
+        status="operators.bake:bake_status",
+        options="operators.bake:BakeOptions",
+        needs=("bpy",),
+    )
+)
+
+STEPS.append(
+    StepInfo(
+        name="simplify",
+        summary="Merge the real mesh and the virtual model(s), decimate to 1.4 % (quadric), measure the error, write online/mesh.glb",
+        run="operators.simplify:run_simplify",
+        status="operators.simplify:simplify_status",
+        options="operators.simplify:SimplifyOptions",
+        needs=("fast_simplification", "trimesh"),
+    )
+)
+STEPS.append(
+    StepInfo(
+        name="package",
+        summary="Encode the baked (and real-only) cube maps into the compact online dataset: 8-bit sRGB colour, 16-bit depth, manifest",
+        run="operators.package:run_package",
+        status="operators.package:package_status",
+        options="operators.package:PackageOptions",
+    )
+)

@@ -65,8 +65,8 @@ STATE_FILE = "completion.json"
 class CompleteSkyOptions:
     """Options of ``mrgrid complete-sky``."""
 
-    sky_size: int = 1024
-    """Side of the equisolid sky image, pixels (1024 matches a 2048-wide capture near the zenith)."""
+    sky_size: int | None = None
+    """Side of the equisolid sky image, pixels; None = half the capture width (as sharp as the captures at the zenith)."""
     max_zenith_deg: float = 90.0
     """Largest zenith angle the sky image covers, degrees (90 = the whole upper hemisphere)."""
     sky_index: float | None = None
@@ -78,7 +78,7 @@ class CompleteSkyOptions:
     colour_mode: ColourMode = ColourMode.PER_CHANNEL
     """Colour of the model fill: luminance fit + chromaticity of the ring around the hole, + global chromaticity, or per channel."""
     zenith_ring_deg: float | None = 3.0
-    """Take Lz (and the fill's chromaticity) from the valid pixels within this angle of the hole; None = the paper's mean over all valid pixels."""
+    """Take Lz (and the fill's chromaticity) from the valid pixels within this angle of the hole; 0 or None = the paper's mean over all valid pixels."""
     model_gain: float = 1.0
     """Artist override: multiply the model-filled sky by this (the paper notes model skies come out too dark)."""
     blend_width_deg: float = 2.0
@@ -97,13 +97,13 @@ class CompleteSkyOptions:
     def validate(self) -> None:
         """Raise InputError naming the option when a value is out of range."""
         checks = [
-            ("sky_size", 16 <= self.sky_size <= 8192, "expected 16 … 8192"),
+            ("sky_size", self.sky_size is None or 16 <= self.sky_size <= 8192, "expected 16 … 8192"),
             ("max_zenith_deg", 0 < self.max_zenith_deg <= 180, "expected 0 < degrees ≤ 180"),
             ("sky_index", self.sky_index is None or 0.0 <= self.sky_index <= 2.0, "expected 0 … 2"),
             ("si_step", 0 < self.si_step <= 2.0, "expected 0 < step ≤ 2"),
             ("model_gain", math.isfinite(self.model_gain) and self.model_gain > 0, "expected a positive number"),
             ("blend_width_deg", 0 <= self.blend_width_deg <= 45, "expected 0 … 45"),
-            ("zenith_ring_deg", self.zenith_ring_deg is None or 0 < self.zenith_ring_deg <= 90, "expected 0 < degrees ≤ 90"),
+            ("zenith_ring_deg", self.zenith_ring_deg is None or 0 <= self.zenith_ring_deg <= 90, "expected 0 … 90"),
             ("saturation_code", 1 <= self.saturation_code <= 256, "expected 1 … 256 (256: nothing is saturated)"),
             ("min_fit_elevation_deg", -90 <= self.min_fit_elevation_deg < 90, "expected −90 … 90"),
             ("fit_max_pixels", self.fit_max_pixels >= 100, "expected at least 100"),
@@ -334,7 +334,8 @@ def run_complete_sky(project: Project, options: CompleteSkyOptions, progress: Pr
     inputs = load_inputs(project, options)
     fp = fingerprint(inputs, options)
     sky_dir = project.path("sky")
-    grid = SkyGrid.make(options.sky_size, math.radians(options.max_zenith_deg))
+    size = options.sky_size or max(64, inputs.missing.shape[1] // 2)
+    grid = SkyGrid.make(size, math.radians(options.max_zenith_deg))
     progress.set_total(2 * len(inputs.captures))
     timings: dict[str, Any] = {}
     state = _sky_current(sky_dir, fp)
@@ -370,7 +371,7 @@ def _build_sky(
         si_step=options.si_step, gain=options.model_gain,
         blend_px=math.radians(options.blend_width_deg) * grid.px_per_rad,
         fit_max_pixels=options.fit_max_pixels, min_fit_elevation=math.radians(options.min_fit_elevation_deg),
-        ring_px=None if options.zenith_ring_deg is None else math.radians(options.zenith_ring_deg) * grid.px_per_rad,
+        ring_px=math.radians(options.zenith_ring_deg) * grid.px_per_rad if options.zenith_ring_deg else None,
     )
     timings["fit_fill_s"] = time.monotonic() - t0
     _write_sky_images(sky_dir, grid, unified, done)
@@ -421,7 +422,7 @@ def _fit_summary(unified: UnifiedSky, done: CompletedSky, options: CompleteSkyOp
         },
         "zenith_luminance": {
             "luminance": fit.luminance.lz, "rgb": [float(x) for x in fit.rgb_zenith()],
-            "from": "ring" if options.zenith_ring_deg is not None and fit.n_ref != fit.n_fit else "all valid pixels",
+            "from": fit.zenith_from,
             "pixels": fit.n_ref,
         },
         "colour": {"mode": options.colour_mode.value, "chroma_rgb_per_luminance": [float(x) for x in fit.chroma]},

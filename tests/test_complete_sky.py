@@ -21,8 +21,8 @@ from operators.sky.allsky import allsky_relative_luminance
 from operators.sky.complete import LUMA, ColourMode, SkyGrid, UnifiedSky, complete_sky
 from tests.helpers.synth_sky import SKY_CHROMA, SynthSky, make_project, zenith_cap_mask
 
-SIZE = 256  # sky image side in these tests
-OPTS = CompleteSkyOptions(sky_size=SIZE)
+SIZE = 256  # sky image side in these tests: half the 512-pixel capture width, the default
+OPTS = CompleteSkyOptions()
 
 
 def _run(project, opts=OPTS):
@@ -122,7 +122,7 @@ def test_report_keys_and_shares(done):
     assert m["filled_by_eq1_share"] + m["filled_by_model_share"] == pytest.approx(1.0)
     assert 30 < report["solar_position"]["elevation_deg"] < 80 and "pvlib" in report["solar_position"]["library"]
     assert len(report["captures"]) == 6 and all(c["filled_pixels"] > 0 for c in report["captures"])
-    assert len(report["sky_index"]["search"]) == 21
+    assert len(report["sky_index"]["search"]) == 21 and report["zenith_luminance"]["from"] == "ring"
 
 
 def test_second_run_skips_and_a_lost_capture_is_redone(fresh):
@@ -141,7 +141,7 @@ def test_second_run_skips_and_a_lost_capture_is_redone(fresh):
 def test_artist_overrides_fixed_si_and_gain(fresh, done):
     project, _ = fresh
     _, base, model = _completed(done[0])
-    opts = CompleteSkyOptions(sky_size=SIZE, sky_index=0.5, model_gain=2.0)
+    opts = CompleteSkyOptions(sky_index=0.5, model_gain=2.0)
     assert not complete_sky_status(project, opts).complete  # other options: outputs are stale
     r = _run(project, opts).report
     assert r["sky_index"]["si_opt"] == 0.5 and r["sky_index"]["source"] == "fixed" and r["model_gain"] == 2.0
@@ -156,7 +156,7 @@ def test_artist_overrides_fixed_si_and_gain(fresh, done):
 
 def test_cli_runs_and_bad_input_is_one_line(fresh, capsys):
     project, _ = fresh
-    assert main(["complete-sky", str(project.root), "--sky-size", str(SIZE), "--progress", "none"]) == 0
+    assert main(["complete-sky", str(project.root), "--progress", "none"]) == 0
     project.path("inputs", "mask.png").unlink()
     assert main(["complete-sky", str(project.root), "--progress", "none"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
@@ -183,7 +183,7 @@ def test_unposed_captures_and_missing_poses(fresh):
     project, _ = fresh
     Image.new("RGB", (512, 256)).save(project.path("captures", "extra.png"))
     _expect(project, r"poses.json: 1 capture\(s\) have no pose: inputs/captures/extra.png")
-    r = run_complete_sky(project, CompleteSkyOptions(sky_size=SIZE, skip_unregistered=True), Progress.silent())
+    r = run_complete_sky(project, CompleteSkyOptions(skip_unregistered=True), Progress.silent())
     assert r.report["unregistered"] == ["inputs/captures/extra.png"]
     project.path("reconstruction", "poses.json").unlink()
     _expect(project, "poses.json: .*not found")

@@ -8,9 +8,11 @@ stays fast and works without bpy, pycolmap or moderngl.
 
 #: The command modules, in the order ``mrgrid --help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
+    "mrgrid.commands.demo",
     "mrgrid.commands.init",
     "mrgrid.commands.run",
     "mrgrid.commands.steps",
     "mrgrid.commands.validate",
+    "mrgrid.commands.demo_site",
     "mrgrid.commands.bench",
 )

@@ -11,7 +11,7 @@ import numpy as np
 from mrgrid.conventions import encode_srgb8, equirect_world_from_cam
 from mrgrid.project import Project
 
-from . import flight, scene
+from . import figures, flight, scene
 
 PALACE_COLLECTION = "palace"
 
@@ -76,10 +76,8 @@ def finish_capture(linear: np.ndarray, mask_elevation_deg: float) -> np.ndarray:
 
 def render_capture(project: Project, plan, i: int, image: str) -> Path:
     """Render capture ``i`` and write it to ``image`` (project-relative PNG path)."""
-    from .run import _write_png
-
     lin = render_linear_capture(plan.flight.world_from_pano[i], plan.flight.centres[i], f"c{i:03d}")
-    return _write_png(project.root / image, finish_capture(lin, plan.options.mask_elevation_deg))
+    return figures.write_png(project.root / image, finish_capture(lin, plan.options.mask_elevation_deg))
 
 
 def render_top_view(half: float, px: int, samples: int = 16) -> np.ndarray:

@@ -12,6 +12,15 @@ from mrgrid.atomic import write_bytes
 MAX_BYTES = 290_000
 
 
+def write_png(path: str | Path, img: np.ndarray) -> Path:
+    """Write a uint8 image (H, W[, 3]) as PNG atomically (deterministic bytes for the same pixels)."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(img).save(buf, format="PNG", compress_level=6)
+    return write_bytes(path, buf.getvalue())
+
+
 def _png_bytes(img, colors: int | None) -> bytes:
     from PIL import Image
 

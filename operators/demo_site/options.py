@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from datetime import date
 from enum import StrEnum
 from pathlib import Path
 
@@ -97,50 +98,54 @@ class DemoSiteOptions:
         return int(math.floor(self.area_m / self.grid_spacing_m + 1e-9)) + 1
 
     def check(self, out_dir: str | Path | None = None) -> None:
-        """Raise ``InputError`` naming the field for any option that cannot work."""
-        where = None if out_dir is None else str(out_dir)
+        """Raise ``InputError`` naming the field for the first option that cannot work."""
+        for problems in (self._capture_problems, self._site_problems):
+            for field, message in problems():
+                raise InputError(None if out_dir is None else str(out_dir), message, field)
 
-        def bad(field: str, message: str) -> None:
-            raise InputError(where, message, field)
-
+    def _capture_problems(self):
+        """(field, message) of bad capture and numeric options, lazily."""
         if self.n_captures < 3:
-            bad("n_captures", f"at least 3 captures are needed for SfM, got {self.n_captures}")
+            yield "n_captures", f"at least 3 captures are needed for SfM, got {self.n_captures}"
         if self.width < 16 or self.height < 8 or self.width != 2 * self.height:
-            bad("width", f"equirectangular captures are 2:1 (width = 2 × height), got {self.width}×{self.height}")
-        positive = ("samples", "area_m", "grid_spacing_m", "altitude_m", "speed_m_s", "terrain_size_m",
-                    "terrain_cell_m", "texture_size_m", "texture_px", "palace_detail", "threads")
-        for name in positive:
+            yield "width", f"equirectangular captures are 2:1 (width = 2 × height), got {self.width}×{self.height}"
+        for name in _POSITIVE:
             if not getattr(self, name) > 0:
-                bad(name, f"must be > 0, got {getattr(self, name)!r}")
-        nonneg = ("altitude_variation_m", "flight_margin_m", "attitude_sigma_deg", "gps_sigma_h_m",
-                  "gps_sigma_v_m", "survey_noise_m", "n_trees")
-        for name in nonneg:
+                yield name, f"must be > 0, got {getattr(self, name)!r}"
+        for name in _NON_NEGATIVE:
             if getattr(self, name) < 0:
-                bad(name, f"must be ≥ 0, got {getattr(self, name)!r}")
+                yield name, f"must be ≥ 0, got {getattr(self, name)!r}"
+
+    def _site_problems(self):
+        """(field, message) of bad site, flight and survey options, lazily."""
         if self.grid_spacing_m > self.area_m:
-            bad("grid_spacing_m", f"spacing {self.grid_spacing_m} m exceeds the area {self.area_m} m")
+            yield "grid_spacing_m", f"spacing {self.grid_spacing_m} m exceeds the area {self.area_m} m"
         if not 0 < self.survey_keep <= 1:
-            bad("survey_keep", f"must be in (0, 1], got {self.survey_keep}")
+            yield "survey_keep", f"must be in (0, 1], got {self.survey_keep}"
         if not 10 <= self.mask_elevation_deg < 90:
-            bad("mask_elevation_deg", f"must be in [10, 90), got {self.mask_elevation_deg}")
+            yield "mask_elevation_deg", f"must be in [10, 90), got {self.mask_elevation_deg}"
         if self.altitude_variation_m >= self.altitude_m - 15:
-            bad("altitude_variation_m", "the vehicle would fly lower than 15 m above the origin")
+            yield "altitude_variation_m", "the vehicle would fly lower than 15 m above the origin"
         reach = self.area_m / 2 + self.flight_margin_m
         if self.terrain_size_m / 2 < reach + 150 or self.texture_size_m / 2 < reach:
-            bad("terrain_size_m", f"terrain ({self.terrain_size_m} m) and texture ({self.texture_size_m} m) "
-                f"must extend ≥150 m and ≥0 m beyond the flight (±{reach:g} m)")
+            yield "terrain_size_m", (f"terrain ({self.terrain_size_m} m) and texture ({self.texture_size_m} m) "
+                                     f"must extend ≥150 m and ≥0 m beyond the flight (±{reach:g} m)")
         if self.terrain_size_m / self.terrain_cell_m > 2000:
-            bad("terrain_cell_m", "more than 2000 × 2000 terrain cells")
+            yield "terrain_cell_m", "more than 2000 × 2000 terrain cells"
         if self.hdri not in OUTDOOR_HDRIS:
-            bad("hdri", f"unknown HDRI {self.hdri!r}; choose one of {', '.join(OUTDOOR_HDRIS)}")
+            yield "hdri", f"unknown HDRI {self.hdri!r}; choose one of {', '.join(OUTDOOR_HDRIS)}"
         if abs(self.lat_deg) > 66 or abs(self.lon_deg) > 180:
-            bad("lat_deg", f"site must lie within ±66° latitude and ±180° longitude, got {self.lat_deg}, {self.lon_deg}")
+            yield "lat_deg", f"the site must lie within ±66° latitude and ±180° longitude, got {self.lat_deg}, {self.lon_deg}"
         try:
-            from datetime import date
-
             date.fromisoformat(self.date)
         except ValueError:
-            bad("date", f"expected YYYY-MM-DD, got {self.date!r}")
+            yield "date", f"expected YYYY-MM-DD, got {self.date!r}"
+
+
+_POSITIVE = ("samples", "area_m", "grid_spacing_m", "altitude_m", "speed_m_s", "terrain_size_m", "terrain_cell_m",
+             "texture_size_m", "texture_px", "palace_detail", "threads")
+_NON_NEGATIVE = ("altitude_variation_m", "flight_margin_m", "attitude_sigma_deg", "gps_sigma_h_m", "gps_sigma_v_m",
+                 "survey_noise_m", "n_trees")
 
 
 #: The three named sizes (override any field with ``dataclasses.replace``).

@@ -18,7 +18,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import MeshBuilder, PartMesh, box, boxes, concat, cylinders, face_normals, flip, grid_faces
+from .geometry import (
+    MeshBuilder,
+    PartMesh,
+    box,
+    boxes,
+    concat,
+    cylinders,
+    face_normals,
+    flip,
+    grid_faces,
+)
 
 #: Material (part) names of every hall, in slot order.
 PARTS = ["stone", "vermilion", "plaster", "tile", "ridge", "gold", "wood_dark"]

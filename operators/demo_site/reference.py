@@ -48,7 +48,8 @@ def _open(project_root: Path) -> None:
     if not blend.is_file():
         raise InputError(blend, "no truth scene (generate the project with `mrgrid demo-site`)")
     if Path(bpy.data.filepath or "/nonexistent").resolve() != blend:
-        bpy.ops.wm.open_mainfile(filepath=str(blend), load_ui=False)
+        with scene.quiet():
+            bpy.ops.wm.open_mainfile(filepath=str(blend), load_ui=False)
     bpy.context.preferences.filepaths.save_version = 0
 
 

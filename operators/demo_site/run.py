@@ -11,11 +11,9 @@ then the figures and ``truth/site.json``. Every file is written atomically.
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import os
 import platform
-import tempfile
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -25,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from mrgrid.atomic import atomic_path, sha256_file, write_bytes, write_json, write_text
-from mrgrid.conventions import encode_srgb8, equirect_world_from_cam
+from mrgrid.atomic import atomic_path, sha256_file, write_json, write_text
+from mrgrid.conventions import encode_srgb8
 from mrgrid.errors import InputError
 from mrgrid.exr import write_exr
 from mrgrid.grid import GridSpec
@@ -165,9 +163,9 @@ def _write_pure_outputs(project: Project, plan: Plan) -> list[Path]:
     out.append(write_exr(truth / "sky.exr", plan.sky, half=False,
                          header={"mrgrid": "true sky: world equirect convention, linear Rec.709"}))
     albedo = terrain.ground_albedo(plan.layout, o.texture_px, o.seed)
-    out.append(_write_png(truth / "terrain_albedo.png", encode_srgb8(albedo)))
+    out.append(figures.write_png(truth / "terrain_albedo.png", encode_srgb8(albedo)))
     mask = flight.vehicle_mask(o.width, o.height, o.mask_elevation_deg)
-    out.append(_write_png(project.path("inputs", "mask.png"), (mask * 255).astype(np.uint8)))
+    out.append(figures.write_png(project.path("inputs", "mask.png"), (mask * 255).astype(np.uint8)))
     out.append(_write_gps(project.path("inputs", "gps.csv"), plan))
     poses = PoseSet(
         [PanoPose(img, r, c, sun.iso_utc(t)) for img, r, c, t in
@@ -177,14 +175,6 @@ def _write_pure_outputs(project: Project, plan: Plan) -> list[Path]:
     )
     out.append(poses.write(truth / "poses.json"))
     return out
-
-
-def _write_png(path: Path, img: np.ndarray) -> Path:
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(img).save(buf, format="PNG", compress_level=6)
-    return write_bytes(path, buf.getvalue())
 
 
 def _write_gps(path: Path, plan: Plan) -> Path:
@@ -295,8 +285,4 @@ def _report(project: Project, plan: Plan, mesh_report: dict, timings: dict, blen
     }
 
 
-def _tmpdir() -> tempfile.TemporaryDirectory:
-    return tempfile.TemporaryDirectory(prefix="mrgrid-demo-")
-
-
-__all__ = ["DemoSiteResult", "Plan", "make_plan", "run_demo_site", "dataclasses"]
+__all__ = ["DemoSiteResult", "Plan", "make_plan", "run_demo_site"]

@@ -8,7 +8,10 @@ Principled BSDFs so that its glTF export carries them.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
+import sys
 from pathlib import Path
 
 import bpy
@@ -23,6 +26,33 @@ from .geometry import PartMesh
 CAPTURE_CAMERA = "capture_camera"
 REAL = "real"
 VIRTUAL = "virtual"
+
+
+@contextlib.contextmanager
+def quiet():
+    """Silence Blender's own prints on stdout (render "Saved:", "Info: Saved copy", glTF logs).
+
+    Set ``MRGRID_BLENDER_VERBOSE=1`` to see them.
+    """
+    if os.environ.get("MRGRID_BLENDER_VERBOSE"):
+        yield
+        return
+    gltf_log = logging.getLogger("glTFImporter")
+    level = gltf_log.level
+    gltf_log.setLevel(logging.WARNING)
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            try:
+                yield
+            finally:
+                sys.stdout.flush()
+                os.dup2(saved, 1)
+    finally:
+        os.close(saved)
+        gltf_log.setLevel(level)
 
 
 def reset() -> None:
@@ -348,7 +378,8 @@ def render_exr(path: Path) -> dict[str, np.ndarray]:
 
     scene = bpy.context.scene
     scene.render.filepath = str(path)
-    bpy.ops.render.render(write_still=True)
+    with quiet():
+        bpy.ops.render.render(write_still=True)
     channels: dict[str, np.ndarray] = {}
     with OpenEXR.File(str(path)) as exr:
         for part in exr.parts:
@@ -363,7 +394,8 @@ def save_blend(path: Path) -> Path:
     """Save the session as ``path`` atomically (relative paths to images beside it), compressed."""
     with atomic_path(path) as tmp:
         os.unlink(tmp)
-        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), copy=True, compress=True, relative_remap=True)
+        with quiet():
+            bpy.ops.wm.save_as_mainfile(filepath=str(tmp), copy=True, compress=True, relative_remap=True)
     return path
 
 
@@ -373,9 +405,10 @@ def export_glb(path: Path, col: bpy.types.Collection) -> Path:
         ob.select_set(ob.name in col.objects)
     with atomic_path(path) as tmp:
         os.unlink(tmp)
-        bpy.ops.export_scene.gltf(filepath=str(tmp), export_format="GLB", use_selection=True,
-                                  export_yup=True, export_cameras=False, export_lights=False,
-                                  export_apply=False, export_extras=False)
+        with quiet():
+            bpy.ops.export_scene.gltf(filepath=str(tmp), export_format="GLB", use_selection=True,
+                                      export_yup=True, export_cameras=False, export_lights=False,
+                                      export_apply=False, export_extras=False)
     return path
 
 

@@ -102,15 +102,14 @@ class SiteLayout:
         flat = np.zeros_like(rel)
         for zone in self.flat_zones:
             flat = np.maximum(flat, _box_mask(x, y, zone, 25.0))
-        h = rel * (1.0 - flat)
-        cx, cy, rx, ry = self.pond
-        e = np.sqrt(((x - cx) / rx) ** 2 + ((y - cy) / ry) ** 2)
-        h = h - 1.6 * _smooth(1.0 - (e - 0.75) / 0.35)
         r = np.maximum(np.abs(x), np.abs(y))
-        r0 = self.flight_reach + 60.0
+        r0 = max(self.flight_reach + 60.0, 170.0)
         t = np.clip((r - r0) / max(self.terrain_size / 2 - r0, 1.0), 0.0, 1.0)
         mod = 0.8 + 0.2 * _waves(self.hills, x, y) / max(np.abs(self.hills[:, 3]).sum(), 1e-9)
-        return h + self.hill_height * _smooth(t) * mod
+        h = (rel + self.hill_height * _smooth(t) * mod) * (1.0 - flat)
+        cx, cy, rx, ry = self.pond
+        e = np.sqrt(((x - cx) / rx) ** 2 + ((y - cy) / ry) ** 2)
+        return h - 1.6 * _smooth(1.0 - (e - 0.75) / 0.35)
 
     def in_pond(self, x, y, grow: float = 0.0) -> np.ndarray:
         cx, cy, rx, ry = self.pond

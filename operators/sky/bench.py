@@ -15,7 +15,7 @@ for the daylight skies at 30°; see docs/complete-sky.md).
 
 With a demo project (``--project``), its completed sky (``sky/completed.exr``) is also
 compared with ``truth/sky.exr`` after one global scale fitted where the captures saw the
-sky (captures are exposed, the truth is in radiance units).
+sky unsaturated (captures are exposed, the truth is in radiance units).
 """
 
 from __future__ import annotations
@@ -169,28 +169,40 @@ def bench_skies(
     }
 
 
-def bench_project(root: Path) -> dict[str, Any]:
-    """The demo project's completed sky vs its ``truth/sky.exr`` (see the module docstring)."""
+def bench_project(root: Path, saturated_level: float = 0.9) -> dict[str, Any]:
+    """The demo project's completed sky vs its ``truth/sky.exr`` (see the module docstring).
+
+    The exposure scale is the median truth/completed luminance ratio over the captured,
+    unsaturated pixels (every channel below ``saturated_level`` in capture units).
+    """
     from mrgrid.exr import read_exr, read_exr_rgb
 
     completed = root / "sky" / "completed.exr"
     ch = read_exr(completed)
-    size = ch["R"].shape[0]
-    grid = SkyGrid.make(size)
+    grid = SkyGrid.make(ch["R"].shape[0])
     rgb = np.stack([grid.from_image(ch[c]) for c in "RGB"], axis=-1).astype(float)
     model = grid.from_image(ch["model"])
     truth_file = root / "truth" / "sky.exr"
     truth = sample_equirect(read_exr_rgb(truth_file), grid.dirs).astype(float)
-    captured, filled = model <= 0, model >= 1
+    captured, filled = (model <= 0) & (rgb.max(axis=1) < saturated_level), model >= 1
     if not captured.any():
-        raise InputError(completed, "no captured sky pixel to fit the exposure scale to")
+        raise InputError(completed, "no captured, unsaturated sky pixel to fit the exposure scale to")
     y, yt = rgb @ LUMA, truth @ LUMA
     scale = float(np.median(yt[captured] / np.maximum(y[captured], 1e-12)))
+
+    def errors(sel: np.ndarray) -> tuple[float | None, float | None]:
+        if not sel.any():
+            return None, None
+        rel = np.abs(scale * y[sel] - yt[sel]) / np.maximum(yt[sel], 1e-8)
+        return float(rel.mean()), float(np.median(rel))
+
+    (cap_mean, cap_median), (model_mean, model_median) = errors(captured), errors(filled)
     return {
         "exposure_scale": scale,
-        "captured_error": relative_error(scale * y[captured], yt[captured]),
-        "model_error": relative_error(scale * y[filled], yt[filled]) if filled.any() else None,
-        "model_pixels": int(filled.sum()),
+        "captured_error": cap_mean, "captured_median_error": cap_median,
+        "model_error": model_mean, "model_median_error": model_median,
+        "model_bias": float(scale * y[filled].mean() / yt[filled].mean() - 1) if filled.any() else None,
+        "captured_pixels": int(captured.sum()), "model_pixels": int(filled.sum()),
         "truth": str(truth_file),
     }
 
@@ -230,5 +242,7 @@ def main(args: argparse.Namespace) -> int:
         mark = "" if result["model_beats_baselines"][name] else "   model does not win"
         print(f"{name:<10} {e['model']:>8.3f} {e['mean_fill']:>10.3f} {telea:>8}{mark}")
     if "demo" in result:
-        print(f"demo project: model-filled error {result['demo']['model_error']}, captured {result['demo']['captured_error']:.3f}")
+        demo = result["demo"]
+        print(f"demo project vs truth/sky.exr: model-filled E {demo['model_error']:.3f} (median {demo['model_median_error']:.3f}), "
+              f"captured E {demo['captured_error']:.3f} (median {demo['captured_median_error']:.3f})")
     return 0

@@ -231,6 +231,8 @@ class SkyFit:
     """|V| used for the Si search (after subsampling)."""
     n_ref: int
     """How many pixels gave Lz (and the chromaticity)."""
+    zenith_from: str = "all valid pixels"
+    """Which pixels gave Lz: ``ring`` (around the hole) or ``all valid pixels`` (the paper's L̄z)."""
 
     def rgb_zenith(self) -> np.ndarray:
         """(3,) zenith value of R, G, B."""
@@ -270,8 +272,9 @@ def fit_sky(
     reference pixels ``ref_rgb``/``ref_dirs`` (the ring around the hole), or from all
     fitted pixels when those are None or empty (the paper's L̄z).
     """
+    zenith_from = "ring"
     if ref_rgb is None or ref_dirs is None or len(ref_rgb) == 0:
-        ref_rgb, ref_dirs = rgb, dirs
+        ref_rgb, ref_dirs, zenith_from = rgb, dirs, "all valid pixels"
     grid = sky_index_grid(si_step)
     geom, geom_ref = sky_geometry(dirs, sun_dir), sky_geometry(ref_dirs, sun_dir)
     y, y_ref = rgb @ LUMA, ref_rgb @ LUMA
@@ -284,7 +287,7 @@ def fit_sky(
         chroma = ref_rgb.sum(axis=0) / max(float(y_ref.sum()), 1e-30)
     else:
         chroma = rgb.sum(axis=0) / max(float(y.sum()), 1e-30)
-    return SkyFit(lum, channels, chroma, int(len(y)), int(len(y_ref)))
+    return SkyFit(lum, channels, chroma, int(len(y)), int(len(y_ref)), zenith_from)
 
 
 # --------------------------------------------------------------------------- fill + blend

@@ -1,0 +1,68 @@
+"""Options of the online viewer: one dataclass shared by the window, headless rendering and the bench.
+
+The CLI derives its flags from the field docstrings (``mrgrid.options``), so
+``mrgrid view``, ``mrgrid render`` and ``mrgrid bench viewer`` take the same flags.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, kw_only=True)
+class ViewerOptions:
+    """How the viewer blends, streams and draws (paper §5, §8; docs/viewer.md)."""
+
+    width: int = 1280
+    """Output width in pixels (the paper's Table II uses 1280 × 720)."""
+    height: int = 720
+    """Output height in pixels."""
+    fov_y_deg: float = 60.0
+    """Vertical field of view of the perspective view, degrees."""
+    near_m: float = 0.5
+    """Near clipping plane, metres."""
+    far_m: float = 20000.0
+    """Far clipping plane, metres (geometry beyond it is drawn as sky)."""
+    variant: str = ""
+    """View variant to show first (e.g. ``mr`` or ``real``); empty = the manifest's default."""
+    visibility: bool = True
+    """Per-pixel visibility test of each neighbour against its depth (off = plain Eq. 6 blend)."""
+    rel_tol: float = 0.04
+    """Relative depth tolerance of the visibility test: visible iff |d| ≤ D(d)·(1 + rel_tol) + abs_tol."""
+    abs_tol: float = 0.25
+    """Absolute depth tolerance of the visibility test, metres."""
+    nearest_only: bool = False
+    """Show only the nearest grid point's view (no blending)."""
+    depth_range_m: tuple[float, ...] = (1.0, 4096.0)
+    """Range (near, far) of the 8-bit logarithmic depth the viewer keeps beside each colour texel, metres."""
+    gpu_slots: int = 0
+    """Views resident on the GPU at once (0 = 16 for a 2D grid, 32 for a 3D grid)."""
+    cache_mb: float = 384.0
+    """Decoded views kept in memory (LRU), megabytes."""
+    decode_threads: int = 2
+    """Background threads decoding point files ahead of the motion."""
+    lookahead_s: float = 1.5
+    """How far ahead of the motion the viewer prefetches views, seconds."""
+    uploads_per_frame: int = 1
+    """Prefetched views uploaded to the GPU per frame (required views are always uploaded)."""
+
+    def checked(self) -> ViewerOptions:
+        """``self`` after checking every field; raises ``ValueError`` naming the field."""
+        def bad(field: str, why: str) -> None:
+            raise ValueError(f"{field}: {why}, got {getattr(self, field)!r}")
+
+        if self.width < 1 or self.height < 1:
+            bad("width", "the output must be at least 1 × 1")
+        if not 1.0 <= self.fov_y_deg <= 170.0:
+            bad("fov_y_deg", "must lie in [1, 170] degrees")
+        if not 0 < self.near_m < self.far_m:
+            bad("near_m", "need 0 < near_m < far_m")
+        if self.rel_tol < 0 or self.abs_tol < 0:
+            bad("rel_tol", "tolerances must be ≥ 0")
+        if len(self.depth_range_m) != 2 or not 0 < self.depth_range_m[0] < self.depth_range_m[1]:
+            bad("depth_range_m", "expected two numbers 0 < near < far")
+        if self.gpu_slots < 0 or self.gpu_slots == 1:
+            bad("gpu_slots", "must be 0 (automatic) or ≥ 2")
+        if self.cache_mb <= 0 or self.decode_threads < 1 or self.uploads_per_frame < 0:
+            bad("cache_mb", "cache_mb > 0, decode_threads ≥ 1 and uploads_per_frame ≥ 0 are needed")
+        return self

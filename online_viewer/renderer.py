@@ -1,0 +1,273 @@
+"""The renderer: proxy mesh + one-pass blend of the neighbouring views (paper §5, §8).
+
+A frame of the view blend (``Renderer.render``):
+
+1. CPU, once per frame: the cell holding the viewpoint and its 4 (2D) or 8 (3D)
+   bilinear/trilinear weights (``GridSpec.cell`` via ``ViewerDataset.blend``), missing or
+   unreadable corners dropped and the rest renormalised; the views made resident in GPU
+   slots (``online_viewer.slots``), the next ones prefetched.
+2. GPU pass 1 (``shaders/depth.glsl``): the proxy mesh, depth only.
+3. GPU pass 2 (``shaders/ibr.glsl``): one full-screen pass rebuilds each pixel's world
+   point from that depth and blends the views with per-pixel visibility; pixels without
+   geometry are sky, sampled by direction.
+
+Drawing the depth first means the blend runs exactly once per pixel, whatever the
+mesh's overdraw. ``mode="simple"`` draws the untextured smooth-shaded mesh instead
+(paper §6.2, Table II's "simple" columns).
+
+An OpenGL context made by ``moderngl.create_standalone_context(backend="egl")`` has no
+default framebuffer: ``render`` always draws into the framebuffer it is given.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+
+import numpy as np
+
+from .camera import Camera
+from .dataset import MeshData, ViewerDataset
+from .options import ViewerOptions
+from .slots import ViewSlots
+from .streaming import LOG_CODES, ViewCache, ViewKey, neighbourhood
+
+log = logging.getLogger("mrgrid.viewer")
+
+MAX_VIEWS = 8
+SUN_DIRECTION = np.array([0.35, -0.45, 0.82]) / np.linalg.norm([0.35, -0.45, 0.82])
+
+
+def shader_source(name: str, stage: str, defines: dict[str, str] | None = None) -> str:
+    """Text of ``shaders/<name>.glsl`` for ``stage`` (``VERTEX_SHADER`` …), moderngl-window style."""
+    text = resources.files("online_viewer").joinpath(f"shaders/{name}.glsl").read_text(encoding="utf-8")
+    first, rest = text.split("\n", 1)
+    extra = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
+    return f"{first}\n#define {stage} 1\n{extra}{rest}"
+
+
+def program(ctx, name: str, fragment: bool = True):
+    """The moderngl program of ``shaders/<name>.glsl``."""
+    return ctx.program(
+        vertex_shader=shader_source(name, "VERTEX_SHADER"),
+        fragment_shader=shader_source(name, "FRAGMENT_SHADER") if fragment else None,
+    )
+
+
+@dataclass
+class FrameInfo:
+    """What the last frame blended (for the HUD, recordings and tests)."""
+
+    position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    cell: tuple[int, int, int] = (0, 0, 0)
+    blend: list[tuple[int, float]] = field(default_factory=list)
+    slots: list[int] = field(default_factory=list)
+    variant: str = ""
+    mode: str = "ibr"
+    uploads: int = 0
+
+
+class GpuMesh:
+    """A mesh uploaded once, with a depth-only VAO and (lazily) a smooth-shaded one."""
+
+    def __init__(self, ctx, mesh: MeshData, depth_prog):
+        self.ctx, self.mesh = ctx, mesh
+        self.vbo = ctx.buffer(np.ascontiguousarray(mesh.positions, dtype="f4").tobytes())
+        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.faces, dtype="u4").tobytes())
+        self.depth_vao = ctx.vertex_array(depth_prog, [(self.vbo, "3f", "in_position")], self.ibo, 4)
+        self._simple_vao = None
+        self._nbo = None
+
+    def simple_vao(self, prog):
+        if self._simple_vao is None:
+            self._nbo = self.ctx.buffer(self.mesh.vertex_normals().tobytes())
+            self._simple_vao = self.ctx.vertex_array(
+                prog, [(self.vbo, "3f", "in_position"), (self._nbo, "3f", "in_normal")], self.ibo, 4)
+        return self._simple_vao
+
+    def release(self) -> None:
+        for obj in (self.depth_vao, self._simple_vao, self.vbo, self.ibo, self._nbo):
+            if obj is not None:
+                obj.release()
+
+
+class Renderer:
+    """Draws a dataset from any camera into a given framebuffer (see the module docstring)."""
+
+    def __init__(self, ctx, dataset: ViewerDataset, options: ViewerOptions | None = None,
+                 mesh: MeshData | None = None, cache: ViewCache | None = None):
+        self.ctx = ctx
+        self.dataset = dataset
+        self.options = (options or ViewerOptions()).checked()
+        self.variant = dataset.variant_or_default(self.options.variant)
+        self.visibility = self.options.visibility
+        self.nearest_only = self.options.nearest_only
+        self.cache = cache or ViewCache(dataset, int(self.options.cache_mb * 2**20),
+                                        tuple(self.options.depth_range_m), self.options.decode_threads)
+        n_slots = self.options.gpu_slots or (32 if dataset.grid.is_3d else 16)
+        self.slots = ViewSlots(ctx, self.cache, n_slots, unit=1)
+        self.ibr_prog = program(ctx, "ibr")
+        self.depth_prog = program(ctx, "depth")
+        self.simple_prog = program(ctx, "simple")
+        self._empty_vao = ctx.vertex_array(self.ibr_prog, [])
+        self.meshes: dict[str, GpuMesh] = {}
+        if mesh is None:
+            mesh = dataset.load_mesh()
+        if mesh is not None:
+            self.add_mesh("simplified", mesh)
+        self._depth_targets: dict[tuple[int, int], tuple] = {}
+        self._last_pos: np.ndarray | None = None
+        self._velocity = np.zeros(3)
+        self.frame = FrameInfo()
+        self._set_static_uniforms()
+
+    # ----------------------------------------------------------------- setup
+    def add_mesh(self, name: str, mesh: MeshData) -> None:
+        """Upload ``mesh`` under ``name`` (``simplified`` is the dataset's; ``full`` for the bench)."""
+        if name in self.meshes:
+            self.meshes[name].release()
+        self.meshes[name] = GpuMesh(self.ctx, mesh, self.depth_prog)
+
+    def _set_static_uniforms(self) -> None:
+        near, far = self.options.depth_range_m
+        _set(self.ibr_prog, u_scene_depth=0, u_views=self.slots.unit, u_log_near=math.log2(near),
+             u_log_scale=math.log2(far / near) / LOG_CODES)
+        _set(self.simple_prog, u_sun=tuple(SUN_DIRECTION), u_albedo=(0.72, 0.70, 0.66))
+
+    def _depth_target(self, size: tuple[int, int]):
+        if size not in self._depth_targets:
+            import moderngl
+
+            tex = self.ctx.depth_texture(size)
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._depth_targets[size] = (tex, self.ctx.framebuffer(depth_attachment=tex))
+        return self._depth_targets[size]
+
+    # ------------------------------------------------------------ per frame
+    def prepare(self, position: np.ndarray, dt: float | None = None) -> FrameInfo:
+        """CPU part of a frame: neighbours, weights, residency and prefetch (no drawing)."""
+        pos = np.asarray(position, float)
+        if self._last_pos is not None and dt:
+            self._velocity = 0.7 * self._velocity + 0.3 * (pos - self._last_pos) / dt
+        self._last_pos = pos.copy()
+        blend, slots = self._resident_blend(pos)
+        keep = [ViewKey(i, self.variant) for i, _ in blend]
+        wanted = neighbourhood(self.dataset, pos, self._velocity, self.variant, self.options.lookahead_s)
+        self.cache.prefetch(wanted)
+        uploads = self.slots.prefetch(wanted, keep, self.options.uploads_per_frame)
+        cell = self.dataset.grid.cell(pos)
+        self.frame = FrameInfo(pos, cell.base, blend, slots, self.variant, self.frame.mode, uploads)
+        return self.frame
+
+    def _resident_blend(self, pos: np.ndarray) -> tuple[list[tuple[int, float]], list[int]]:
+        def usable(i: int) -> bool:
+            return not self.cache.is_bad(ViewKey(i, self.variant))
+
+        for _ in range(len(self.dataset.manifest.points) + 1):
+            blend = self.dataset.blend(pos, usable)
+            if self.nearest_only and blend:
+                blend = [(blend[0][0], 1.0)]
+            keys = [ViewKey(i, self.variant) for i, _ in blend]
+            slots = [self.slots.ensure(k, keys) for k in keys]
+            if all(s is not None for s in slots):
+                return blend, slots  # type: ignore[return-value]
+        return [], []
+
+    def render(self, camera: Camera, target, mode: str = "ibr", mesh: str = "simplified",
+               dt: float | None = None) -> FrameInfo:
+        """Draw one frame of ``camera`` into framebuffer ``target``: ``mode`` ``ibr`` or ``simple``."""
+        width, height = target.size
+        clip_from_world = (camera.projection(width / height, self.options.near_m, self.options.far_m)
+                           @ camera.view_matrix())
+        gpu_mesh = self.meshes.get(mesh)
+        if mode == "simple":
+            self.frame.mode = "simple"
+            return self._render_simple(gpu_mesh, clip_from_world, target)
+        info = self.prepare(camera.position, dt)
+        info.mode = "ibr"
+        depth_tex, depth_fbo = self._depth_target((width, height))
+        depth_fbo.use()
+        self.ctx.depth_func = "<"
+        depth_fbo.clear(depth=1.0)
+        if gpu_mesh is not None:
+            self.ctx.enable_only(self.ctx.DEPTH_TEST)
+            self.depth_prog["u_clip_from_world"].write(_mat(clip_from_world))
+            gpu_mesh.depth_vao.render()
+        target.use()
+        self.ctx.disable(self.ctx.DEPTH_TEST | self.ctx.BLEND)
+        depth_tex.use(0)
+        self._set_blend_uniforms(info, clip_from_world)
+        self._empty_vao.render(vertices=3)
+        return info
+
+    def _set_blend_uniforms(self, info: FrameInfo, clip_from_world: np.ndarray) -> None:
+        p = self.ibr_prog
+        n = min(len(info.blend), MAX_VIEWS)
+        centres = [tuple(self.dataset.grid.position(i)) for i, _ in info.blend[:n]]
+        centres += [(0.0, 0.0, 0.0)] * (MAX_VIEWS - n)
+        weights = [w for _, w in info.blend[:n]] + [0.0] * (MAX_VIEWS - n)
+        layers = [6.0 * s for s in info.slots[:n]] + [0.0] * (MAX_VIEWS - n)
+        if "u_world_from_clip" in p:
+            p["u_world_from_clip"].write(_mat(np.linalg.inv(clip_from_world)))
+        _set(p, u_count=n, u_centre=centres, u_weight=weights, u_layer=layers,
+             u_visibility=bool(self.visibility), u_rel_tol=self.options.rel_tol, u_abs_tol=self.options.abs_tol)
+
+    def _render_simple(self, gpu_mesh: GpuMesh | None, clip_from_world: np.ndarray, target) -> FrameInfo:
+        target.use()
+        target.clear(0.55, 0.68, 0.85, 1.0, depth=1.0)
+        if gpu_mesh is not None:
+            self.ctx.enable_only(self.ctx.DEPTH_TEST)
+            self.ctx.depth_func = "<"
+            self.simple_prog["u_clip_from_world"].write(_mat(clip_from_world))
+            gpu_mesh.simple_vao(self.simple_prog).render()
+        return self.frame
+
+    # -------------------------------------------------------------- toggles
+    def set_variant(self, name: str) -> None:
+        self.variant = self.dataset.variant_or_default(name)
+
+    def next_variant(self) -> str:
+        names = self.dataset.variants
+        self.set_variant(names[(names.index(self.variant) + 1) % len(names)])
+        return self.variant
+
+    def release(self) -> None:
+        self.cache.close()
+        self.slots.release()
+        for m in self.meshes.values():
+            m.release()
+        for tex, fbo in self._depth_targets.values():
+            fbo.release()
+            tex.release()
+        for prog in (self.ibr_prog, self.depth_prog, self.simple_prog):
+            prog.release()
+
+
+def _set(prog, **values) -> None:
+    """Set uniforms that the compiler kept (an unused uniform is optimised away)."""
+    for name, value in values.items():
+        if name in prog:
+            uniform = prog[name]
+            if isinstance(value, list):
+                value = value[: uniform.array_length]
+            uniform.value = value
+
+
+def _mat(m: np.ndarray) -> bytes:
+    """A numpy (4, 4) matrix as the column-major float32 bytes GLSL's mat4 takes."""
+    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
+
+
+def read_rgb(fbo) -> np.ndarray:
+    """(H, W, 3) uint8 image of a framebuffer's first colour attachment, row 0 = TOP."""
+    w, h = fbo.size
+    data = np.frombuffer(fbo.read(components=3, alignment=1), dtype=np.uint8).reshape(h, w, 3)
+    return np.ascontiguousarray(data[::-1])
+
+
+def offscreen_target(ctx, size: tuple[int, int]):
+    """An RGBA8 + depth framebuffer of ``size`` (EGL contexts have no default framebuffer)."""
+    return ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4)],
+                           depth_attachment=ctx.depth_renderbuffer(size))

@@ -1,0 +1,307 @@
+"""Streaming the views: decode point files on background threads into an LRU cache.
+
+Only the neighbourhood of the viewpoint is ever in memory. A view (one grid point in
+one variant) is decoded into one (6, S, S, 4) uint8 array, the layout the GPU slots
+take as is (``online_viewer.slots``): RGB = the sRGB-encoded colour codes, A = an
+8-bit logarithmic radial depth (``encode_log_depth``; 255 = sky). The cache holds
+decoded views up to a byte budget and drops the least recently used.
+
+``ViewCache.prefetch(keys)`` replaces the wish list of the decode threads (first =
+most urgent); ``ViewCache.get(key)`` returns a view, decoding it in the calling thread
+when no worker has it yet. A file that is missing or cannot be decoded marks its view
+*bad*: one warning names the file and the reason, ``get`` returns None from then on,
+and the renderer blends the remaining neighbours.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from mrgrid.errors import InputError
+
+from .dataset import ViewerDataset
+
+log = logging.getLogger("mrgrid.viewer")
+
+#: Alpha codes of the log depth: 0…SKY_CODE−2 cover [near, far]; SKY_CODE−1 = beyond far; SKY_CODE = sky.
+SKY_CODE = 255
+FAR_CODE = 254
+LOG_CODES = 253
+
+
+class ViewKey(NamedTuple):
+    """One view: a grid point in a variant."""
+
+    index: int
+    variant: str
+
+
+def encode_log_depth(depth_m: np.ndarray, near_m: float, far_m: float) -> np.ndarray:
+    """uint8 codes of radial depths: ``round(253·log(d/near)/log(far/near))`` in [near, far].
+
+    Depths below ``near`` clamp to code 0, depths beyond ``far`` get 254 and sky (+inf)
+    gets 255; the viewer treats both as "nothing in front". The relative step is
+    (far/near)^(1/253) − 1 (3.3 % for the default 1–4096 m), so a round trip is within
+    half of that.
+    """
+    d = np.asarray(depth_m, dtype=np.float32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.log2(np.maximum(d, near_m) / near_m) * np.float32(LOG_CODES / np.log2(far_m / near_m))
+    codes = np.clip(np.rint(u), 0, LOG_CODES).astype(np.uint8)
+    codes[d > far_m] = FAR_CODE
+    codes[~np.isfinite(d)] = SKY_CODE
+    return codes
+
+
+def decode_log_depth(codes: np.ndarray, near_m: float, far_m: float) -> np.ndarray:
+    """Depth (metres, +inf for codes ≥ 254) of ``encode_log_depth`` codes (the shader's decode)."""
+    c = np.asarray(codes, dtype=np.float64)
+    d = near_m * np.exp2(c / LOG_CODES * np.log2(far_m / near_m))
+    return np.where(c >= FAR_CODE - 0.5, np.inf, d)
+
+
+def decode_view(colour: Path, depth: Path, manifest, depth_range: tuple[float, float]) -> np.ndarray:
+    """The (6, S, S, 4) uint8 view of one point's colour and depth files; raises InputError."""
+    from mrgrid.pointfiles import read_colour, read_depth
+
+    s = int(manifest.face_size)
+    if manifest.colour.encoding == "png-srgb8":
+        rgb = _read_srgb8(colour, s)
+    else:
+        from mrgrid.conventions import encode_srgb8
+
+        rgb = encode_srgb8(read_colour(colour, manifest.colour.encoding))
+    d = read_depth(depth, manifest.depth.encoding, manifest.depth.params)
+    for what, img, path in (("colour", rgb, colour), ("depth", d, depth)):
+        if img.shape[:2] != (6 * s, s):
+            raise InputError(path, f"{what} image is {img.shape[1]}×{img.shape[0]}, expected {s}×{6 * s}")
+    out = np.empty((6 * s, s, 4), dtype=np.uint8)
+    out[..., :3] = rgb
+    out[..., 3] = encode_log_depth(d, *depth_range)
+    return out.reshape(6, s, s, 4)
+
+
+def _read_srgb8(path: Path, s: int) -> np.ndarray:
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            if im.format != "PNG" or im.mode != "RGB":
+                raise InputError(path, f"expected an 8-bit RGB PNG, got {im.format} mode {im.mode}")
+            if im.size != (s, 6 * s):
+                raise InputError(path, f"colour image is {im.size[0]}×{im.size[1]}, expected {s}×{6 * s}")
+            return np.asarray(im)
+    except (OSError, SyntaxError, ValueError) as exc:
+        raise InputError(path, f"cannot read PNG: {exc}") from exc
+
+
+@dataclass
+class CacheStats:
+    """Counters of a ``ViewCache`` (for the HUD, the bench and tests)."""
+
+    hits: int = 0
+    misses: int = 0
+    decoded: int = 0
+    decode_s: float = 0.0
+    evicted: int = 0
+    bad: int = 0
+    waits: int = 0
+    bytes: int = 0
+    peak_bytes: int = 0
+    bad_keys: list[ViewKey] = field(default_factory=list)
+
+
+class ViewCache:
+    """LRU cache of decoded views with background decoding (see the module docstring)."""
+
+    def __init__(self, dataset: ViewerDataset, capacity_bytes: int, depth_range: tuple[float, float],
+                 threads: int = 2):
+        self.dataset = dataset
+        self.capacity = int(capacity_bytes)
+        self.depth_range = (float(depth_range[0]), float(depth_range[1]))
+        self.stats = CacheStats()
+        self._views: OrderedDict[ViewKey, np.ndarray] = OrderedDict()
+        self._pending: set[ViewKey] = set()
+        self._bad: dict[ViewKey, str] = {}
+        self._wanted: list[ViewKey] = []
+        self._cond = threading.Condition()
+        self._closed = False
+        self._workers = [threading.Thread(target=self._work, name=f"mrgrid-decode-{n}", daemon=True)
+                         for n in range(max(1, threads))]
+        for w in self._workers:
+            w.start()
+
+    @property
+    def view_bytes(self) -> int:
+        s = self.dataset.face_size
+        return 6 * s * s * 4
+
+    # ------------------------------------------------------------------ queries
+    def is_bad(self, key: ViewKey) -> bool:
+        return key in self._bad
+
+    def cached(self, key: ViewKey) -> np.ndarray | None:
+        """The decoded view if it is in memory now (never waits, never decodes)."""
+        with self._cond:
+            view = self._views.get(key)
+            if view is not None:
+                self._views.move_to_end(key)
+            return view
+
+    def get(self, key: ViewKey) -> np.ndarray | None:
+        """The decoded view, waiting for or doing its decode; None when its files are bad."""
+        with self._cond:
+            while True:
+                if key in self._bad:
+                    return None
+                view = self._views.get(key)
+                if view is not None:
+                    self._views.move_to_end(key)
+                    self.stats.hits += 1
+                    return view
+                if key not in self._pending:
+                    break
+                self.stats.waits += 1
+                self._cond.wait()
+            self.stats.misses += 1
+            self._pending.add(key)
+        self._decode(key)
+        with self._cond:
+            return self._views.get(key)
+
+    def prefetch(self, keys: Iterable[ViewKey]) -> None:
+        """Replace the decode threads' wish list (most urgent first)."""
+        with self._cond:
+            self._wanted = [k for k in dict.fromkeys(keys) if k not in self._views and k not in self._bad]
+            if self._wanted:
+                self._cond.notify_all()
+
+    def idle(self) -> bool:
+        """True when nothing is being decoded and the wish list is done."""
+        with self._cond:
+            return not self._pending and not any(
+                k not in self._views and k not in self._bad for k in self._wanted)
+
+    def wait_idle(self, timeout_s: float = 60.0) -> bool:
+        """Wait until ``idle()``; False on timeout."""
+        deadline = time.monotonic() + timeout_s
+        while not self.idle():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.005)
+        return True
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        for w in self._workers:
+            w.join(timeout=5.0)
+
+    # ---------------------------------------------------------------- internals
+    def _work(self) -> None:
+        while True:
+            with self._cond:
+                key = self._next_wanted()
+                while key is None and not self._closed:
+                    self._cond.wait()
+                    key = self._next_wanted()
+                if self._closed:
+                    return
+                self._pending.add(key)
+            self._decode(key)
+
+    def _next_wanted(self) -> ViewKey | None:
+        while self._wanted:
+            key = self._wanted.pop(0)
+            if key not in self._views and key not in self._pending and key not in self._bad:
+                return key
+        return None
+
+    def _decode(self, key: ViewKey) -> None:
+        t0 = time.perf_counter()
+        view, problem = None, None
+        files = self.dataset.point_files(key.index, key.variant)
+        try:
+            if files is None:
+                raise InputError(None, f"grid point {key.index} has no views in variant {key.variant!r}")
+            for f in files:
+                if not f.is_file():
+                    raise InputError(f, "file not found")
+            view = decode_view(files[0], files[1], self.dataset.manifest, self.depth_range)
+        except (InputError, ValueError, OSError) as exc:
+            problem = str(exc)
+        except Exception as exc:  # noqa: BLE001 - a corrupt file must not stop the viewer
+            problem = f"{type(exc).__name__}: {exc}"
+        with self._cond:
+            self._pending.discard(key)
+            if view is None:
+                self._mark_bad(key, problem or "unknown error")
+            else:
+                self._store(key, view, time.perf_counter() - t0)
+            self._cond.notify_all()
+
+    def _mark_bad(self, key: ViewKey, problem: str) -> None:
+        if key not in self._bad:
+            self._bad[key] = problem
+            self.stats.bad += 1
+            self.stats.bad_keys.append(key)
+            log.warning("grid point %d (%s): %s; blending the other neighbours without it",
+                        key.index, key.variant, problem)
+
+    def _store(self, key: ViewKey, view: np.ndarray, seconds: float) -> None:
+        self._views[key] = view
+        self._views.move_to_end(key)
+        self.stats.decoded += 1
+        self.stats.decode_s += seconds
+        self.stats.bytes += view.nbytes
+        while self.stats.bytes > self.capacity and len(self._views) > 1:
+            _, old = self._views.popitem(last=False)
+            self.stats.bytes -= old.nbytes
+            self.stats.evicted += 1
+        self.stats.peak_bytes = max(self.stats.peak_bytes, self.stats.bytes)
+
+
+def neighbourhood(dataset: ViewerDataset, position: np.ndarray, velocity: np.ndarray, variant: str,
+                  lookahead_s: float, ring: bool = True) -> list[ViewKey]:
+    """Views to have ready, most urgent first: the cells along the predicted motion, then the ring.
+
+    The predicted motion samples ``position + velocity·t`` for t up to ``lookahead_s``;
+    the ring is the grid points around the current cell (4 × 4 in 2D; the same at
+    the cell's two levels in 3D).
+    """
+    grid = dataset.grid
+    keys: list[ViewKey] = []
+    p = np.asarray(position, float)
+    v = np.asarray(velocity, float)
+    for t in np.linspace(0.0, lookahead_s, 7):
+        cell = grid.cell(p + v * t)
+        keys += [ViewKey(i, variant) for i, w in sorted(zip(cell.indices, cell.weights, strict=True),
+                                                        key=lambda iw: -iw[1])]
+    if ring:
+        keys += _ring(grid, p, variant)
+    return [k for k in dict.fromkeys(keys) if dataset.has_point(k.index)]
+
+
+def _ring(grid, p: np.ndarray, variant: str) -> list[ViewKey]:
+    nx, ny, nz = grid.shape
+    cell = grid.cell(p)
+    i0, j0, k0 = cell.base
+    levels = (k0, min(k0 + 1, nz - 1)) if grid.is_3d else (0,)
+    centre = grid.clamp(p)
+    out = []
+    for k in dict.fromkeys(levels):
+        for j in range(max(j0 - 1, 0), min(j0 + 3, ny)):
+            for i in range(max(i0 - 1, 0), min(i0 + 3, nx)):
+                idx = grid.index(i, j, k)
+                out.append((float(np.linalg.norm(grid.position(idx) - centre)), idx))
+    return [ViewKey(idx, variant) for _, idx in sorted(out)]

@@ -1,0 +1,277 @@
+"""The bake's renders: six cube faces per grid point, passes read back, MR composited (imports bpy).
+
+``bake_steps`` is a generator that renders one face per step, so the same code runs to
+completion headless (``run_bake_headless``, ``operators/batch.py``) and one face per timer
+tick inside Blender (the add-on's modal operator, progress in the status bar, Esc to stop).
+A point's file is written (atomically) and recorded only when its six faces are done;
+cancelling or a crash loses at most the point in hand, and a re-run resumes.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from mrgrid.conventions import (
+    cube_face_from_blender_render,
+    cube_face_render_dirs_in_cam,
+    cube_face_world_from_cam,
+    equirect_from_cube,
+    radial_from_planar,
+)
+from mrgrid.errors import InputError
+from mrgrid.progress import Progress
+from mrgrid.project import Project
+from mrgrid.steps import StepResult
+from mrgrid.views import read_view, write_view
+
+from . import bake_scene
+from .bake import BakeOptions, BakePlan, blend_path, plan_bake, report_dict
+from .mr_composite import clean_shadow, composite_mr, influence_mask
+
+ENV_IMAGE = "mrgrid_real_view"
+#: Equirect width of the world light per cube-face texel (4 S × 2 S keeps the cube's angular resolution).
+ENV_WIDTH_PER_FACE_TEXEL = 4
+
+
+def blender_version() -> str:
+    return f"Blender {bpy.app.version_string}" + (" (bpy module)" if bpy.app.binary_path == "" else "")
+
+
+def configure_render(scene: bpy.types.Scene, options: BakeOptions, face_size: int) -> None:
+    """The render settings the bake owns: engine, sampling, passes, film, output."""
+    r, c = scene.render, scene.cycles
+    r.engine = "CYCLES"
+    c.device = "CPU"
+    c.samples = options.samples
+    c.use_adaptive_sampling = options.adaptive
+    c.adaptive_threshold = options.adaptive_threshold
+    c.use_denoising = options.denoise
+    if options.denoise:
+        c.denoiser = "OPENIMAGEDENOISE"
+        c.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+    c.seed = options.seed
+    c.use_animated_seed = False
+    r.threads_mode = "FIXED" if options.threads else "AUTO"
+    if options.threads:
+        r.threads = options.threads
+    r.film_transparent = True
+    r.use_persistent_data = True
+    r.resolution_x = r.resolution_y = face_size
+    r.resolution_percentage = 100
+    r.pixel_aspect_x = r.pixel_aspect_y = 1.0
+    r.use_border = False
+    for vl in scene.view_layers:
+        vl.use_pass_z = True
+        vl.cycles.use_pass_shadow_catcher = True
+    im = r.image_settings
+    if hasattr(im, "media_type"):  # Blender 5: set before the file format
+        im.media_type = "MULTI_LAYER_IMAGE"
+    im.file_format = "OPEN_EXR_MULTILAYER"
+    im.color_depth = "32"
+    im.exr_codec = "ZIP"
+
+
+def read_passes(path: Path) -> dict[str, np.ndarray]:
+    """Passes of a multilayer EXR by pass name (``Combined``, ``Shadow Catcher``, ``Depth.Z`` …), row 0 = top.
+
+    Blender 5 writes one part per pass, earlier versions one part; names are
+    ``<view layer>.<pass>`` and the first view layer's are returned.
+    """
+    import OpenEXR
+
+    chans: dict[str, np.ndarray] = {}
+    with OpenEXR.File(str(path)) as exr:
+        for part in exr.parts:
+            for name, ch in part.channels.items():
+                chans[name] = np.array(ch.pixels, dtype=np.float32)
+    layers = sorted({k.split(".", 1)[0] for k in chans if "." in k})
+    layer = next((lay for lay in layers if f"{lay}.Combined" in chans), None)
+    if layer is None:
+        raise RuntimeError(f"{path}: no Combined pass in {sorted(chans)}")
+    out = {k.split(".", 1)[1]: v for k, v in chans.items() if k.startswith(layer + ".")}
+    if "Depth" in out and "Depth.Z" not in out:
+        out["Depth.Z"] = out.pop("Depth")
+    return out
+
+
+@dataclass
+class PointPasses:
+    """One grid point's passes in the GL cube layout."""
+
+    combined: np.ndarray
+    """(6, S, S, 4) premultiplied RGBA of the virtual objects."""
+    shadow: np.ndarray
+    """(6, S, S, 3) shadow-catcher factor (denoised when denoising is on)."""
+    noisy_shadow: np.ndarray
+    """(6, S, S, 3) the factor before denoising (the same array without denoising)."""
+    z_radial: np.ndarray
+    """(6, S, S) radial depth of the first surface (real or virtual)."""
+
+
+class FaceRenderer:
+    """Renders the six faces of one grid point at a time in the current scene."""
+
+    def __init__(self, scene: bpy.types.Scene, face_size: int, options: BakeOptions):
+        self.scene, self.size = scene, face_size
+        self.camera = bake_scene.ensure_camera(scene)
+        scene.camera = self.camera
+        configure_render(scene, options, face_size)
+        self.env_node = bake_scene.find_env_node(scene.world)
+        self._tmp = tempfile.TemporaryDirectory(prefix="mrgrid-bake-")
+        self._dirs = cube_face_render_dirs_in_cam(face_size)
+        self._faces: list[dict[str, np.ndarray]] = []
+
+    def set_environment(self, real_rgb: np.ndarray) -> None:
+        """The world light = the real view (6, S, S, 3) as a 4 S × 2 S equirect in ``mrgrid_env``."""
+        w, h = ENV_WIDTH_PER_FACE_TEXEL * self.size, ENV_WIDTH_PER_FACE_TEXEL * self.size // 2
+        eq = equirect_from_cube(np.asarray(real_rgb, np.float32), w, h).astype(np.float32)
+        rgba = np.concatenate([eq, np.ones((h, w, 1), np.float32)], axis=-1)[::-1]  # Blender: bottom row first
+        img = bpy.data.images.get(ENV_IMAGE)
+        if img is None or tuple(img.size) != (w, h):
+            if img is not None:
+                bpy.data.images.remove(img)
+            img = bpy.data.images.new(ENV_IMAGE, w, h, alpha=True, float_buffer=True)
+            img.colorspace_settings.name = "Linear Rec.709"
+        img.pixels.foreach_set(np.ascontiguousarray(rgba).ravel())
+        img.update()
+        self.env_node.image = img
+        self.scene.world.update_tag()
+
+    def render_face(self, position: np.ndarray, face: int) -> None:
+        """Render cube face ``face`` seen from ``position`` (ENU metres) and keep its passes."""
+        m = np.eye(4)
+        m[:3, :3] = cube_face_world_from_cam()[face]
+        m[:3, 3] = position
+        self.camera.matrix_world = Matrix(m.tolist())
+        path = Path(self._tmp.name) / f"face{face}.exr"
+        self.scene.render.filepath = str(path)
+        bpy.ops.render.render(write_still=True, scene=self.scene.name)
+        p = read_passes(path)
+        if face == 0:
+            self._faces = []
+        self._faces.append(p)
+
+    def passes(self) -> PointPasses:
+        """The six faces rendered since face 0, flipped into the GL layout, depth made radial."""
+        if len(self._faces) != 6:
+            raise RuntimeError(f"{len(self._faces)} faces rendered, expected 6")
+        gl = cube_face_from_blender_render
+        comb = np.stack([gl(p["Combined"]) for p in self._faces])
+        shadow = np.stack([gl(p.get("Shadow Catcher", np.ones(p["Combined"].shape[:2] + (3,), np.float32)))
+                           for p in self._faces])
+        noisy = np.stack([gl(p["Noisy Shadow Catcher"]) if "Noisy Shadow Catcher" in p else s
+                          for p, s in zip(self._faces, shadow, strict=True)])
+        z = np.stack([gl(radial_from_planar(p["Depth.Z"], self._dirs)) for p in self._faces])
+        return PointPasses(comb, shadow, noisy, z.astype(np.float32))
+
+    def close(self) -> None:
+        self._tmp.cleanup()
+
+
+def composite_point(real_rgb: np.ndarray, real_depth: np.ndarray, p: PointPasses):
+    """(MR rgb, MR depth, alpha, shadow factor (6, S, S, 3)) of one point."""
+    mask = influence_mask(p.combined[..., 3], p.noisy_shadow)
+    shadow = clean_shadow(p.shadow, mask)
+    rgb, depth = composite_mr(real_rgb, real_depth, p.combined, shadow, p.z_radial)
+    return rgb, depth, p.combined[..., 3], shadow
+
+
+@dataclass
+class BakeEvent:
+    """One step of ``bake_steps``: a face rendered, or a point written."""
+
+    point: int
+    """The grid point."""
+    face: int
+    """0..5 a face rendered; 6 the point's file written."""
+    index: int
+    """Position of the point in this run (0-based)."""
+    total: int
+    """Points to bake in this run."""
+
+
+def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, progress: Progress,
+               plan: BakePlan | None = None, seconds: list[float] | None = None) -> Iterator[BakeEvent]:
+    """Bake ``plan.todo`` in ``scene``, one face per step; see the module docstring."""
+    plan = plan or plan_bake(project, options)
+    bake_scene.check_scene(scene)
+    progress.set_total(len(plan.todo))
+    if not plan.todo:
+        return
+    renderer = FaceRenderer(scene, plan.face_size, options)
+    blender = blender_version()
+    try:
+        for k, n in enumerate(plan.todo):
+            t0 = time.perf_counter()
+            real_rgb, real_depth, _ = read_view(plan.real.path(n))
+            renderer.set_environment(real_rgb)
+            pos = plan.grid.position(n)
+            for f in range(6):
+                progress.check()
+                renderer.render_face(pos, f)
+                yield BakeEvent(n, f, k, len(plan.todo))
+            rgb, depth, alpha, shadow = composite_point(real_rgb, real_depth, renderer.passes())
+            write_view(plan.mr.path(n), rgb, depth, extra={"A": alpha, "shadow": shadow.mean(axis=-1)},
+                       header={"mrgrid": f"MR view of grid point {n} (bake, {blender})"})
+            dt = time.perf_counter() - t0
+            plan.mr.record(n, real_sha256=plan.real.points[n]["sha256"], seconds=round(dt, 3),
+                           samples=options.samples, adaptive=options.adaptive, denoise=options.denoise)
+            if seconds is not None:
+                seconds.append(dt)
+            yield BakeEvent(n, 6, k, len(plan.todo))
+            progress.advance(note=f"p{n:05d}")
+    finally:
+        renderer.close()
+
+
+def open_for_bake(project: Project, options: BakeOptions) -> bool:
+    """Open the project's .blend, or the template set up in memory; True when from the template."""
+    blend = blend_path(project, options)
+    if blend.is_file():
+        bake_scene.open_blend(blend)
+        return False
+    if options.blend is not None and str(options.blend):
+        raise InputError(blend, "the .blend given with --blend does not exist")
+    bake_scene.open_template()
+    bake_scene.setup_project(bpy.context.scene, project)
+    return True
+
+
+def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOptions,
+                      progress: Progress) -> StepResult:
+    """Bake in the current file's ``scene`` (batch script, add-on's background execute)."""
+    plan = plan_bake(project, options)
+    if not plan.todo and not plan.done:
+        raise InputError(project.path("real_views"), "no real view for any selected point "
+                         f"({options.points or 'all'}); run `mrgrid resample` first")
+    seconds: list[float] = []
+    t0 = time.perf_counter()
+    for _ in bake_steps(scene, project, options, progress, plan, seconds):
+        pass
+    baked = [n for n in plan.todo if n in plan.mr.points]
+    report = report_dict(plan, baked, seconds, options, blender_version())
+    return StepResult("bake", outputs=[plan.mr.path(n) for n in plan.selected if n in plan.mr.points],
+                      report=report, seconds=time.perf_counter() - t0)
+
+
+def run_bake_headless(project: Project, options: BakeOptions, progress: Progress) -> StepResult:
+    """``mrgrid bake PROJECT``: open the .blend (or the template, set up in memory) and bake."""
+    plan_bake(project, options)  # fail on bad input before loading anything
+    open_for_bake(project, options)
+    result = run_bake_in_scene(bpy.context.scene, project, options, progress)
+    if options.save_blend:
+        bake_scene.save_blend(blend_path(project, options))
+    return result
+
+
+__all__ = ["FaceRenderer", "bake_steps", "composite_point", "configure_render", "math", "run_bake_headless",
+           "run_bake_in_scene"]

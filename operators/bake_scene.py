@@ -1,0 +1,626 @@
+"""The bake's Blender scene: template structure, imports, lighting, grid (imports bpy).
+
+Collections (the template's, ``blend_templates/mrgrid_template.blend``):
+
+- ``Real``: the dense real mesh, every mesh in it a shadow catcher;
+- ``Virtual``: the virtual model(s), rendered as they are;
+- ``Lighting``: the artist's lights — never modified by mrgrid once it exists;
+- ``Grid``: the grid-point markers and the bake camera; ``Captures``: capture poses.
+
+The world ``mrgrid_world``: Texture Coordinate (Generated) → Mapping ``mrgrid_mapping``
+(the artist's rotation) → Environment Texture ``mrgrid_env`` (the bake puts the grid
+point's real view there) → Background ``mrgrid_background`` (the artist's strength).
+
+Rules that keep the artist's work (paper §4.4, §7.5.2: lighting is edited by hand):
+everything mrgrid creates carries the custom property ``mrgrid_role``; re-running a
+set-up or an import replaces only objects with that role *and* the same source file,
+creates only what is missing, never changes the Lighting collection after its first
+set-up, nor the strength or rotation of an existing world, and never saves the .blend
+unless asked.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+
+from mrgrid.atomic import atomic_path
+from mrgrid.errors import InputError
+from mrgrid.grid import GridSpec
+from mrgrid.project import Project
+
+REAL, VIRTUAL, LIGHTING, GRID, CAPTURES = "Real", "Virtual", "Lighting", "Grid", "Captures"
+COLLECTIONS = (REAL, VIRTUAL, LIGHTING, GRID, CAPTURES)
+ROLE, SOURCE = "mrgrid_role", "mrgrid_source"
+WORLD, ENV_NODE, MAPPING_NODE, BACKGROUND_NODE = "mrgrid_world", "mrgrid_env", "mrgrid_mapping", "mrgrid_background"
+CAMERA = "mrgrid_camera"
+CATCHER_MATERIAL = "mrgrid_real_catcher"
+#: Scene custom properties: the project folder, and "Lighting was set up once".
+PROJECT_PROP, LIGHTING_DONE_PROP = "mrgrid_project", "mrgrid_lighting_done"
+TEMPLATE = Path(__file__).resolve().parents[1] / "blend_templates" / "mrgrid_template.blend"
+#: Grey albedo of a real mesh without colours (photographic mid-grey).
+CATCHER_ALBEDO = 0.18
+
+REAL_MESH_SUFFIXES = (".ply", ".obj", ".glb", ".gltf", ".fbx", ".stl")
+#: Formats of virtual models, in order of preference when one model comes in several.
+VIRTUAL_SUFFIXES = (".blend", ".glb", ".gltf", ".fbx", ".obj")
+GEOMETRY_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD", "VOLUME"}
+
+
+# ----------------------------------------------------------------- files
+def open_blend(path: Path) -> None:
+    """Open ``path`` as the current file (no UI)."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+
+
+def open_template() -> None:
+    """Start from the template; when its file is missing (an installed wheel), build it in memory."""
+    if TEMPLATE.is_file():
+        open_blend(TEMPLATE)
+        return
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    build_template(bpy.context.scene)
+
+
+def save_blend(path: Path) -> Path:
+    """Save the current file as ``path`` atomically (compressed, relative paths)."""
+    path = Path(path)
+    bpy.context.preferences.filepaths.save_version = 0
+    with atomic_path(path) as tmp:
+        os.unlink(tmp)
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), copy=True, compress=True, relative_remap=True)
+    return path
+
+
+# ----------------------------------------------------------------- structure
+def _tag(idblock: Any, role: str, source: str | None = None) -> None:
+    idblock[ROLE] = role
+    if source is not None:
+        idblock[SOURCE] = source
+
+
+def ensure_collections(scene: bpy.types.Scene) -> dict[str, bpy.types.Collection]:
+    """The five collections, created (and linked under the scene) only where missing."""
+    out = {}
+    for name in COLLECTIONS:
+        col = bpy.data.collections.get(name)
+        if col is None:
+            col = bpy.data.collections.new(name)
+            _tag(col, "collection")
+        if col not in _all_children(scene.collection):
+            scene.collection.children.link(col)
+        out[name] = col
+    return out
+
+
+def _all_children(col: bpy.types.Collection) -> list[bpy.types.Collection]:
+    return list(col.children_recursive)
+
+
+def collection(scene: bpy.types.Scene, name: str) -> bpy.types.Collection | None:
+    """The scene's collection ``name`` (anywhere under the scene), or None."""
+    col = bpy.data.collections.get(name)
+    if col is None or (col not in _all_children(scene.collection)):
+        return None
+    return col
+
+
+def ensure_camera(scene: bpy.types.Scene) -> bpy.types.Object:
+    """The bake camera ``mrgrid_camera``: 90° square perspective, far clipping for a site."""
+    cam = bpy.data.objects.get(CAMERA)
+    if cam is None or cam.type != "CAMERA":
+        cam = bpy.data.objects.new(CAMERA, bpy.data.cameras.new(CAMERA))
+        _tag(cam, "camera")
+        grid = collection(scene, GRID) or scene.collection
+        grid.objects.link(cam)
+    cam.data.type = "PERSP"
+    cam.data.angle = math.pi / 2
+    cam.data.sensor_fit = "AUTO"
+    cam.data.shift_x = cam.data.shift_y = 0.0
+    cam.data.clip_start, cam.data.clip_end = 0.05, 50000.0
+    return cam
+
+
+def _node_tree(world: bpy.types.World) -> bpy.types.NodeTree:
+    if world.node_tree is None:  # Blender < 5 creates worlds without nodes
+        world.use_nodes = True
+    return world.node_tree
+
+
+def find_env_node(world: bpy.types.World | None):
+    """The world's Environment Texture node named ``mrgrid_env``, or None."""
+    if world is None or world.node_tree is None:
+        return None
+    node = world.node_tree.nodes.get(ENV_NODE)
+    return node if node is not None and node.bl_idname == "ShaderNodeTexEnvironment" else None
+
+
+def _add_env_chain(nt: bpy.types.NodeTree, background) -> None:
+    """TexCoord → Mapping → Environment Texture → ``background``'s Color."""
+    coord = nt.nodes.new("ShaderNodeTexCoord")
+    coord.name = coord.label = "mrgrid_texcoord"
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.name = mapping.label = MAPPING_NODE
+    mapping.vector_type = "POINT"
+    env = nt.nodes.new("ShaderNodeTexEnvironment")
+    env.name = env.label = ENV_NODE
+    env.interpolation = "Linear"
+    env.projection = "EQUIRECTANGULAR"
+    nt.links.new(coord.outputs["Generated"], mapping.inputs["Vector"])
+    nt.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    nt.links.new(env.outputs["Color"], background.inputs["Color"])
+    x, y = background.location
+    coord.location, mapping.location, env.location = (x - 700, y), (x - 500, y), (x - 300, y)
+
+
+def new_world(strength: float = 1.0) -> bpy.types.World:
+    """A world ``mrgrid_world`` with the environment chain at ``strength``."""
+    w = bpy.data.worlds.new(WORLD)
+    _tag(w, "world")
+    nt = _node_tree(w)
+    nt.nodes.clear()
+    bg = nt.nodes.new("ShaderNodeBackground")
+    bg.name = bg.label = BACKGROUND_NODE
+    bg.inputs["Strength"].default_value = strength
+    out = nt.nodes.new("ShaderNodeOutputWorld")
+    out.location = (300, 0)
+    nt.links.new(bg.outputs["Background"], out.inputs["Surface"])
+    _add_env_chain(nt, bg)
+    return w
+
+
+def _output_background(nt: bpy.types.NodeTree):
+    """The Background node feeding the active World Output, or None."""
+    for node in nt.nodes:
+        if node.bl_idname == "ShaderNodeOutputWorld" and node.is_active_output and node.inputs["Surface"].is_linked:
+            src = node.inputs["Surface"].links[0].from_node
+            if src.bl_idname == "ShaderNodeBackground":
+                return src
+    return None
+
+
+def ensure_world(scene: bpy.types.Scene, strength: float = 1.0) -> bpy.types.World:
+    """A world with an ``mrgrid_env`` node, without touching an existing world's strength or rotation.
+
+    No world: a new ``mrgrid_world`` at ``strength``. A world without the node whose
+    Background Color is free: the chain is inserted there (its strength is kept). A world
+    whose Background Color is driven by something else is the artist's own sky: InputError.
+    """
+    w = scene.world
+    if find_env_node(w) is not None:
+        return w
+    if w is None:
+        scene.world = new_world(strength)
+        return scene.world
+    nt = _node_tree(w)
+    bg = _output_background(nt)
+    if bg is None or bg.inputs["Color"].is_linked:
+        raise InputError(None, f"world {w.name!r} has no Environment Texture node named {ENV_NODE!r} and its "
+                         "Background colour is driven by other nodes; add such a node (the bake puts the real "
+                         "view there) or assign another world")
+    _add_env_chain(nt, bg)
+    return w
+
+
+def configure_defaults(scene: bpy.types.Scene) -> None:
+    """Render defaults of the template (the artist may change them; the bake sets only its options)."""
+    scene.render.engine = "CYCLES"
+    c = scene.cycles
+    c.device = "CPU"
+    c.max_bounces, c.diffuse_bounces, c.glossy_bounces = 6, 3, 3
+    c.transmission_bounces, c.volume_bounces, c.transparent_max_bounces = 4, 0, 8
+    c.caustics_reflective = c.caustics_refractive = False
+    c.sample_clamp_indirect = 10.0
+    scene.render.film_transparent = True
+    scene.render.use_persistent_data = True
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.unit_settings.system = "METRIC"
+
+
+def build_template(scene: bpy.types.Scene) -> None:
+    """The template's content in ``scene`` (see ``blend_templates/make_template.py``)."""
+    scene.name = "mrgrid"
+    ensure_collections(scene)
+    ensure_world(scene)
+    ensure_camera(scene)
+    scene.camera = bpy.data.objects[CAMERA]
+    configure_defaults(scene)
+    scene.render.resolution_x = scene.render.resolution_y = 64
+    scene.render.resolution_percentage = 100
+
+
+# ----------------------------------------------------------------- imports
+def _layer_collection(lc: bpy.types.LayerCollection, col: bpy.types.Collection):
+    if lc.collection == col:
+        return lc
+    for child in lc.children:
+        found = _layer_collection(child, col)
+        if found is not None:
+            return found
+    return None
+
+
+@contextlib.contextmanager
+def _active_collection(col: bpy.types.Collection):
+    """Make ``col`` the active collection (importers put new objects there)."""
+    vl = bpy.context.view_layer
+    keep = vl.active_layer_collection
+    lc = _layer_collection(vl.layer_collection, col)
+    if lc is not None:
+        vl.active_layer_collection = lc
+    try:
+        yield
+    finally:
+        with contextlib.suppress(ReferenceError, TypeError):
+            vl.active_layer_collection = keep
+
+
+def _run_importer(path: Path) -> None:
+    suffix = path.suffix.lower()
+    fp = str(path)
+    if suffix == ".ply":
+        bpy.ops.wm.ply_import(filepath=fp)
+    elif suffix == ".obj":  # mesh files are in site ENU metres (Z up): keep their axes
+        bpy.ops.wm.obj_import(filepath=fp, forward_axis="Y", up_axis="Z")
+    elif suffix in (".glb", ".gltf"):
+        bpy.ops.import_scene.gltf(filepath=fp)  # glTF is Y-up by specification; the importer converts
+    elif suffix == ".fbx":
+        bpy.ops.import_scene.fbx(filepath=fp)
+    elif suffix == ".stl":
+        bpy.ops.wm.stl_import(filepath=fp)
+    else:
+        raise InputError(path, f"unsupported format {suffix!r}")
+
+
+def _import_into(col: bpy.types.Collection, path: Path) -> list[bpy.types.Object]:
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    before = set(bpy.data.objects)
+    with _active_collection(col):
+        try:
+            _run_importer(path)
+        except RuntimeError as exc:
+            raise InputError(path, f"the importer failed: {str(exc).strip().splitlines()[-1]}") from None
+    new = [ob for ob in bpy.data.objects if ob not in before]
+    for ob in new:  # importers link to the active collection; make sure
+        if col not in ob.users_collection:
+            col.objects.link(ob)
+        for other in list(ob.users_collection):
+            if other != col:
+                other.objects.unlink(ob)
+    return new
+
+
+def has_geometry(objects) -> bool:
+    """True when any object carries renderable geometry (a mesh needs faces)."""
+    for ob in objects:
+        if ob.type == "MESH" and len(ob.data.polygons) > 0:
+            return True
+        if ob.type in GEOMETRY_TYPES - {"MESH"}:
+            return True
+    return False
+
+
+def _remove_objects(objects) -> None:
+    for ob in list(objects):
+        data = ob.data
+        bpy.data.objects.remove(ob, do_unlink=True)
+        if data is not None and data.users == 0 and isinstance(data, bpy.types.Mesh):
+            bpy.data.meshes.remove(data)
+
+
+def _source_key(path: Path, project: Project | None) -> str:
+    p = Path(path).resolve()
+    if project is not None:
+        with contextlib.suppress(ValueError):
+            return p.relative_to(project.root.resolve()).as_posix()
+    return str(p)
+
+
+def catcher_material(mesh: bpy.types.Mesh) -> bpy.types.Material:
+    """A diffuse material for a real mesh: its first colour attribute, else mid-grey."""
+    attrs = getattr(mesh, "color_attributes", None)
+    attr = attrs[0].name if attrs is not None and len(attrs) else None
+    name = CATCHER_MATERIAL + (f"_{attr}" if attr else "")
+    mat = bpy.data.materials.get(name)
+    if mat is not None:
+        return mat
+    mat = bpy.data.materials.new(name)
+    _tag(mat, "material")
+    if mat.node_tree is None:
+        mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (CATCHER_ALBEDO, CATCHER_ALBEDO, CATCHER_ALBEDO, 1.0)
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    if attr:
+        node = nt.nodes.new("ShaderNodeAttribute")
+        node.attribute_type = "GEOMETRY"
+        node.attribute_name = attr
+        nt.links.new(node.outputs["Color"], bsdf.inputs["Color"])
+    return mat
+
+
+def real_meshes(col: bpy.types.Collection) -> list[bpy.types.Object]:
+    """The meshes with faces under ``col``."""
+    return [ob for ob in col.all_objects if ob.type == "MESH" and len(ob.data.polygons) > 0]
+
+
+def mark_shadow_catchers(col: bpy.types.Collection) -> list[bpy.types.Object]:
+    """Every mesh under ``col`` becomes a shadow catcher; returns those meshes."""
+    meshes = [ob for ob in col.all_objects if ob.type == "MESH"]
+    for ob in meshes:
+        if not ob.is_shadow_catcher:
+            ob.is_shadow_catcher = True
+    return meshes
+
+
+def import_real_mesh(scene: bpy.types.Scene, path: Path, project: Project | None = None) -> list[bpy.types.Object]:
+    """Import the real mesh into ``Real`` (replacing only a previous import of the same file)."""
+    path = Path(path)
+    col = ensure_collections(scene)[REAL]
+    key = _source_key(path, project)
+    _remove_objects([ob for ob in col.all_objects if ob.get(ROLE) == "real_mesh" and ob.get(SOURCE) == key])
+    new = _import_into(col, path)
+    if not has_geometry(new):
+        _remove_objects(new)
+        raise InputError(path, "has no geometry (no mesh with faces); the real mesh must be a surface")
+    for ob in new:
+        _tag(ob, "real_mesh", key)
+        if ob.type == "MESH":
+            ob.is_shadow_catcher = True
+            if len(ob.data.materials) == 0:
+                ob.data.materials.append(catcher_material(ob.data))
+    return new
+
+
+def _append_blend(path: Path, into: bpy.types.Collection) -> list[bpy.types.Object]:
+    """Append a .blend's top-level collections (or, without any, its objects) under ``into``."""
+    try:
+        with bpy.data.libraries.load(str(path), link=False) as (src, dst):
+            dst.collections = list(src.collections)
+    except OSError as exc:
+        raise InputError(path, f"cannot read the .blend ({exc})") from None
+    loaded = [c for c in dst.collections if c is not None]
+    if loaded:
+        nested = {child for c in loaded for child in c.children}
+        for c in loaded:
+            if c not in nested:
+                into.children.link(c)
+        return [ob for c in loaded for ob in c.all_objects]
+    with bpy.data.libraries.load(str(path), link=False) as (src, dst):
+        dst.objects = list(src.objects)
+    obs = [ob for ob in dst.objects if ob is not None]
+    for ob in obs:
+        into.objects.link(ob)
+    return obs
+
+
+def _remove_collection_tree(col: bpy.types.Collection) -> None:
+    for child in list(col.children):
+        _remove_collection_tree(child)
+    _remove_objects([ob for ob in col.objects if len(ob.users_collection) <= 1])
+    bpy.data.collections.remove(col)
+
+
+def import_virtual(scene: bpy.types.Scene, path: Path, project: Project | None = None) -> bpy.types.Collection:
+    """Import a virtual model (.blend appended, glTF/FBX/OBJ imported) as ``Virtual/<name>``.
+
+    A previous import of the same file is replaced; a model without geometry is an
+    ``InputError`` and leaves nothing behind.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    if path.suffix.lower() not in VIRTUAL_SUFFIXES:
+        raise InputError(path, f"unsupported format {path.suffix!r}; use one of {', '.join(VIRTUAL_SUFFIXES)}")
+    virtual = ensure_collections(scene)[VIRTUAL]
+    key = _source_key(path, project)
+    for child in list(virtual.children):
+        if child.get(ROLE) == "virtual_import" and child.get(SOURCE) == key:
+            _remove_collection_tree(child)
+    col = bpy.data.collections.new(path.stem)
+    _tag(col, "virtual_import", key)
+    virtual.children.link(col)
+    if path.suffix.lower() == ".blend":
+        objects = _append_blend(path, col)
+    else:
+        objects = _import_into(col, path)
+    if not has_geometry(objects):
+        _remove_collection_tree(col)
+        raise InputError(path, "the virtual model has no geometry (no mesh with faces, curve or text)")
+    return col
+
+
+def real_mesh_source(project: Project) -> Path | None:
+    """``inputs/real_mesh.*`` of the project (first of the supported formats), or None."""
+    for suffix in REAL_MESH_SUFFIXES:
+        p = project.path("inputs", "real_mesh" + suffix)
+        if p.is_file():
+            return p
+    return None
+
+
+def virtual_sources(project: Project) -> list[Path]:
+    """One file per model in ``inputs/virtual`` (a .blend preferred to an export of the same name)."""
+    folder = project.path("virtual")
+    if not folder.is_dir():
+        return []
+    best: dict[str, Path] = {}
+    for p in sorted(folder.iterdir()):
+        s = p.suffix.lower()
+        if p.is_file() and s in VIRTUAL_SUFFIXES:
+            cur = best.get(p.stem)
+            if cur is None or VIRTUAL_SUFFIXES.index(s) < VIRTUAL_SUFFIXES.index(cur.suffix.lower()):
+                best[p.stem] = p
+    return [best[k] for k in sorted(best)]
+
+
+# ----------------------------------------------------------------- markers
+def _replace_markers(col: bpy.types.Collection, role: str) -> None:
+    _remove_objects([ob for ob in col.objects if ob.get(ROLE) == role])
+
+
+def _empty(name: str, col: bpy.types.Collection, role: str, matrix: np.ndarray, display: str,
+           size: float) -> bpy.types.Object:
+    ob = bpy.data.objects.new(name, None)
+    ob.empty_display_type = display
+    ob.empty_display_size = size
+    ob.matrix_world = Matrix(np.asarray(matrix, float).tolist())
+    ob.hide_render = True
+    _tag(ob, role)
+    col.objects.link(ob)
+    return ob
+
+
+def show_grid(scene: bpy.types.Scene, grid: GridSpec) -> list[bpy.types.Object]:
+    """One sphere empty per grid point (``p00000`` …) in ``Grid``; replaces the previous markers."""
+    col = ensure_collections(scene)[GRID]
+    _replace_markers(col, "grid_point")
+    size = max(0.5, min(grid.spacing) / 20)
+    out = []
+    for n in range(grid.n_points):
+        m = np.eye(4)
+        m[:3, 3] = grid.position(n)
+        ob = _empty(f"p{n:05d}", col, "grid_point", m, "SPHERE", size)
+        ob["mrgrid_index"] = n
+        out.append(ob)
+    return out
+
+
+def import_poses(scene: bpy.types.Scene, poses_path: Path) -> list[bpy.types.Object]:
+    """The registered capture poses as arrow empties in ``Captures`` (pano frame axes)."""
+    from mrgrid.poses import PoseSet
+
+    poses = PoseSet.read(poses_path)
+    col = ensure_collections(scene)[CAPTURES]
+    _replace_markers(col, "capture_pose")
+    out = []
+    for p in poses.registered():
+        m = np.eye(4)
+        m[:3, :3], m[:3, 3] = p.rotation, p.centre
+        out.append(_empty(Path(p.image).stem, col, "capture_pose", m, "ARROWS", 2.0))
+    return out
+
+
+# ----------------------------------------------------------------- lighting
+def solar_direction(project: Project) -> np.ndarray | None:
+    """Unit ENU vector towards the sun at the capture time, or None (no time, or pvlib missing)."""
+    s = project.load().site
+    if not s.capture_time_utc:
+        return None
+    try:
+        from operators.sky.solar import parse_time, solar_position
+
+        sp = solar_position(parse_time(s.capture_time_utc), s.lat_deg, s.lon_deg, s.height_m)
+    except ImportError:
+        return None
+    return sp.direction if sp.elevation > 0 else None
+
+
+def add_sun(col: bpy.types.Collection, direction: np.ndarray, strength: float) -> bpy.types.Object:
+    """A sun lamp shining from ``direction`` (unit ENU vector towards the sun)."""
+    light = bpy.data.lights.new("mrgrid_sun", "SUN")
+    light.energy = strength
+    light.angle = math.radians(0.53)
+    ob = bpy.data.objects.new("mrgrid_sun", light)
+    ob.rotation_mode = "QUATERNION"
+    ob.rotation_quaternion = Vector(direction.tolist()).to_track_quat("Z", "Y")  # lamp shines along -Z
+    _tag(ob, "sun")
+    col.objects.link(ob)
+    return ob
+
+
+def setup_lighting(scene: bpy.types.Scene, project: Project | None = None, sun_strength: float = 0.0,
+                   world_strength: float = 1.0) -> dict[str, Any]:
+    """The world's environment chain (if missing) and, once, a sun at the capture time.
+
+    The sun is added only the first time lighting is set up in this scene and only when
+    ``sun_strength`` > 0 (the paper's artists added lights because the completed skies
+    were too dark, §4.4, §7.5.2). Afterwards Lighting belongs to the artist.
+    """
+    had_env = find_env_node(scene.world) is not None
+    ensure_world(scene, world_strength)
+    lighting = ensure_collections(scene)[LIGHTING]
+    added = []
+    if not scene.get(LIGHTING_DONE_PROP):
+        if sun_strength > 0 and project is not None:
+            d = solar_direction(project)
+            if d is not None:
+                added.append(add_sun(lighting, d, sun_strength).name)
+        scene[LIGHTING_DONE_PROP] = True
+    return {"world": scene.world.name, "world_created": not had_env, "lights_added": added}
+
+
+# ----------------------------------------------------------------- set-up
+def project_of_scene(scene: bpy.types.Scene) -> Project | None:
+    """The project recorded in the scene, or the folder of the open .blend if it holds project.json."""
+    rec = scene.get(PROJECT_PROP)
+    if rec:
+        p = Path(bpy.path.abspath(rec))
+        if (p / "project.json").is_file():
+            return Project(p)
+    if bpy.data.filepath:
+        folder = Path(bpy.data.filepath).parent
+        if (folder / "project.json").is_file():
+            return Project(folder)
+    return None
+
+
+def set_project(scene: bpy.types.Scene, project: Project) -> None:
+    scene[PROJECT_PROP] = str(project.root.resolve())
+
+
+def setup_project(scene: bpy.types.Scene, project: Project, reimport: bool = False,
+                  sun_strength: float = 0.0) -> dict[str, Any]:
+    """Make ``scene`` ready to bake ``project``: structure, imports, lighting, grid markers.
+
+    Imports run when their collection is empty, or with ``reimport`` (replacing only the
+    previous import of the same file). Lighting and everything else the artist made stay.
+    """
+    settings = project.load()
+    cols = ensure_collections(scene)
+    ensure_camera(scene)
+    set_project(scene, project)
+    report: dict[str, Any] = {"imported_real": [], "imported_virtual": []}
+    src = real_mesh_source(project)
+    if src is not None and (reimport or not real_meshes(cols[REAL])):
+        report["imported_real"] = [ob.name for ob in import_real_mesh(scene, src, project)]
+    virtual_empty = not any(True for _ in cols[VIRTUAL].all_objects)
+    if reimport or virtual_empty:
+        for p in virtual_sources(project):
+            report["imported_virtual"].append(import_virtual(scene, p, project).name)
+    report["lighting"] = setup_lighting(scene, project, sun_strength)
+    show_grid(scene, settings.grid)
+    poses = project.path("reconstruction", "poses.json")
+    if poses.is_file():
+        import_poses(scene, poses)
+    return report
+
+
+def check_scene(scene: bpy.types.Scene) -> list[bpy.types.Object]:
+    """The real meshes to bake against; ``InputError`` when the scene is not set up."""
+    real = collection(scene, REAL)
+    if real is None:
+        raise InputError(bpy.data.filepath or None, f"the scene has no {REAL!r} collection; run "
+                         "'Set up project' (it adds the template's collections)")
+    meshes = [ob for ob in mark_shadow_catchers(real) if len(ob.data.polygons) > 0]
+    if not meshes:
+        raise InputError(bpy.data.filepath or None, f"the {REAL!r} collection has no mesh with faces; "
+                         "import the real mesh first")
+    if collection(scene, VIRTUAL) is None:
+        raise InputError(bpy.data.filepath or None, f"the scene has no {VIRTUAL!r} collection; run 'Set up project'")
+    if find_env_node(scene.world) is None:
+        raise InputError(bpy.data.filepath or None, f"the world has no {ENV_NODE!r} Environment Texture node; "
+                         "run 'Set up lighting'")
+    return meshes

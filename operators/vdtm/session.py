@@ -1,0 +1,175 @@
+"""One resampling session: a project's captures and mesh on the GPU, rendering grid points.
+
+``Resampler(project, settings)`` resolves the captures, loads the mesh, creates the GL
+context and renderer; ``render(point)`` selects the k cameras nearest to the point,
+renders its six faces and measures them (``PointStats``). The step (``operators/resample``)
+writes what it renders; the evaluation renders the same way with other settings (k = 1
+for the nearest-capture baseline) without writing anything.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mrgrid.conventions import cube_dirs
+from mrgrid.project import Project
+
+from . import gl
+from .captures import CaptureSet, CaptureSource, load_capture, load_width, resolve_captures
+from .geometry import find_mesh, load_mesh, select_cameras
+from .renderer import Camera, FaceSet, RenderSettings, VdtmRenderer
+
+
+@dataclass(frozen=True)
+class SessionSettings:
+    """How to resample (``ResampleOptions`` maps onto this)."""
+
+    face_size: int = 512
+    k_best: int = 16
+    depth_size: int = 512
+    epsilon: float = 1e-3
+    tolerance_m: float = 0.3
+    tolerance_rel: float = 0.01
+    tolerance_slope: float = 1.5
+    near_m: float = 0.2
+    source: CaptureSource = CaptureSource.AUTO
+    capture_max_width: int | None = None
+    cache_cameras: int | None = None
+    depth_prepass: bool = True
+
+
+@dataclass
+class PointStats:
+    """What one grid point's view looks like (for the report and the warnings)."""
+
+    seconds: float
+    cameras: list[str]
+    sky_fraction: float
+    """Share of texels whose ray misses the mesh (the sky fallback)."""
+    uncovered_below_horizon: float
+    """Share of the texels looking more than ``WarnLimits.uncovered_margin_deg`` below the horizon that miss the mesh."""
+    unseen_fraction: float
+    """Share of mesh texels no selected camera sees (blended without the visibility test)."""
+    back_facing_fraction: float
+    """Share of mesh texels whose first surface faces away from the grid point."""
+    nearest_surface_m: float | None
+    """Smallest distance to the mesh over the view, metres (None: no mesh seen)."""
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dict(self.__dict__)
+        d["seconds"] = round(self.seconds, 3)
+        return d
+
+
+@dataclass
+class PointView:
+    """A rendered grid point."""
+
+    point: np.ndarray
+    faces: FaceSet
+    stats: PointStats
+
+
+@dataclass(frozen=True)
+class WarnLimits:
+    """When a point's view earns a warning."""
+
+    inside_back_facing: float = 0.5
+    inside_distance_m: float = 1.0
+    uncovered_fraction: float = 0.01
+    uncovered_margin_deg: float = 5.0
+
+
+class Resampler:
+    """The GPU session of one project (module docstring); use as a context manager."""
+
+    def __init__(self, project: Project, settings: SessionSettings, captures: CaptureSet | None = None,
+                 mesh_path: Path | None = None, limits: WarnLimits | None = None):
+        self.project, self.settings = project, settings
+        self.limits = limits or WarnLimits()
+        self.captures = captures or resolve_captures(project, settings.source)
+        self.mesh_path = mesh_path or find_mesh(project.path("inputs"))
+        t0 = time.monotonic()
+        vertices, faces = load_mesh(self.mesh_path)
+        self.mesh_seconds = time.monotonic() - t0
+        self.n_triangles = len(faces)
+        native_w = self.captures.size[0]
+        max_w = settings.capture_max_width or 4 * settings.face_size
+        width = load_width(native_w, max_w)
+        self.image_size = (width, width // 2)
+        n_caps = len(self.captures.captures)
+        self.k = min(settings.k_best, n_caps)
+        cache = settings.cache_cameras or 2 * settings.k_best
+        cache = max(self.k, min(cache, n_caps))
+        self.ctx = gl.create_context()
+        self.renderer = VdtmRenderer(self.ctx, vertices, faces, RenderSettings(
+            face_size=settings.face_size, depth_size=settings.depth_size, max_cameras=self.k,
+            cache_cameras=cache, image_size=self.image_size, epsilon=settings.epsilon,
+            tolerance_m=settings.tolerance_m, tolerance_rel=settings.tolerance_rel,
+            tolerance_slope=settings.tolerance_slope, near_m=settings.near_m,
+            depth_prepass=settings.depth_prepass,
+        ))
+        self.cameras = [Camera(c.name, c.centre, c.world_from_pano, self._loader(c)) for c in self.captures.captures]
+        self._below = cube_dirs(settings.face_size)[..., 2] < -math.sin(math.radians(self.limits.uncovered_margin_deg))
+
+    def _loader(self, ref):
+        return lambda: load_capture(ref, self.captures, self.image_size[0])
+
+    @property
+    def gl_renderer(self) -> str:
+        return gl.renderer_name(self.ctx)
+
+    def render(self, point: np.ndarray) -> PointView:
+        """Render the real view at ``point`` (ENU metres) from its k best cameras."""
+        t0 = time.monotonic()
+        point = np.asarray(point, float).reshape(3)
+        chosen = select_cameras(self.captures.centres, point, self.k)
+        faces = self.renderer.render_point(point, [self.cameras[i] for i in chosen])
+        stats = self._stats(faces, [self.cameras[i].key for i in chosen], time.monotonic() - t0)
+        return PointView(point, faces, stats)
+
+    def _stats(self, faces: FaceSet, names: list[str], seconds: float) -> PointStats:
+        sky = ~np.isfinite(faces.depth)
+        mesh = ~sky
+        n_mesh = int(mesh.sum())
+        frac = (lambda a: float(a[mesh].mean()) if n_mesh else 0.0)  # noqa: E731
+        st = PointStats(
+            seconds=seconds, cameras=[str(n) for n in names], sky_fraction=float(sky.mean()),
+            uncovered_below_horizon=float(sky[self._below].mean()) if self._below.any() else 0.0,
+            unseen_fraction=frac(faces.unseen), back_facing_fraction=frac(faces.back_facing),
+            nearest_surface_m=float(faces.depth[mesh].min()) if n_mesh else None,
+        )
+        st.warnings = point_warnings(st, self.limits)
+        return st
+
+    def close(self) -> None:
+        self.renderer.release()
+        self.ctx.release()
+
+    def __enter__(self) -> Resampler:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def point_warnings(st: PointStats, limits: WarnLimits) -> list[str]:
+    """The warnings a point's statistics call for."""
+    out = []
+    if st.back_facing_fraction > limits.inside_back_facing:
+        out.append(f"inside geometry? {100 * st.back_facing_fraction:.0f} % of the mesh seen is back faces")
+    elif st.nearest_surface_m is not None and st.nearest_surface_m < limits.inside_distance_m:
+        out.append(f"inside geometry? the mesh is {st.nearest_surface_m:.2f} m away")
+    if st.uncovered_below_horizon > limits.uncovered_fraction:
+        out.append(f"the mesh does not cover {100 * st.uncovered_below_horizon:.1f} % of the view more than "
+                   f"{limits.uncovered_margin_deg:g}° below the horizon: sky fallback (captures by direction) used there")
+    if st.sky_fraction >= 1.0:
+        out.append("no mesh in view at all: the whole view is the sky fallback")
+    return out

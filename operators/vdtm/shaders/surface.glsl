@@ -1,0 +1,90 @@
+// The mesh seen from a grid point, one cube face per draw (paper Eq. 5, Sec. 4.3).
+// The geometry shader passes each triangle's centroid (the "polygon centre" of the desired
+// ray) and normal as flat varyings. VDTM_DEPTH_ONLY builds the depth pre-pass program
+// (same vertex and geometry stages, so the positions are bit-identical).
+#if defined VERTEX_SHADER
+invariant gl_Position;
+uniform mat4 u_clip_from_world;
+in vec3 in_position;
+out vec3 g_world;
+void main()
+{
+    g_world = in_position;
+    gl_Position = u_clip_from_world * vec4(in_position, 1.0);
+}
+#elif defined GEOMETRY_SHADER
+layout(triangles) in;
+layout(triangle_strip, max_vertices = 3) out;
+invariant gl_Position;
+in vec3 g_world[];
+out vec3 v_world;
+flat out vec3 v_centroid;
+flat out vec3 v_normal;
+void main()
+{
+    vec3 centre = (g_world[0] + g_world[1] + g_world[2]) / 3.0;
+    vec3 normal = cross(g_world[1] - g_world[0], g_world[2] - g_world[0]);
+    for (int n = 0; n < 3; ++n) {
+        gl_Position = gl_in[n].gl_Position;
+        v_world = g_world[n];
+        v_centroid = centre;
+        v_normal = normal;
+        EmitVertex();
+    }
+    EndPrimitive();
+}
+#elif defined FRAGMENT_SHADER
+#if defined VDTM_DEPTH_ONLY
+void main() {}
+#else
+layout(early_fragment_tests) in;
+uniform float u_tol_m;         // visibility tolerance: absolute (metres) ...
+uniform float u_tol_rel;       // ... plus this fraction of the distance ...
+uniform float u_tol_slope;     // ... plus this many depth-map texels of slope at the surface
+in vec3 v_world;
+flat in vec3 v_centroid;
+flat in vec3 v_normal;
+layout(location = 0) out vec4 out_colour;  // rgb linear, number of cameras that saw the point
+layout(location = 1) out vec4 out_aux;     // distance from the grid point, back-facing, unseen, weight
+
+void main()
+{
+    vec3 ray = normalize(v_centroid - u_grid_point);
+    vec3 to_point = v_world - u_grid_point;
+    float nlen = length(v_normal);
+    vec3 n = nlen > 0.0 ? v_normal / nlen : vec3(0.0, 0.0, 1.0);
+    float texel = 2.0 / float(u_depth_size);
+    vec3 sum = vec3(0.0);
+    float wsum = 0.0;
+    float seen = 0.0;
+    for (int i = 0; i < u_count; ++i) {
+        vec3 v = v_world - u_centre[i];
+        float dist = length(v);
+        float cos_in = abs(dot(n, v)) / max(dist, 1.0e-6);
+        float slope = min(sqrt(max(1.0 - cos_in * cos_in, 0.0)) / max(cos_in, 0.05), 20.0);
+        float tol = u_tol_m + dist * (u_tol_rel + u_tol_slope * texel * slope);
+        if (dist > vdtm_camera_depth(i, v) + tol) {
+            continue;  // occluded in camera i (per-pixel visibility, Porquet et al. 2005)
+        }
+        vec4 c = vdtm_capture(i, v);
+        float w = vdtm_weight(i, ray) * clamp(2.0 * c.a - 1.0, 0.0, 1.0);
+        sum += w * c.rgb;
+        wsum += w;
+        seen += w > 0.0 ? 1.0 : 0.0;
+    }
+    float unseen = 0.0;
+    if (wsum <= 0.0) {
+        // No camera sees this point: reproject without the visibility test (reported).
+        unseen = 1.0;
+        for (int i = 0; i < u_count; ++i) {
+            vec4 c = vdtm_capture(i, v_world - u_centre[i]);
+            float w = vdtm_weight(i, ray) * clamp(2.0 * c.a - 1.0, 0.0, 1.0);
+            sum += w * c.rgb;
+            wsum += w;
+        }
+    }
+    out_colour = vec4(wsum > 0.0 ? sum / wsum : vec3(0.0), seen);
+    out_aux = vec4(length(to_point), dot(n, to_point) > 0.0 ? 1.0 : 0.0, unseen, wsum);
+}
+#endif
+#endif
