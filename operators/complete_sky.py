@@ -21,19 +21,17 @@ import hashlib
 import json
 import math
 import time
-from dataclasses import dataclass, field
-from datetime import datetime
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mrgrid.atomic import atomic_path, write_json
-from mrgrid.conventions import decode_srgb8, encode_srgb8
+from mrgrid.conventions import encode_srgb8
 from mrgrid.errors import InputError
 from mrgrid.exr import exr_header, read_exr, write_exr
 from mrgrid.options import options_to_dict
-from mrgrid.poses import PoseSet
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
@@ -48,14 +46,11 @@ from .sky.complete import (
     UnifiedSky,
     capture_to_sky,
     complete_sky,
-    extend_beyond_rim,
-    paste_sky,
-    paste_weight,
 )
-from .sky.solar import SolarPosition, parse_time, solar_position
+from .sky.inputs import SkyInputs, load_inputs, read_capture
+from .sky.paste import extend_beyond_rim, paste_sky, paste_weight
 
 STEP = "complete-sky"
-CAPTURE_SUFFIXES = (".png", ".jpg", ".jpeg")
 #: EXR header attribute holding a pasted capture's fingerprint and statistics.
 EXR_ATTR = "mrgrid_complete_sky"
 STATE_FILE = "completion.json"
@@ -113,158 +108,6 @@ class CompleteSkyOptions:
                 raise InputError(None, f"{what}, got {getattr(self, name)!r}", f"{STEP} option {name}")
 
 
-# --------------------------------------------------------------------------- inputs
-
-
-@dataclass
-class Capture:
-    """One capture to complete."""
-
-    image: str
-    """Path relative to the project root (as in poses.json)."""
-    path: Path
-    """Absolute path of the 8-bit sRGB file."""
-    world_from_pano: np.ndarray
-    """(3, 3) rotation."""
-    output: Path
-    """Its completed EXR."""
-
-
-@dataclass
-class SkyInputs:
-    """Everything the step reads, validated."""
-
-    captures: list[Capture]
-    """The captures with a pose, in pose order."""
-    unregistered: list[str]
-    """Captures left out for want of a pose (only with ``skip_unregistered``)."""
-    mask_path: Path
-    """inputs/mask.png."""
-    missing: np.ndarray
-    """(H, W) bool, True = occluded by the vehicle, the same in every capture."""
-    sun: SolarPosition
-    """The sun at the capture time."""
-    files: list[Path] = field(default_factory=list)
-    """Every input file (for the fingerprint)."""
-
-
-def load_inputs(project: Project, options: CompleteSkyOptions) -> SkyInputs:
-    """Read and validate the step's inputs; every error names the file (and field)."""
-    settings = project.load()
-    poses_path = project.path("reconstruction", "poses.json")
-    poses = PoseSet.read(poses_path)
-    captures, unregistered = _match_captures(project, poses, poses_path, options)
-    mask_path = project.path("inputs", "mask.png")
-    missing = _read_mask(mask_path)
-    for cap in captures:
-        _check_size(cap.path, missing.shape)
-    sun = solar_position(
-        _capture_time(project, settings.site.capture_time_utc, poses),
-        settings.site.lat_deg, settings.site.lon_deg, settings.site.height_m,
-    )
-    files = [project.settings_file, poses_path, mask_path, *(c.path for c in captures)]
-    return SkyInputs(captures, unregistered, mask_path, missing, sun, files)
-
-
-def _capture_files(project: Project) -> dict[str, Path]:
-    folder = project.path("captures")
-    files = sorted(p for p in folder.glob("*") if p.suffix.lower() in CAPTURE_SUFFIXES) if folder.is_dir() else []
-    if not files:
-        raise InputError(folder, f"no captures ({', '.join(CAPTURE_SUFFIXES)}) found")
-    return {p.relative_to(project.root).as_posix(): p for p in files}
-
-
-def _match_captures(
-    project: Project, poses: PoseSet, poses_path: Path, options: CompleteSkyOptions
-) -> tuple[list[Capture], list[str]]:
-    files = _capture_files(project)
-    by_image = poses.by_image()
-    for n, pano in enumerate(poses.panoramas):
-        if pano.image not in files:
-            raise InputError(poses_path, f"{pano.image!r} is not in {project.path('captures')}", f"panoramas[{n}].image")
-    unposed = [img for img in files if img not in by_image or not by_image[img].registered]
-    if unposed and not options.skip_unregistered:
-        raise InputError(
-            poses_path,
-            f"{len(unposed)} capture(s) have no pose: {', '.join(unposed[:5])}{' …' if len(unposed) > 5 else ''} "
-            "(re-run `mrgrid reconstruct`, or pass --skip-unregistered to leave them out)",
-        )
-    captures, stems = [], set()
-    for pano in poses.registered():
-        stem = Path(pano.image).stem
-        if stem in stems:
-            raise InputError(files[pano.image], f"two captures share the name {stem!r}; outputs would collide")
-        stems.add(stem)
-        out = project.path("sky", "captures", f"{stem}.exr")
-        captures.append(Capture(pano.image, files[pano.image], np.asarray(pano.rotation, float), out))
-    if not captures:
-        raise InputError(poses_path, "no registered panorama: nothing to complete")
-    return captures, unposed
-
-
-def _read_mask(path: Path) -> np.ndarray:
-    from PIL import Image, UnidentifiedImageError
-
-    if not path.is_file():
-        raise InputError(path, "mask not found (white = occluded by the vehicle, same size as the captures)")
-    try:
-        with Image.open(path) as im:
-            missing = np.asarray(im.convert("L")) > 127
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
-    if missing.all():
-        raise InputError(path, "the mask covers every pixel: no capture would show any sky")
-    return missing
-
-
-def _check_size(path: Path, shape: tuple[int, ...]) -> None:
-    from PIL import Image, UnidentifiedImageError
-
-    try:
-        with Image.open(path) as im:
-            size = im.size
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
-    if size != (shape[1], shape[0]):
-        raise InputError(path, f"size {size[0]}×{size[1]} differs from inputs/mask.png {shape[1]}×{shape[0]}")
-    if size[0] != 2 * size[1]:
-        raise InputError(path, f"size {size[0]}×{size[1]} is not equirectangular (width = 2 × height)")
-
-
-def _capture_time(project: Project, site_time: str | None, poses: PoseSet) -> datetime:
-    if site_time is not None:
-        try:
-            return parse_time(site_time)
-        except ValueError as exc:
-            raise InputError(project.settings_file, str(exc), "site.capture_time_utc") from None
-    times = [p.time_utc for p in poses.registered() if p.time_utc]
-    if not times:
-        raise InputError(
-            project.settings_file,
-            "no capture time (needed for the solar position); set it as ISO 8601 UTC, e.g. '2024-06-21T03:00:00Z'",
-            "site.capture_time_utc",
-        )
-    try:
-        parsed = sorted(parse_time(t) for t in times)
-    except ValueError as exc:
-        raise InputError(project.path("reconstruction", "poses.json"), str(exc), "panoramas[].time_utc") from None
-    return parsed[len(parsed) // 2]
-
-
-def read_capture(path: Path, saturation_code: int) -> tuple[np.ndarray, np.ndarray]:
-    """(linear float32 RGB (H, W, 3), saturated (H, W) bool) of an 8-bit sRGB capture."""
-    from PIL import Image, UnidentifiedImageError
-
-    try:
-        with Image.open(path) as im:
-            if im.mode not in ("RGB", "RGBA", "L", "P"):
-                raise InputError(path, f"expected 8-bit sRGB, got mode {im.mode}")
-            codes = np.asarray(im.convert("RGB"))
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
-    return decode_srgb8(codes), codes.max(axis=-1) >= saturation_code
-
-
 # --------------------------------------------------------------------------- fingerprint, state
 
 
@@ -317,7 +160,7 @@ def _sky_current(sky_dir: Path, fp: str) -> dict[str, Any] | None:
 def complete_sky_status(project: Project, options: CompleteSkyOptions) -> StepStatus:
     """Complete when the sky images and every capture's EXR exist, validate and match the inputs."""
     try:
-        inputs = load_inputs(project, options)
+        inputs = load_inputs(project, options.skip_unregistered)
     except InputError as exc:
         return StepStatus(False, f"inputs not ready: {exc}")
     fp = fingerprint(inputs, options)
@@ -331,7 +174,7 @@ def complete_sky_status(project: Project, options: CompleteSkyOptions) -> StepSt
 def run_complete_sky(project: Project, options: CompleteSkyOptions, progress: Progress) -> StepResult:
     """Unify, fit, fill and paste back (module docstring); resumes from what is already written."""
     options.validate()
-    inputs = load_inputs(project, options)
+    inputs = load_inputs(project, options.skip_unregistered)
     fp = fingerprint(inputs, options)
     sky_dir = project.path("sky")
     size = options.sky_size or max(64, inputs.missing.shape[1] // 2)

@@ -33,15 +33,8 @@ from scipy import ndimage
 from mrgrid.conventions import decode_srgb8, encode_srgb8, sample_equirect
 from mrgrid.errors import InputError
 
-from .complete import (
-    LUMA,
-    ColourMode,
-    FitObjective,
-    SkyGrid,
-    UnifiedSky,
-    complete_sky,
-    extend_beyond_rim,
-)
+from .complete import LUMA, ColourMode, FitObjective, SkyGrid, UnifiedSky, complete_sky
+from .paste import extend_beyond_rim
 
 #: The HDRIs shipped in bpy 5.0 (datafiles/studiolights/world).
 SKY_NAMES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")

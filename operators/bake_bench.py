@@ -1,0 +1,191 @@
+"""``mrgrid bench bake``: seconds per grid point at the default quality, and the time-vs-FLIP
+table that chose the defaults (samples, adaptive sampling, denoising) against a 1024-spp bake.
+
+Runs on a demo site (``mrgrid demo-site --size tiny``, generated when ``--project`` is not
+given). Until the resample step's real views exist there, the real views come from the
+demo site's reference renderer (the truth scene without the palace, ``render_reference``
+"real"), which is what resample approximates; the bake does not know the difference.
+
+FLIP (NVIDIA ꟻLIP, ``flip-evaluator``, LDR) compares the MR views as the viewer shows
+them: 8-bit sRGB equirects of the six faces. Each configuration bakes the same points
+into its own scratch project so that nothing is reused between configurations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mrgrid.progress import Progress
+from mrgrid.project import Project
+
+from .bake import BakeOptions
+
+#: (samples, adaptive, denoise) configurations of the table; the reference is REFERENCE_SPP.
+CONFIGS: tuple[tuple[int, bool, bool], ...] = (
+    (4, False, True), (8, False, True), (16, False, True), (32, False, True), (64, False, True),
+    (128, False, True), (16, False, False), (64, False, False), (256, False, False),
+    (32, True, True), (64, True, True), (128, True, True),
+)
+REFERENCE_SPP = 1024
+
+
+def reference_real_views(project: Project, face_size: int, samples: int = 64,
+                         points: list[int] | None = None) -> list[Path]:
+    """``real_views/`` of a demo project rendered by its truth scene (real world only)."""
+    from mrgrid.views import ViewIndex, write_view
+    from operators.demo_site.reference import render_reference
+
+    grid = project.load().grid
+    idx = ViewIndex.open(project.path("real_views"), "real", grid, face_size,
+                         meta={"source": "demo-site reference renderer (truth scene, real world only)",
+                               "samples": samples})
+    out = []
+    for n in range(grid.n_points) if points is None else points:
+        if not idx.is_done(n):
+            rgb, depth = render_reference(project.root, grid.position(n), what="real", layout="cube",
+                                          size=face_size, samples=samples)
+            write_view(idx.path(n), rgb, depth)
+            idx.record(n, source="reference")
+        out.append(idx.path(n))
+    return out
+
+
+def view_srgb8(path: Path, width: int) -> np.ndarray:
+    """The colour of a view file as the 8-bit sRGB equirect (width × width/2) the viewer would show."""
+    from mrgrid.conventions import encode_srgb8, equirect_from_cube
+    from mrgrid.views import read_view
+
+    rgb, _, _ = read_view(path)
+    return encode_srgb8(np.clip(equirect_from_cube(rgb, width, width // 2, "nearest"), 0, 1))
+
+
+def flip_ldr(ref: np.ndarray, test: np.ndarray) -> float:
+    """Mean LDR FLIP error between two 8-bit sRGB images (0 = identical)."""
+    import flip_evaluator as flip
+
+    _, mean, _ = flip.evaluate(ref.astype(np.float32) / 255, test.astype(np.float32) / 255, "LDR")
+    return float(mean)
+
+
+def _bake_copy(src: Project, work: Path, name: str, options: BakeOptions) -> tuple[Project, float, float]:
+    """Bake ``options`` in a scratch copy of ``src`` (inputs + real views); (project, s/point, total s)."""
+    from operators.bake_render import run_bake_headless
+
+    root = work / name
+    if root.exists():
+        shutil.rmtree(root)
+    root.mkdir(parents=True)
+    for item in ("project.json", "inputs", "real_views"):
+        s = src.root / item
+        (shutil.copytree if s.is_dir() else shutil.copy2)(s, root / item)
+    proj = Project(root)
+    t0 = time.perf_counter()
+    res = run_bake_headless(proj, options, Progress.silent("bake"))
+    total = time.perf_counter() - t0
+    return proj, float(res.report["seconds_per_point"]), total
+
+
+def time_vs_flip(project: Project, points: str, work: Path, configs=CONFIGS,
+                 reference_spp: int = REFERENCE_SPP, width: int | None = None) -> list[dict[str, Any]]:
+    """Rows {samples, adaptive, denoise, seconds_per_point, flip} against a ``reference_spp`` bake."""
+    from mrgrid.views import view_filename
+
+    from .mr_composite import parse_points
+
+    pts = parse_points(points, project.load().grid.n_points)
+    base = BakeOptions(points=points)
+    ref, ref_s, _ = _bake_copy(project, work, "reference",
+                               dataclasses.replace(base, samples=reference_spp, denoise=False))
+    size = json.loads((ref.path("mr_views") / "views.json").read_text())["face_size"]
+    width = width or 4 * size
+    refs = {n: view_srgb8(ref.path("mr_views") / view_filename(n), width) for n in pts}
+    rows = [{"samples": reference_spp, "adaptive": False, "denoise": False, "seconds_per_point": ref_s,
+             "flip": 0.0, "reference": True}]
+    for spp, adaptive, denoise in configs:
+        opts = dataclasses.replace(base, samples=spp, adaptive=adaptive, denoise=denoise)
+        proj, sec, _ = _bake_copy(project, work, f"s{spp}_a{int(adaptive)}_d{int(denoise)}", opts)
+        err = [flip_ldr(refs[n], view_srgb8(proj.path("mr_views") / view_filename(n), width)) for n in pts]
+        rows.append({"samples": spp, "adaptive": adaptive, "denoise": denoise, "seconds_per_point": sec,
+                     "flip": float(np.mean(err))})
+        shutil.rmtree(proj.root, ignore_errors=True)
+    return rows
+
+
+def choose_defaults(rows: list[dict[str, Any]], flip_budget: float) -> dict[str, Any]:
+    """The fastest configuration whose FLIP is within ``flip_budget`` (else the most accurate)."""
+    cands = [r for r in rows if not r.get("reference")]
+    ok = [r for r in cands if r["flip"] <= flip_budget]
+    return min(ok, key=lambda r: r["seconds_per_point"]) if ok else min(cands, key=lambda r: r["flip"])
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--project", help="a demo project (default: generate `demo-site --size tiny` in a temp folder)")
+    p.add_argument("--face-size", type=int, default=32, help="cube face size of the real views made for the bench")
+    p.add_argument("--points", default="4", help="grid points to bake (range list); default the centre point")
+    p.add_argument("--no-table", action="store_true", help="only seconds per point at the default quality")
+    p.add_argument("--flip-budget", type=float, default=0.05, help="FLIP error allowed when choosing defaults")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--keep", action="store_true", help="keep the scratch folder")
+
+
+def _demo_project(args: argparse.Namespace, work: Path) -> Project:
+    if args.project:
+        return Project(args.project)
+    from operators.demo_site import preset, run_demo_site
+
+    root = work / "demo_tiny"
+    run_demo_site(root, preset("tiny"), Progress.silent("demo-site"))
+    return Project(root)
+
+
+def main(args: argparse.Namespace) -> int:
+    work = Path(tempfile.mkdtemp(prefix="mrgrid-bench-bake-"))
+    try:
+        project = _demo_project(args, work)
+        t0 = time.perf_counter()
+        reference_real_views(project, args.face_size)
+        real_s = time.perf_counter() - t0
+        defaults = BakeOptions(points=args.points)
+        _, sec, total = _bake_copy(project, work, "defaults", defaults)
+        out: dict[str, Any] = {
+            "site": str(project.root), "face_size": args.face_size, "points": args.points,
+            "defaults": {"samples": defaults.samples, "adaptive": defaults.adaptive, "denoise": defaults.denoise},
+            "seconds_per_point": sec, "bake_seconds_total": total, "real_views_seconds": real_s,
+        }
+        if not args.no_table:
+            rows = time_vs_flip(project, args.points, work)
+            out["reference_spp"] = REFERENCE_SPP
+            out["table"] = rows
+            out["flip_budget"] = args.flip_budget
+            out["chosen"] = choose_defaults(rows, args.flip_budget)
+        _print(out, args.json)
+        return 0
+    finally:
+        if args.keep:
+            print(f"scratch kept in {work}", file=sys.stderr)
+        else:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+def _print(out: dict[str, Any], as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(out, indent=2))
+        return
+    print(f"bake on {out['site']} ({out['face_size']}² faces, points {out['points']}): "
+          f"{out['seconds_per_point']:.2f} s per point at the defaults {out['defaults']}")
+    for r in out.get("table", []):
+        tag = " (reference)" if r.get("reference") else ""
+        print(f"  {r['samples']:5d} spp adaptive={r['adaptive']!s:5} denoise={r['denoise']!s:5} "
+              f"{r['seconds_per_point']:7.2f} s/pt  FLIP {r['flip']:.4f}{tag}")
+    if "chosen" in out:
+        print(f"fastest within FLIP {out['flip_budget']}: {out['chosen']}")
