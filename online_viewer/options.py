@@ -33,6 +33,8 @@ class ViewerOptions:
     """Absolute depth tolerance of the visibility test, metres."""
     nearest_only: bool = False
     """Show only the nearest grid point's view (no blending)."""
+    exact_srgb: bool = False
+    """Blend in linear light with the exact sRGB curve (default: gamma 2.0, exact at grid points, faster)."""
     depth_range_m: tuple[float, ...] = (1.0, 4096.0)
     """Range (near, far) of the 8-bit logarithmic depth the viewer keeps beside each colour texel, metres."""
     gpu_slots: int = 0

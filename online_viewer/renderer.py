@@ -7,13 +7,16 @@ A frame of the view blend (``Renderer.render``):
    unreadable corners dropped and the rest renormalised; the views made resident in GPU
    slots (``online_viewer.slots``), the next ones prefetched.
 2. GPU pass 1 (``shaders/depth.glsl``): the proxy mesh, depth only.
-3. GPU pass 2 (``shaders/ibr.glsl``): one full-screen pass rebuilds each pixel's world
-   point from that depth and blends the views with per-pixel visibility; pixels without
-   geometry are sky, sampled by direction.
+3. GPU pass 2 (``shaders/ibr.glsl``): the mesh again with depth test LEQUAL: one shader
+   pass blends the views with per-pixel visibility, exactly once per pixel whatever the
+   mesh's overdraw.
+4. GPU pass 3 (``shaders/sky.glsl``): a full-screen triangle at the far plane fills the
+   pixels the mesh left empty with the neighbours' views sampled by direction.
 
-Drawing the depth first means the blend runs exactly once per pixel, whatever the
-mesh's overdraw. ``mode="simple"`` draws the untextured smooth-shaded mesh instead
-(paper §6.2, Table II's "simple" columns).
+The blend programs are compiled per neighbour count (``N_VIEWS`` = 1…8) so their loops
+unroll; llvmpipe runs a loop with a uniform bound about 1.6 times slower.
+``mode="simple"`` draws the untextured smooth-shaded mesh instead (paper §6.2, Table
+II's "simple" columns).
 
 An OpenGL context made by ``moderngl.create_standalone_context(backend="egl")`` has no
 default framebuffer: ``render`` always draws into the framebuffer it is given.
@@ -24,7 +27,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
@@ -40,20 +43,30 @@ MAX_VIEWS = 8
 SUN_DIRECTION = np.array([0.35, -0.45, 0.82]) / np.linalg.norm([0.35, -0.45, 0.82])
 
 
-def shader_source(name: str, stage: str, defines: dict[str, str] | None = None) -> str:
-    """Text of ``shaders/<name>.glsl`` for ``stage`` (``VERTEX_SHADER`` …), moderngl-window style."""
-    text = resources.files("online_viewer").joinpath(f"shaders/{name}.glsl").read_text(encoding="utf-8")
-    first, rest = text.split("\n", 1)
+SHADER_DIR = Path(__file__).resolve().parent / "shaders"
+
+
+def _shader_file(name: str) -> str:
+    return (SHADER_DIR / name).read_text(encoding="utf-8")
+
+
+def shader_source(name: str, stage: str, defines: dict[str, object] | None = None) -> str:
+    """Text of ``shaders/<name>.glsl`` for ``stage`` (``VERTEX_SHADER`` …), moderngl-window style.
+
+    ``#define``s go right after the ``#version`` line; ``#include "x.glsl"`` lines are
+    replaced by that file of ``shaders/``.
+    """
+    first, rest = _shader_file(f"{name}.glsl").split("\n", 1)
     extra = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
-    return f"{first}\n#define {stage} 1\n{extra}{rest}"
+    lines = [(_shader_file(line.split('"')[1]) if line.startswith("#include ") else line)
+             for line in rest.split("\n")]
+    return f"{first}\n#define {stage} 1\n{extra}" + "\n".join(lines)
 
 
-def program(ctx, name: str, fragment: bool = True):
-    """The moderngl program of ``shaders/<name>.glsl``."""
-    return ctx.program(
-        vertex_shader=shader_source(name, "VERTEX_SHADER"),
-        fragment_shader=shader_source(name, "FRAGMENT_SHADER") if fragment else None,
-    )
+def program(ctx, name: str, defines: dict[str, object] | None = None):
+    """The moderngl program of ``shaders/<name>.glsl`` with ``defines``."""
+    return ctx.program(vertex_shader=shader_source(name, "VERTEX_SHADER", defines),
+                       fragment_shader=shader_source(name, "FRAGMENT_SHADER", defines))
 
 
 @dataclass
@@ -72,23 +85,27 @@ class FrameInfo:
 class GpuMesh:
     """A mesh uploaded once, with a depth-only VAO and (lazily) a smooth-shaded one."""
 
-    def __init__(self, ctx, mesh: MeshData, depth_prog):
+    def __init__(self, ctx, mesh: MeshData):
         self.ctx, self.mesh = ctx, mesh
         self.vbo = ctx.buffer(np.ascontiguousarray(mesh.positions, dtype="f4").tobytes())
         self.ibo = ctx.buffer(np.ascontiguousarray(mesh.faces, dtype="u4").tobytes())
-        self.depth_vao = ctx.vertex_array(depth_prog, [(self.vbo, "3f", "in_position")], self.ibo, 4)
-        self._simple_vao = None
+        self._vaos: dict[int, object] = {}
         self._nbo = None
 
-    def simple_vao(self, prog):
-        if self._simple_vao is None:
-            self._nbo = self.ctx.buffer(self.mesh.vertex_normals().tobytes())
-            self._simple_vao = self.ctx.vertex_array(
-                prog, [(self.vbo, "3f", "in_position"), (self._nbo, "3f", "in_normal")], self.ibo, 4)
-        return self._simple_vao
+    def vao(self, prog):
+        """The VAO drawing this mesh with ``prog`` (positions, and normals if it reads them)."""
+        vao = self._vaos.get(prog.glo)
+        if vao is None:
+            content = [(self.vbo, "3f", "in_position")]
+            if "in_normal" in prog:
+                if self._nbo is None:
+                    self._nbo = self.ctx.buffer(self.mesh.vertex_normals().tobytes())
+                content.append((self._nbo, "3f", "in_normal"))
+            vao = self._vaos[prog.glo] = self.ctx.vertex_array(prog, content, self.ibo, 4)
+        return vao
 
     def release(self) -> None:
-        for obj in (self.depth_vao, self._simple_vao, self.vbo, self.ibo, self._nbo):
+        for obj in (*self._vaos.values(), self.vbo, self.ibo, self._nbo):
             if obj is not None:
                 obj.release()
 
@@ -108,16 +125,15 @@ class Renderer:
                                         tuple(self.options.depth_range_m), self.options.decode_threads)
         n_slots = self.options.gpu_slots or (32 if dataset.grid.is_3d else 16)
         self.slots = ViewSlots(ctx, self.cache, n_slots, unit=1)
-        self.ibr_prog = program(ctx, "ibr")
         self.depth_prog = program(ctx, "depth")
         self.simple_prog = program(ctx, "simple")
-        self._empty_vao = ctx.vertex_array(self.ibr_prog, [])
+        self._blend_progs: dict[tuple[str, int], object] = {}
+        self._sky_vaos: dict[int, object] = {}
         self.meshes: dict[str, GpuMesh] = {}
         if mesh is None:
             mesh = dataset.load_mesh()
         if mesh is not None:
             self.add_mesh("simplified", mesh)
-        self._depth_targets: dict[tuple[int, int], tuple] = {}
         self._last_pos: np.ndarray | None = None
         self._velocity = np.zeros(3)
         self.frame = FrameInfo()
@@ -128,22 +144,30 @@ class Renderer:
         """Upload ``mesh`` under ``name`` (``simplified`` is the dataset's; ``full`` for the bench)."""
         if name in self.meshes:
             self.meshes[name].release()
-        self.meshes[name] = GpuMesh(self.ctx, mesh, self.depth_prog)
+        self.meshes[name] = GpuMesh(self.ctx, mesh)
 
     def _set_static_uniforms(self) -> None:
-        near, far = self.options.depth_range_m
-        _set(self.ibr_prog, u_scene_depth=0, u_views=self.slots.unit, u_log_near=math.log2(near),
-             u_log_scale=math.log2(far / near) / LOG_CODES)
         _set(self.simple_prog, u_sun=tuple(SUN_DIRECTION), u_albedo=(0.72, 0.70, 0.66))
 
-    def _depth_target(self, size: tuple[int, int]):
-        if size not in self._depth_targets:
-            import moderngl
+    def blend_program(self, kind: str, n: int):
+        """The ``ibr`` or ``sky`` program for ``n`` neighbours (compiled on first use)."""
+        key = (kind, n)
+        prog = self._blend_progs.get(key)
+        if prog is None:
+            defines: dict[str, object] = {"N_VIEWS": n}
+            if self.options.exact_srgb:
+                defines["EXACT_SRGB"] = 1
+            prog = self._blend_progs[key] = program(self.ctx, kind, defines)
+            near, far = self.options.depth_range_m
+            _set(prog, u_views=self.slots.unit, u_log_near=math.log2(near),
+                 u_log_scale=math.log2(far / near) / LOG_CODES)
+        return prog
 
-            tex = self.ctx.depth_texture(size)
-            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self._depth_targets[size] = (tex, self.ctx.framebuffer(depth_attachment=tex))
-        return self._depth_targets[size]
+    def warm_up(self) -> None:
+        """Compile every blend program this grid can need (1 … 4 or 8 neighbours)."""
+        for n in range(1, self.dataset.grid.n_neighbours + 1):
+            self.blend_program("ibr", n)
+            self.blend_program("sky", n)
 
     # ------------------------------------------------------------ per frame
     def prepare(self, position: np.ndarray, dt: float | None = None) -> FrameInfo:
@@ -177,7 +201,10 @@ class Renderer:
 
     def render(self, camera: Camera, target, mode: str = "ibr", mesh: str = "simplified",
                dt: float | None = None) -> FrameInfo:
-        """Draw one frame of ``camera`` into framebuffer ``target``: ``mode`` ``ibr`` or ``simple``."""
+        """Draw one frame of ``camera`` into ``target`` (a framebuffer with a depth buffer).
+
+        ``mode``: ``ibr`` (the view blend) or ``simple``; ``mesh``: which uploaded mesh.
+        """
         width, height = target.size
         clip_from_world = (camera.projection(width / height, self.options.near_m, self.options.far_m)
                            @ camera.view_matrix())
@@ -187,32 +214,45 @@ class Renderer:
             return self._render_simple(gpu_mesh, clip_from_world, target)
         info = self.prepare(camera.position, dt)
         info.mode = "ibr"
-        depth_tex, depth_fbo = self._depth_target((width, height))
-        depth_fbo.use()
-        self.ctx.depth_func = "<"
-        depth_fbo.clear(depth=1.0)
-        if gpu_mesh is not None:
-            self.ctx.enable_only(self.ctx.DEPTH_TEST)
-            self.depth_prog["u_clip_from_world"].write(_mat(clip_from_world))
-            gpu_mesh.depth_vao.render()
         target.use()
-        self.ctx.disable(self.ctx.DEPTH_TEST | self.ctx.BLEND)
-        depth_tex.use(0)
-        self._set_blend_uniforms(info, clip_from_world)
-        self._empty_vao.render(vertices=3)
+        target.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        n = min(len(info.blend), MAX_VIEWS)
+        if n == 0:
+            return info
+        ctx = self.ctx
+        ctx.enable_only(ctx.DEPTH_TEST)
+        mvp = _mat(clip_from_world)
+        if gpu_mesh is not None:
+            ctx.depth_func = "<"
+            target.color_mask = (False, False, False, False)
+            self.depth_prog["u_clip_from_world"].write(mvp)
+            gpu_mesh.vao(self.depth_prog).render()
+            target.color_mask = (True, True, True, True)
+            ctx.depth_func = "<="
+            ibr = self.blend_program("ibr", n)
+            self._set_blend_uniforms(ibr, info, n)
+            ibr["u_clip_from_world"].write(mvp)
+            gpu_mesh.vao(ibr).render()
+        ctx.depth_func = "<="
+        sky = self.blend_program("sky", n)
+        self._set_blend_uniforms(sky, info, n)
+        sky["u_world_from_clip"].write(_mat(np.linalg.inv(clip_from_world)))
+        sky["u_eye"].value = tuple(float(x) for x in camera.position)
+        self._sky_vao(sky).render(vertices=3)
+        ctx.depth_func = "<"
         return info
 
-    def _set_blend_uniforms(self, info: FrameInfo, clip_from_world: np.ndarray) -> None:
-        p = self.ibr_prog
-        n = min(len(info.blend), MAX_VIEWS)
-        centres = [tuple(self.dataset.grid.position(i)) for i, _ in info.blend[:n]]
-        centres += [(0.0, 0.0, 0.0)] * (MAX_VIEWS - n)
-        weights = [w for _, w in info.blend[:n]] + [0.0] * (MAX_VIEWS - n)
-        layers = [6.0 * s for s in info.slots[:n]] + [0.0] * (MAX_VIEWS - n)
-        if "u_world_from_clip" in p:
-            p["u_world_from_clip"].write(_mat(np.linalg.inv(clip_from_world)))
-        _set(p, u_count=n, u_centre=centres, u_weight=weights, u_layer=layers,
-             u_visibility=bool(self.visibility), u_rel_tol=self.options.rel_tol, u_abs_tol=self.options.abs_tol)
+    def _sky_vao(self, prog):
+        vao = self._sky_vaos.get(prog.glo)
+        if vao is None:
+            vao = self._sky_vaos[prog.glo] = self.ctx.vertex_array(prog, [])
+        return vao
+
+    def _set_blend_uniforms(self, prog, info: FrameInfo, n: int) -> None:
+        centres = [tuple(float(x) for x in self.dataset.grid.position(i)) for i, _ in info.blend[:n]]
+        _set(prog, u_centre=centres, u_weight=[w for _, w in info.blend[:n]],
+             u_layer=[6.0 * s for s in info.slots[:n]], u_visibility=bool(self.visibility),
+             u_rel_tol=self.options.rel_tol, u_abs_tol=self.options.abs_tol)
 
     def _render_simple(self, gpu_mesh: GpuMesh | None, clip_from_world: np.ndarray, target) -> FrameInfo:
         target.use()
@@ -221,7 +261,7 @@ class Renderer:
             self.ctx.enable_only(self.ctx.DEPTH_TEST)
             self.ctx.depth_func = "<"
             self.simple_prog["u_clip_from_world"].write(_mat(clip_from_world))
-            gpu_mesh.simple_vao(self.simple_prog).render()
+            gpu_mesh.vao(self.simple_prog).render()
         return self.frame
 
     # -------------------------------------------------------------- toggles
@@ -238,10 +278,9 @@ class Renderer:
         self.slots.release()
         for m in self.meshes.values():
             m.release()
-        for tex, fbo in self._depth_targets.values():
-            fbo.release()
-            tex.release()
-        for prog in (self.ibr_prog, self.depth_prog, self.simple_prog):
+        for vao in self._sky_vaos.values():
+            vao.release()
+        for prog in (*self._blend_progs.values(), self.depth_prog, self.simple_prog):
             prog.release()
 
 
@@ -250,8 +289,8 @@ def _set(prog, **values) -> None:
     for name, value in values.items():
         if name in prog:
             uniform = prog[name]
-            if isinstance(value, list):
-                value = value[: uniform.array_length]
+            if isinstance(value, list) and uniform.array_length == 1:
+                value = value[0]
             uniform.value = value
 
 

@@ -9,7 +9,6 @@ cancelling or a crash loses at most the point in hand, and a re-run resumes.
 
 from __future__ import annotations
 
-import math
 import tempfile
 import time
 from collections.abc import Iterator
@@ -35,7 +34,7 @@ from mrgrid.views import read_view, write_view
 
 from . import bake_scene
 from .bake import BakeOptions, BakePlan, blend_path, plan_bake, report_dict
-from .mr_composite import clean_shadow, composite_mr, influence_mask
+from .mr_composite import differential_composite
 
 ENV_IMAGE = "mrgrid_real_view"
 #: Equirect width of the world light per cube-face texel (4 S × 2 S keeps the cube's angular resolution).
@@ -129,22 +128,30 @@ class FaceRenderer:
         self._tmp = tempfile.TemporaryDirectory(prefix="mrgrid-bake-")
         self._dirs = cube_face_render_dirs_in_cam(face_size)
         self._faces: list[dict[str, np.ndarray]] = []
+        self._serial = 0
 
     def set_environment(self, real_rgb: np.ndarray) -> None:
-        """The world light = the real view (6, S, S, 3) as a 4 S × 2 S equirect in ``mrgrid_env``."""
+        """The world light = the real view (6, S, S, 3) as a 4 S × 2 S equirect in ``mrgrid_env``.
+
+        Measured in Blender 5.0.1: with persistent data Cycles keeps an image's pixels even
+        when they change and the world is tagged, so each point gets a new image datablock
+        (the previous one is removed); and the world's automatic importance map costs
+        about 4 s per change, so an automatic map is set to the equirect's width.
+        """
         w, h = ENV_WIDTH_PER_FACE_TEXEL * self.size, ENV_WIDTH_PER_FACE_TEXEL * self.size // 2
         eq = equirect_from_cube(np.asarray(real_rgb, np.float32), w, h).astype(np.float32)
         rgba = np.concatenate([eq, np.ones((h, w, 1), np.float32)], axis=-1)[::-1]  # Blender: bottom row first
-        img = bpy.data.images.get(ENV_IMAGE)
-        if img is None or tuple(img.size) != (w, h):
-            if img is not None:
-                bpy.data.images.remove(img)
-            img = bpy.data.images.new(ENV_IMAGE, w, h, alpha=True, float_buffer=True)
-            img.colorspace_settings.name = "Linear Rec.709"
+        self._serial += 1
+        img = bpy.data.images.new(f"{ENV_IMAGE}.{self._serial:05d}", w, h, alpha=True, float_buffer=True)
+        img.colorspace_settings.name = "Linear Rec.709"
         img.pixels.foreach_set(np.ascontiguousarray(rgba).ravel())
-        img.update()
-        self.env_node.image = img
-        self.scene.world.update_tag()
+        old, self.env_node.image = self.env_node.image, img
+        if old is not None and old.name.startswith(ENV_IMAGE) and old.users == 0:
+            bpy.data.images.remove(old)
+        wc = self.scene.world.cycles
+        if wc.sampling_method == "AUTOMATIC":
+            wc.sampling_method = "MANUAL"
+            wc.sample_map_resolution = w
 
     def render_face(self, position: np.ndarray, face: int) -> None:
         """Render cube face ``face`` seen from ``position`` (ENU metres) and keep its passes."""
@@ -178,11 +185,15 @@ class FaceRenderer:
 
 
 def composite_point(real_rgb: np.ndarray, real_depth: np.ndarray, p: PointPasses):
-    """(MR rgb, MR depth, alpha, shadow factor (6, S, S, 3)) of one point."""
-    mask = influence_mask(p.combined[..., 3], p.noisy_shadow)
-    shadow = clean_shadow(p.shadow, mask)
-    rgb, depth = composite_mr(real_rgb, real_depth, p.combined, shadow, p.z_radial)
-    return rgb, depth, p.combined[..., 3], shadow
+    """(MR rgb, MR depth, alpha, shadow factor (6, S, S, 3)) of one point (``differential_composite``)."""
+    return differential_composite(real_rgb, real_depth, p.combined, p.shadow, p.noisy_shadow, p.z_radial)
+
+
+def view_extras(alpha: np.ndarray, shadow: np.ndarray) -> dict[str, np.ndarray]:
+    """Extra channels of an MR view: ``A``, ``shadow`` (mean factor) and ``shadow.R/G/B`` (the factor used)."""
+    out = {"A": alpha, "shadow": shadow.mean(axis=-1)}
+    out.update({f"shadow.{c}": shadow[..., i] for i, c in enumerate("RGB")})
+    return out
 
 
 @dataclass
@@ -220,7 +231,7 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
                 renderer.render_face(pos, f)
                 yield BakeEvent(n, f, k, len(plan.todo))
             rgb, depth, alpha, shadow = composite_point(real_rgb, real_depth, renderer.passes())
-            write_view(plan.mr.path(n), rgb, depth, extra={"A": alpha, "shadow": shadow.mean(axis=-1)},
+            write_view(plan.mr.path(n), rgb, depth, extra=view_extras(alpha, shadow),
                        header={"mrgrid": f"MR view of grid point {n} (bake, {blender})"})
             dt = time.perf_counter() - t0
             plan.mr.record(n, real_sha256=plan.real.points[n]["sha256"], seconds=round(dt, 3),
@@ -273,5 +284,5 @@ def run_bake_headless(project: Project, options: BakeOptions, progress: Progress
     return result
 
 
-__all__ = ["FaceRenderer", "bake_steps", "composite_point", "configure_render", "math", "run_bake_headless",
+__all__ = ["FaceRenderer", "bake_steps", "composite_point", "configure_render", "run_bake_headless",
            "run_bake_in_scene"]

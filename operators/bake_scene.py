@@ -61,10 +61,14 @@ def open_blend(path: Path) -> None:
 
 
 def open_template() -> None:
-    """Start from the template; when its file is missing (an installed wheel), build it in memory."""
+    """Start from the template; without its file (an installed wheel) or when this Blender cannot
+    read it (it is saved by Blender 5.0), the same content is built in memory."""
     if TEMPLATE.is_file():
-        open_blend(TEMPLATE)
-        return
+        try:
+            open_blend(TEMPLATE)
+            return
+        except RuntimeError as exc:
+            print(f"mrgrid: cannot open the template ({str(exc).strip()}); building it in memory")
     bpy.ops.wm.read_factory_settings(use_empty=True)
     build_template(bpy.context.scene)
 
@@ -263,19 +267,37 @@ def _active_collection(col: bpy.types.Collection):
             vl.active_layer_collection = keep
 
 
+def _legacy_op(addon: str, category: str, name: str):
+    """An importer of a legacy add-on (Blender < 4: ``import_mesh.ply``), enabled on demand."""
+    import addon_utils
+
+    addon_utils.enable(addon, default_set=False)
+    return getattr(getattr(bpy.ops, category), name)
+
+
+def _has_op(op) -> bool:
+    """Whether an operator exists (``bpy.ops`` makes up any name until it is called)."""
+    try:
+        op.get_rna_type()
+    except (KeyError, AttributeError):
+        return False
+    return True
+
+
 def _run_importer(path: Path) -> None:
     suffix = path.suffix.lower()
     fp = str(path)
+    wm = bpy.ops.wm
     if suffix == ".ply":
-        bpy.ops.wm.ply_import(filepath=fp)
+        (wm.ply_import if _has_op(wm.ply_import) else _legacy_op("io_mesh_ply", "import_mesh", "ply"))(filepath=fp)
     elif suffix == ".obj":  # mesh files are in site ENU metres (Z up): keep their axes
-        bpy.ops.wm.obj_import(filepath=fp, forward_axis="Y", up_axis="Z")
+        wm.obj_import(filepath=fp, forward_axis="Y", up_axis="Z")
     elif suffix in (".glb", ".gltf"):
         bpy.ops.import_scene.gltf(filepath=fp)  # glTF is Y-up by specification; the importer converts
     elif suffix == ".fbx":
         bpy.ops.import_scene.fbx(filepath=fp)
     elif suffix == ".stl":
-        bpy.ops.wm.stl_import(filepath=fp)
+        (wm.stl_import if _has_op(wm.stl_import) else _legacy_op("io_mesh_stl", "import_mesh", "stl"))(filepath=fp)
     else:
         raise InputError(path, f"unsupported format {suffix!r}")
 

@@ -19,7 +19,8 @@ Denoising smears the factor: OpenImageDenoise turns the exact 1 of untouched tex
 values spread by about ±1.5 % (measured on the demo site, 16 spp), enough to change an
 8-bit sRGB code. So the factor is trusted only near the virtual objects' influence: the
 texels where the *noisy* factor differs from 1 or α > 0, grown by a margin; elsewhere it is
-exactly 1 and the real view passes through unchanged (``influence_mask``).
+exactly 1, the render's colour is dropped and the real view passes through unchanged
+(``influence_mask``, ``differential_composite``).
 """
 
 from __future__ import annotations
@@ -115,6 +116,21 @@ def composite_mr(real_rgb: np.ndarray, real_depth: np.ndarray, combined: np.ndar
     rgb = real_rgb * shadow * (1 - alpha) + combined[..., :3]
     depth = np.minimum(real_depth, virtual_depth(z_radial, combined[..., 3]))
     return rgb.astype(np.float32), depth.astype(np.float32)
+
+
+def differential_composite(real_rgb: np.ndarray, real_depth: np.ndarray, combined: np.ndarray,
+                           shadow: np.ndarray, noisy_shadow: np.ndarray, z_radial: np.ndarray,
+                           margin: int | None = None):
+    """(MR rgb, MR depth, α, factor (6, S, S, 3)) from the real view and a point's raw passes.
+
+    Outside ``influence_mask`` the factor is exactly 1 and the render contributes nothing
+    (the denoiser's smear is dropped), so the real view passes through bit for bit.
+    """
+    mask = influence_mask(np.asarray(combined)[..., 3], noisy_shadow, margin)
+    factor = clean_shadow(shadow, mask)
+    combined = np.where(mask[..., None], np.asarray(combined, np.float32), 0).astype(np.float32)
+    rgb, depth = composite_mr(real_rgb, real_depth, combined, factor, z_radial)
+    return rgb, depth, combined[..., 3], factor
 
 
 def parse_points(spec: str | None, n_points: int) -> list[int]:

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from mrgrid.conventions import cube_to_strip, linear_to_srgb
-from mrgrid.encodings import DEFAULT_DEPTH_PARAMS, DEPTH_CODECS
+from mrgrid.encodings import DEFAULT_DEPTH_PARAMS
 from mrgrid.grid import GridSpec
 from mrgrid.jsonio import read_json
 from mrgrid.pointfiles import read_colour, read_depth, write_colour, write_depth
@@ -72,6 +72,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mesh", type=Path, help="mesh for --visibility (glb in glTF axes, or ply/obj ENU); "
                    "default PROJECT/online/mesh.glb")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    """The ``mrgrid bench package`` target (``mrgrid.commands.bench.BENCH_TARGETS``)."""
+    p.description = __doc__.split("\n\n")[0]
+    add_arguments(p)
+    p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -254,5 +261,3 @@ def format_table(result: dict[str, Any]) -> str:
         lines.append(json.dumps(result["visibility"], indent=2))
     return "\n".join(lines)
 
-
-__all__ = ["DEPTH_CODECS", "add_arguments", "bench_encodings", "main"]

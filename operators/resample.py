@@ -56,6 +56,9 @@ class ResampleOptions:
     """Cameras blended per grid point: the k nearest to it (Buehler et al. 2001); bounds the work."""
     epsilon: float = 1e-3
     """ε of Eq. 5 in metres: weight = 1 / (penalty + ε); tiny = the nearest ray dominates."""
+    blend_cameras: int = 4
+    """Per texel, blend only this many visible cameras with the largest Eq. 5 weights, the last fading
+    out (weights minus the first excluded one, as Buehler et al.'s k-best); 0 = all k_best (pure Eq. 5)."""
     depth_size: int = 512
     """Face size of each camera's radial depth cube map (per-pixel visibility), texels."""
     visibility_tolerance_m: float = 0.3
@@ -88,6 +91,7 @@ class ResampleOptions:
         checks = [
             ("face_size", 4 <= self.face_size <= 8192, "expected 4 … 8192"),
             ("k_best", 1 <= self.k_best <= 256, "expected 1 … 256"),
+            ("blend_cameras", 0 <= self.blend_cameras <= 64, "expected 0 … 64"),
             ("epsilon", self.epsilon > 0 and np.isfinite(self.epsilon), "expected a positive number"),
             ("depth_size", 4 <= self.depth_size <= 8192, "expected 4 … 8192"),
             ("visibility_tolerance_m", self.visibility_tolerance_m >= 0, "expected ≥ 0"),
@@ -109,7 +113,8 @@ class ResampleOptions:
 
     def session(self) -> SessionSettings:
         return SessionSettings(
-            face_size=self.face_size, k_best=self.k_best, depth_size=self.depth_size, epsilon=self.epsilon,
+            face_size=self.face_size, k_best=self.k_best, blend_cameras=self.blend_cameras,
+            depth_size=self.depth_size, epsilon=self.epsilon,
             tolerance_m=self.visibility_tolerance_m, tolerance_rel=self.visibility_tolerance_rel,
             tolerance_slope=self.visibility_slope_texels, near_m=self.near_m, source=self.source,
             capture_max_width=self.capture_max_width, cache_cameras=self.cache_cameras,

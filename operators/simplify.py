@@ -20,6 +20,7 @@ inputs and options does nothing.
 
 from __future__ import annotations
 
+import enum
 import hashlib
 import json
 import math
@@ -31,6 +32,7 @@ import numpy as np
 
 from mrgrid.atomic import sha256_file, write_json
 from mrgrid.errors import InputError
+from mrgrid.grid import GridSpec
 from mrgrid.options import options_to_dict
 from mrgrid.progress import Progress
 from mrgrid.project import Project
@@ -44,6 +46,20 @@ if TYPE_CHECKING:
 STEP = "simplify"
 MESH_FILE = "mesh.glb"
 STATE_FILE = "simplify.json"
+
+
+class BorderMode(enum.StrEnum):
+    """Which open borders decimation keeps fixed."""
+
+    REAL = "real"
+    """Pin the real mesh's open border (the terrain's outline, which free collapses erode by
+    metres), not the virtual model's: CAD models are made of many open parts (the demo
+    palace: 16k border edges) whose pinned borders would stop decimation near 18 %. Each
+    part gets the share of triangles an unpinned decimation of the merged mesh gives it."""
+    NONE = "none"
+    """One decimation of the merged mesh, nothing pinned (borders may erode)."""
+    ALL = "all"
+    """One decimation of the merged mesh with every open border pinned."""
 
 
 @dataclass(kw_only=True)
@@ -60,11 +76,11 @@ class SimplifyOptions:
     """Merge the virtual model(s) (inputs/virtual/*)."""
     aggressiveness: float = 7.0
     """fast-simplification's ``agg``: higher collapses faster and less carefully (its default 7)."""
-    preserve_border: bool = False
-    """Pin every open-border vertex. Off by default: CAD models are made of many open parts
-    (the demo palace has 16k border edges) whose pinned borders stop decimation at ~18 %;
-    quadric collapses never tear the surface either way, and the report checks that the
-    open edges did not grow."""
+    border: BorderMode = BorderMode.REAL
+    """Open borders: pin the real mesh's (its outline) and decimate each part to the ratio; pin none; or pin all."""
+    near_grid_m: float = 100.0
+    """Also measure the error on the faces within this horizontal distance of the grid's box
+    (what the viewer sees up close; the real mesh often extends kilometres further)."""
     error_samples: int = 20000
     """Surface samples per direction for the geometric error (more: slower, tighter Hausdorff)."""
     seed: int = 0
@@ -78,6 +94,7 @@ class SimplifyOptions:
             ("include_virtual", self.include_real or self.include_virtual, "include_real or include_virtual must be on"),
             ("aggressiveness", math.isfinite(self.aggressiveness) and self.aggressiveness > 0, "expected > 0"),
             ("error_samples", self.error_samples >= 100, "expected at least 100"),
+            ("near_grid_m", self.near_grid_m >= 0, "expected ≥ 0 metres"),
         ]
         for name, ok, what in checks:
             if not ok:
@@ -129,7 +146,7 @@ def target_count(n_faces: int, options: SimplifyOptions) -> int:
     return int(min(max(want, 1), n_faces))
 
 
-def decimate(mesh: trimesh.Trimesh, count: int, options: SimplifyOptions) -> trimesh.Trimesh:
+def decimate(mesh: trimesh.Trimesh, count: int, options: SimplifyOptions, pin_border: bool) -> trimesh.Trimesh:
     """Quadric decimation of ``mesh`` to about ``count`` triangles, then cleaned."""
     import fast_simplification
     import trimesh
@@ -138,10 +155,35 @@ def decimate(mesh: trimesh.Trimesh, count: int, options: SimplifyOptions) -> tri
         return mesh.copy()
     v, f = fast_simplification.simplify(
         np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64),
-        target_count=count, agg=options.aggressiveness, preserve_border=options.preserve_border,
+        target_count=max(count, 1), agg=options.aggressiveness, preserve_border=pin_border,
     )
     out, _ = meshes.clean(trimesh.Trimesh(v, f, process=False))
     return out
+
+
+def decimate_parts(parts: dict[str, trimesh.Trimesh], merged: trimesh.Trimesh, count: int,
+                   options: SimplifyOptions) -> trimesh.Trimesh:
+    """The merged mesh decimated to ``count`` as ``options.border`` says (``BorderMode``).
+
+    ``REAL``: a first, unpinned decimation of the merged mesh tells how quadric error
+    metrics share ``count`` between the parts (each face goes to the nearer original
+    part); then each part is decimated to its share, the real one with its border pinned.
+    """
+    free = decimate(merged, count, options, pin_border=options.border == BorderMode.ALL)
+    if options.border != BorderMode.REAL or len(parts) < 2 or "real" not in parts:
+        return free
+    shares = part_shares(parts, free)
+    return meshes.merge([decimate(m, shares[k], options, pin_border=k == "real") for k, m in parts.items()])
+
+
+def part_shares(parts: dict[str, trimesh.Trimesh], simplified: trimesh.Trimesh) -> dict[str, int]:
+    """Faces of ``simplified`` nearest to each original part (by face centre), at least 1 each."""
+    import trimesh
+
+    centres = simplified.triangles_center
+    dist = np.stack([trimesh.proximity.closest_point(m, centres)[1] for m in parts.values()], axis=1)
+    counts = np.bincount(dist.argmin(axis=1), minlength=len(parts))
+    return {k: max(int(c), 1) for k, c in zip(parts, counts, strict=True)}
 
 
 def surface_error(original: trimesh.Trimesh, simplified: trimesh.Trimesh, samples: int,
@@ -172,12 +214,19 @@ def surface_error(original: trimesh.Trimesh, simplified: trimesh.Trimesh, sample
 
 
 def part_error(part: list[trimesh.Trimesh], simplified: trimesh.Trimesh, samples: int,
-               seed: int = 0) -> dict[str, float]:
+               seed: int = 0, box_xy: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
     """Distance from ``samples`` points on the original ``part`` to the simplified mesh (metres):
-    how well the merged, simplified mesh still follows the real or the virtual model."""
+    how well the merged, simplified mesh still follows the real or the virtual model. With
+    ``box_xy`` ((x0, y0), (x1, y1)) only faces whose centre lies inside count."""
     import trimesh
 
     whole = meshes.merge(part)
+    if box_xy is not None:
+        c = whole.triangles_center[:, :2]
+        keep = np.all((c >= box_xy[0]) & (c <= box_xy[1]), axis=1)
+        if not keep.any():
+            return {"mean_m": 0.0, "p99_m": 0.0, "max_m": 0.0, "area_m2": 0.0}
+        whole = whole.submesh([np.flatnonzero(keep)], append=True)
     pts, _ = trimesh.sample.sample_surface(whole, samples, seed=seed + 1)
     _, d, _ = trimesh.proximity.closest_point(simplified, pts)
     return {"mean_m": float(d.mean()), "p99_m": float(np.percentile(d, 99)), "max_m": float(d.max()),
@@ -185,15 +234,20 @@ def part_error(part: list[trimesh.Trimesh], simplified: trimesh.Trimesh, samples
 
 
 def simplify_meshes(parts: dict[str, list[trimesh.Trimesh]], options: SimplifyOptions,
-                    progress: Progress | None = None) -> tuple[trimesh.Trimesh, dict[str, Any]]:
-    """Merge ``parts`` ({"real": [...], "virtual": [...]}, ENU), decimate, measure; (mesh, report)."""
+                    progress: Progress | None = None, grid: GridSpec | None = None,
+                    ) -> tuple[trimesh.Trimesh, dict[str, Any]]:
+    """Merge ``parts`` ({"real": [...], "virtual": [...]}, ENU), decimate, measure; (mesh, report).
+
+    With ``grid`` the error is also measured near the grid (``near_grid_m``)."""
     progress = progress or Progress.silent(STEP)
     counts = {k: int(sum(len(m.faces) for m in v)) for k, v in parts.items()}
-    merged, dropped = meshes.clean(meshes.merge([m for v in parts.values() for m in v]))
+    cleaned = {k: meshes.clean(meshes.merge(v)) for k, v in parts.items() if v}
+    dropped = sum(d for _, d in cleaned.values())
+    merged = meshes.merge([m for m, _ in cleaned.values()])
     before = meshes.mesh_stats(merged)
     progress.advance(note="merged")
     count = target_count(len(merged.faces), options)
-    out = decimate(merged, count, options)
+    out = decimate_parts({k: m for k, (m, _) in cleaned.items()}, merged, count, options)
     if len(out.faces) == 0:
         raise InputError(None, f"decimation to {count} triangles left none; raise target_ratio or target_triangles")
     after = meshes.mesh_stats(out)
@@ -201,6 +255,11 @@ def simplify_meshes(parts: dict[str, list[trimesh.Trimesh]], options: SimplifyOp
     error = surface_error(merged, out, options.error_samples, options.seed)
     error["by_part"] = {k: part_error(v, out, options.error_samples, options.seed)
                         for k, v in parts.items() if v}
+    if grid is not None:
+        lo, hi = grid.bounds()
+        box = (lo[:2] - options.near_grid_m, hi[:2] + options.near_grid_m)
+        error["near_grid"] = {k: part_error(v, out, options.error_samples, options.seed, box)
+                              for k, v in parts.items() if v}
     progress.advance(note="measured")
     report = {
         "triangles": {"real": counts.get("real", 0), "virtual": counts.get("virtual", 0),
@@ -267,7 +326,7 @@ def run_simplify(project: Project, options: SimplifyOptions, progress: Progress)
             for p in paths:
                 parts[kind].append(meshes.load_mesh(p))
                 progress.advance(note=p.name)
-        mesh, report = simplify_meshes(parts, options, progress)
+        mesh, report = simplify_meshes(parts, options, progress, project.load().grid)
         meshes.write_glb(mesh_path, mesh)
         rel = {k: [p.relative_to(project.root).as_posix() for p in v] for k, v in inputs.items()}
         state = {"fingerprint": fp, "mesh_sha256": sha256_file(mesh_path), "inputs": rel, **report,

@@ -13,6 +13,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mrgrid.commands.run",
     "mrgrid.commands.steps",
     "mrgrid.commands.validate",
+    "mrgrid.commands.info",
     "mrgrid.commands.demo_site",
+    "mrgrid.commands.render",
     "mrgrid.commands.bench",
 )

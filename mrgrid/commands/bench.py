@@ -1,8 +1,15 @@
-"""``mrgrid bench NAME [options]``: measurements that check the method against baselines.
+"""``mrgrid bench <target> …``: measurements that check the method against baselines.
 
-Each benchmark is one row of ``BENCHES`` (name, help, and the import paths of a function
-adding its flags and of its handler), imported only when it runs, so ``mrgrid --help``
-stays fast and another benchmark (``viewer``) is one more row.
+A target registers itself in ``BENCH_TARGETS`` under its name, in one of two forms:
+
+- ``"module:register"``: ``register(parser)`` adds the target's flags and sets
+  ``func`` (a handler ``(args) -> int``) with ``parser.set_defaults``;
+- ``(help, "module:add_arguments", "module:main")``: a function adding the flags and a
+  handler ``main(args) -> int``.
+
+``mrgrid`` imports each target's module to build its parser, so these modules keep
+heavy imports (moderngl, bpy) inside the handler. Another step's benchmark is one more
+entry (``resample``, ``bake``, …).
 """
 
 from __future__ import annotations
@@ -10,15 +17,15 @@ from __future__ import annotations
 import argparse
 import importlib
 
-#: (name, one-line help, "module:add_arguments(parser)", "module:handler(args) -> int").
-BENCHES: tuple[tuple[str, str, str, str], ...] = (
-    (
-        "sky",
-        "sky completion on the eight HDR skies bundled in bpy vs mean fill and Telea inpainting",
-        "operators.sky.bench:add_arguments",
-        "operators.sky.bench:main",
-    ),
-)
+#: Bench targets: name → "module:register" or (help, "module:add_arguments", "module:main").
+BENCH_TARGETS: dict[str, str | tuple[str, str, str]] = {
+    "sky": ("sky completion on the eight HDR skies bundled in bpy vs mean fill and Telea inpainting",
+            "operators.sky.bench:add_arguments", "operators.sky.bench:main"),
+    "viewer": "online_viewer.bench:register",
+    "package": "operators.package_bench:register",
+    "resample": ("offline VDTM: seconds per grid point (6 × 512², k = 16) and FLIP/PSNR vs the nearest capture",
+                 "operators.vdtm.bench:add_arguments", "operators.vdtm.bench:main"),
+}
 
 
 def _load(path: str):
@@ -27,10 +34,17 @@ def _load(path: str):
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="run a benchmark (sky, …) and print its measurements")
-    benches = p.add_subparsers(dest="bench", metavar="NAME")
-    benches.required = True
-    for name, summary, add_args, handler in BENCHES:
-        b = benches.add_parser(name, help=summary, description=summary)
+    p = sub.add_parser("bench", help="run a benchmark (" + ", ".join(BENCH_TARGETS) + ") and print its measurements",
+                       description="Run a benchmark. Targets: " + ", ".join(BENCH_TARGETS) + ".")
+    targets = p.add_subparsers(dest="bench_target", metavar="TARGET")
+    targets.required = True
+    for name, spec in BENCH_TARGETS.items():
+        if isinstance(spec, str):
+            func = _load(spec)
+            doc = (importlib.import_module(func.__module__).__doc__ or name).strip().split("\n")[0]
+            func(targets.add_parser(name, help=doc.replace("%", "%%")))
+            continue
+        summary, add_args, handler = spec
+        b = targets.add_parser(name, help=summary, description=summary)
         _load(add_args)(b)
         b.set_defaults(func=lambda args, handler=handler: _load(handler)(args))

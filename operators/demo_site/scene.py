@@ -30,16 +30,13 @@ VIRTUAL = "virtual"
 
 @contextlib.contextmanager
 def quiet():
-    """Silence Blender's own prints on stdout (render "Saved:", "Info: Saved copy", glTF logs).
+    """Silence Blender's own prints on stdout (render "Saved:", "Info: Saved copy").
 
     Set ``MRGRID_BLENDER_VERBOSE=1`` to see them.
     """
     if os.environ.get("MRGRID_BLENDER_VERBOSE"):
         yield
         return
-    gltf_log = logging.getLogger("glTFImporter")
-    level = gltf_log.level
-    gltf_log.setLevel(logging.WARNING)
     sys.stdout.flush()
     saved = os.dup(1)
     try:
@@ -52,7 +49,6 @@ def quiet():
                 os.dup2(saved, 1)
     finally:
         os.close(saved)
-        gltf_log.setLevel(level)
 
 
 def reset() -> None:
@@ -408,7 +404,8 @@ def export_glb(path: Path, col: bpy.types.Collection) -> Path:
         with quiet():
             bpy.ops.export_scene.gltf(filepath=str(tmp), export_format="GLB", use_selection=True,
                                       export_yup=True, export_cameras=False, export_lights=False,
-                                      export_apply=False, export_extras=False)
+                                      export_apply=False, export_extras=False,
+                                      export_loglevel=logging.WARNING)
     return path
 
 

@@ -56,6 +56,10 @@ class RenderSettings:
     """Visibility tolerance: depth-map texels of slope at the surface (slope-scaled bias)."""
     near_m: float = 0.2
     """Near plane of every face camera, metres (geometry closer is clipped)."""
+    blend_cameras: int = 0
+    """Per texel, blend only this many visible cameras with the largest weights (0 = all)."""
+    smooth_blend: bool = True
+    """Fade out the last of those cameras (weights minus the first excluded weight)."""
     depth_prepass: bool = True
     """Shade each texel once (depth pre-pass) rather than every overlapping triangle."""
 
@@ -129,7 +133,9 @@ class VdtmRenderer:
         self.ctx, self.s = ctx, settings
         self.lo, self.hi = vertices.min(axis=0).astype(float), vertices.max(axis=0).astype(float)
         self.n_triangles = len(faces)
-        defines = {"VDTM_MAX_K": settings.max_cameras}
+        self.blend = settings.max_cameras if settings.blend_cameras <= 0 else min(settings.blend_cameras,
+                                                                                    settings.max_cameras)
+        defines = {"VDTM_MAX_K": settings.max_cameras, "VDTM_MAX_BLEND": self.blend}
         mesh_stages = ("vertex_shader", "geometry_shader", "fragment_shader")
         self.depth_prog = gl.program(ctx, "depth_map", ("vertex_shader", "fragment_shader"), defines)
         self.pre_prog = gl.program(ctx, "surface", mesh_stages, {**defines, "VDTM_DEPTH_ONLY": 1})
@@ -181,6 +187,8 @@ class VdtmRenderer:
         self._set(self.surf_prog, "u_tol_m", float(s.tolerance_m))
         self._set(self.surf_prog, "u_tol_rel", float(s.tolerance_rel))
         self._set(self.surf_prog, "u_tol_slope", float(s.tolerance_slope))
+        self._set(self.surf_prog, "u_blend", self.blend)
+        self._set(self.surf_prog, "u_smooth", int(s.smooth_blend))
 
     def _far(self, point: np.ndarray) -> float:
         corners = np.array(np.meshgrid(*zip(self.lo, self.hi, strict=True))).reshape(3, -1).T

@@ -41,6 +41,8 @@ class SessionSettings:
     source: CaptureSource = CaptureSource.AUTO
     capture_max_width: int | None = None
     cache_cameras: int | None = None
+    blend_cameras: int = 4
+    smooth_blend: bool = True
     depth_prepass: bool = True
 
 
@@ -114,6 +116,7 @@ class Resampler:
             cache_cameras=cache, image_size=self.image_size, epsilon=settings.epsilon,
             tolerance_m=settings.tolerance_m, tolerance_rel=settings.tolerance_rel,
             tolerance_slope=settings.tolerance_slope, near_m=settings.near_m,
+            blend_cameras=settings.blend_cameras, smooth_blend=settings.smooth_blend,
             depth_prepass=settings.depth_prepass,
         ))
         self.cameras = [Camera(c.name, c.centre, c.world_from_pano, self._loader(c)) for c in self.captures.captures]

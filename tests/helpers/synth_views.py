@@ -56,16 +56,26 @@ def make_project(root: Path, grid: GridSpec = GRID, face_size: int = 16, kinds: 
     return project
 
 
+def terrain_mesh(centre=(0.0, 0.0), half: float = 100.0, n: int = 24, amplitude: float = 3.0):
+    """A gently undulating height-field grid (n × n vertices) around ``centre``, ENU metres."""
+    import trimesh
+
+    x, y = np.meshgrid(np.linspace(-half, half, n) + centre[0], np.linspace(-half, half, n) + centre[1])
+    z = amplitude * np.sin(x / 30) * np.cos(y / 25)
+    i = np.arange(n * n).reshape(n, n)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, 1:].ravel(), i[1:, :-1].ravel()
+    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    return trimesh.Trimesh(np.stack([x.ravel(), y.ravel(), z.ravel()], 1), faces, process=False)
+
+
 def write_meshes(project: Project, grid: GridSpec = GRID) -> None:
-    """inputs/real_mesh.ply (a finely tessellated ground) and inputs/virtual/box.glb (a sphere-capped box)."""
+    """inputs/real_mesh.ply (a height-field terrain) and inputs/virtual/box.glb (a sphere in the box's place)."""
     import trimesh
 
     from operators.meshes import write_glb
 
     lo, hi = grid.bounds()
-    ground = trimesh.creation.box(extents=(hi[0] - lo[0] + 80, hi[1] - lo[1] + 80, 1.0))
-    ground = ground.subdivide().subdivide().subdivide().subdivide()
-    ground.apply_translation([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, -0.5])
+    ground = terrain_mesh(((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2), half=max(hi[0] - lo[0], 40.0) + 40)
     project.path("inputs").mkdir(parents=True, exist_ok=True)
     ground.export(project.path("inputs", "real_mesh.ply"))
     scene = SynthScene.for_grid(grid)

@@ -41,6 +41,8 @@ layout(early_fragment_tests) in;
 uniform float u_tol_m;         // visibility tolerance: absolute (metres) ...
 uniform float u_tol_rel;       // ... plus this fraction of the distance ...
 uniform float u_tol_slope;     // ... plus this many depth-map texels of slope at the surface
+uniform int u_blend;           // blend at most this many visible cameras per texel (<= VDTM_MAX_BLEND)
+uniform int u_smooth;          // 1: fade the list's last camera out (weight - first excluded weight)
 in vec3 v_world;
 flat in vec3 v_centroid;
 flat in vec3 v_normal;
@@ -54,9 +56,12 @@ void main()
     float nlen = length(v_normal);
     vec3 n = nlen > 0.0 ? v_normal / nlen : vec3(0.0, 0.0, 1.0);
     float texel = 2.0 / float(u_depth_size);
-    vec3 sum = vec3(0.0);
-    float wsum = 0.0;
-    float seen = 0.0;
+    // The u_blend visible cameras with the largest Eq. 5 weight (insertion into a short list);
+    // with u_smooth their weights drop by the first excluded camera's weight, so that a camera
+    // entering or leaving the list fades in rather than jumps (Buehler et al. 2001).
+    float best_w[VDTM_MAX_BLEND + 1];
+    int best_i[VDTM_MAX_BLEND + 1];
+    int m = 0;
     for (int i = 0; i < u_count; ++i) {
         vec3 v = v_world - u_centre[i];
         float dist = length(v);
@@ -66,8 +71,31 @@ void main()
         if (dist > vdtm_camera_depth(i, v) + tol) {
             continue;  // occluded in camera i (per-pixel visibility, Porquet et al. 2005)
         }
-        vec4 c = vdtm_capture(i, v);
-        float w = vdtm_weight(i, ray) * clamp(2.0 * c.a - 1.0, 0.0, 1.0);
+        float w = vdtm_weight(i, ray);
+        int j = m;
+        if (m == u_blend + 1) {
+            if (w <= best_w[u_blend]) {
+                continue;
+            }
+            j = u_blend;  // replaces the smallest
+        } else {
+            m += 1;
+        }
+        for (; j > 0 && best_w[j - 1] < w; --j) {
+            best_w[j] = best_w[j - 1];
+            best_i[j] = best_i[j - 1];
+        }
+        best_w[j] = w;
+        best_i[j] = i;
+    }
+    float cut = (u_smooth != 0 && m > u_blend) ? best_w[u_blend] : 0.0;
+    vec3 sum = vec3(0.0);
+    float wsum = 0.0;
+    float seen = 0.0;
+    for (int j = 0; j < min(m, u_blend); ++j) {
+        int i = best_i[j];
+        vec4 c = vdtm_capture(i, v_world - u_centre[i]);
+        float w = (best_w[j] - cut) * clamp(2.0 * c.a - 1.0, 0.0, 1.0);
         sum += w * c.rgb;
         wsum += w;
         seen += w > 0.0 ? 1.0 : 0.0;

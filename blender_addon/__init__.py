@@ -1,0 +1,29 @@
+"""mrgrid's Blender extension: set up a project, import the real and virtual worlds, light,
+preview and bake the MR views at every grid point, export for the online viewer.
+
+Blender 4.2+ extension (``blender_manifest.toml``); the panel is in the 3D viewport's
+sidebar, tab "mrgrid". The work is done by the ``mrgrid`` and ``operators`` packages
+(bundled as wheels when the extension is built, see ``docs/blender-addon.md``); this
+package only adapts them to Blender: ``props`` (PropertyGroups derived from the step
+options), ``operators`` (the operators), ``ui`` (the panels).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_MODULES = ("props", "operators", "ui")
+
+
+def _modules():
+    return [importlib.import_module(f"{__name__}.{m}") for m in _MODULES]
+
+
+def register() -> None:
+    for mod in _modules():
+        mod.register()
+
+
+def unregister() -> None:
+    for mod in reversed(_modules()):
+        mod.unregister()

@@ -1,0 +1,126 @@
+"""Scene properties of the add-on: PropertyGroups *derived* from the step options dataclasses.
+
+Like Flamenco, which builds its job-settings PropertyGroups from a schema at run time,
+``options_property_group`` turns an options dataclass (``operators.bake.BakeOptions``)
+into a PropertyGroup: one property per field, named after it, with the field's
+docstring as the tooltip and its default as the default. The group only *adapts* the
+dataclass: ``to_options()`` returns the dataclass (validated by ``options_from_dict``)
+and ``from_options()`` fills the group from one, so the panel, ``mrgrid bake`` and
+``blender -b`` can never disagree on a name, a default or a meaning.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from pathlib import Path
+from typing import Any
+
+import bpy
+
+from mrgrid.options import field_docs, field_type, options_from_dict, options_to_dict
+
+
+def _label(name: str) -> str:
+    return name.replace("_", " ").capitalize()
+
+
+def _default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
+        return f.default_factory()  # type: ignore[misc]
+    return None
+
+
+def _property(cls: type, f: dataclasses.Field, doc: str):
+    tp, optional = field_type(cls, f.name)
+    default = _default(f)
+    common = {"name": _label(f.name), "description": doc}
+    if tp is bool:
+        return bpy.props.BoolProperty(default=bool(default), **common)
+    if tp is int and not optional:
+        return bpy.props.IntProperty(default=int(default), **common)
+    if tp is float and not optional:
+        return bpy.props.FloatProperty(default=float(default), precision=4, **common)
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        items = [(m.value, m.name.replace("_", " ").title(), "") for m in tp]
+        return bpy.props.EnumProperty(items=items, default=(default or next(iter(tp))).value, **common)
+    if tp in (str, Path):
+        subtype = "FILE_PATH" if tp is Path else "NONE"
+        return bpy.props.StringProperty(default="" if default is None else str(default), subtype=subtype, **common)
+    raise TypeError(f"{cls.__name__}.{f.name}: no Blender property for {tp!r}")
+
+
+def options_property_group(cls: type, name: str) -> type:
+    """A PropertyGroup class ``name`` with one property per field of dataclass ``cls``."""
+    docs = field_docs(cls)
+    fields = [f for f in dataclasses.fields(cls) if f.init and not f.name.startswith("_")]
+    annotations = {f.name: _property(cls, f, docs.get(f.name, "")) for f in fields}
+
+    def to_options(self) -> Any:
+        """The options dataclass of the current values ("" of an optional field = None)."""
+        values = {}
+        for f in fields:
+            v = getattr(self, f.name)
+            _, optional = field_type(cls, f.name)
+            if optional and v == "":
+                v = None
+            values[f.name] = v
+        return options_from_dict(cls, values, source="the add-on's panel")
+
+    def from_options(self, options: Any) -> None:
+        """Set every property from an options object."""
+        for k, v in options_to_dict(options).items():
+            setattr(self, k, "" if v is None else v)
+
+    return type(name, (bpy.types.PropertyGroup,), {
+        "__annotations__": annotations, "__doc__": f"Adapter of {cls.__name__} (see blender_addon.props).",
+        "options_class": cls, "field_names": tuple(f.name for f in fields),
+        "to_options": to_options, "from_options": from_options,
+    })
+
+
+def _bake_options_class() -> type:
+    from operators.bake import BakeOptions
+
+    return BakeOptions
+
+
+MRGRID_PG_bake = options_property_group(_bake_options_class(), "MRGRID_PG_bake")
+
+
+class MRGRID_PG_settings(bpy.types.PropertyGroup):
+    """The add-on's per-scene settings (``scene.mrgrid``)."""
+
+    project_dir: bpy.props.StringProperty(
+        name="Project", subtype="DIR_PATH",
+        description="The mrgrid project folder (with project.json); empty = the folder of this .blend")
+    preview_point: bpy.props.IntProperty(
+        name="Point", min=0, default=0, description="Grid point index to preview")
+    preview_samples: bpy.props.IntProperty(
+        name="Preview samples", min=1, default=8, description="Cycles samples of the preview renders")
+    sun_strength: bpy.props.FloatProperty(
+        name="Sun strength", min=0.0, default=0.0,
+        description="First lighting set-up only: add a sun at the capture time with this strength (0 = none)")
+    reimport: bpy.props.BoolProperty(
+        name="Re-import", default=False,
+        description="Set up imports the real mesh and virtual models again (replacing only mrgrid's imports)")
+    save_blend: bpy.props.BoolProperty(
+        name="Save project.blend", default=False,
+        description="Set up saves the file as PROJECT/project.blend afterwards")
+    bake: bpy.props.PointerProperty(type=MRGRID_PG_bake)
+
+
+classes = (MRGRID_PG_bake, MRGRID_PG_settings)
+_register, _unregister = bpy.utils.register_classes_factory(classes)
+
+
+def register() -> None:
+    _register()
+    bpy.types.Scene.mrgrid = bpy.props.PointerProperty(type=MRGRID_PG_settings)
+
+
+def unregister() -> None:
+    del bpy.types.Scene.mrgrid
+    _unregister()

@@ -1,0 +1,52 @@
+"""Preview one grid point's MR view inside Blender without writing anything (imports bpy)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import bpy
+import numpy as np
+
+from mrgrid.conventions import equirect_from_cube
+from mrgrid.errors import InputError
+from mrgrid.project import Project
+from mrgrid.views import read_view
+
+from . import bake_scene
+from .bake import BakeOptions, open_real_index
+from .bake_render import FaceRenderer, composite_point
+
+PREVIEW_IMAGE = "mrgrid_preview"
+
+
+def preview_point(scene: bpy.types.Scene, project: Project, options: BakeOptions, index: int,
+                  samples: int = 8) -> bpy.types.Image:
+    """Bake point ``index`` at ``samples`` spp and show it as the equirect image ``mrgrid_preview``."""
+    grid = project.load().grid
+    if not 0 <= index < grid.n_points:
+        raise InputError(None, f"grid point {index} outside 0-{grid.n_points - 1}", "preview_point")
+    real = open_real_index(project, grid)
+    if not real.is_done(index):
+        raise InputError(real.path(index), "no valid real view for this point; run `mrgrid resample` first")
+    bake_scene.check_scene(scene)
+    real_rgb, real_depth, _ = read_view(real.path(index))
+    renderer = FaceRenderer(scene, real.face_size, dataclasses.replace(options, samples=samples))
+    try:
+        renderer.set_environment(real_rgb)
+        for f in range(6):
+            renderer.render_face(grid.position(index), f)
+        rgb, _, _, _ = composite_point(real_rgb, real_depth, renderer.passes())
+    finally:
+        renderer.close()
+    s = real.face_size
+    eq = equirect_from_cube(rgb, 4 * s, 2 * s).astype(np.float32)
+    img = bpy.data.images.get(PREVIEW_IMAGE)
+    if img is None or tuple(img.size) != (4 * s, 2 * s):
+        if img is not None:
+            bpy.data.images.remove(img)
+        img = bpy.data.images.new(PREVIEW_IMAGE, 4 * s, 2 * s, alpha=True, float_buffer=True)
+        img.colorspace_settings.name = "Linear Rec.709"
+    rgba = np.concatenate([eq, np.ones(eq.shape[:2] + (1,), np.float32)], axis=-1)[::-1]
+    img.pixels.foreach_set(np.ascontiguousarray(rgba).ravel())
+    img.update()
+    return img
