@@ -94,9 +94,9 @@ class ColourEncoding(Encoding):
     """The colour files' encoding."""
 
     encoding: str = "png-srgb8"
-    """``png-srgb8`` (online) or ``exr-half-linear`` (offline)."""
+    """``png-srgb8`` or ``webp-srgb8`` (online), or ``exr-half-linear`` (offline)."""
     colour_space: str = "srgb"
-    """``srgb`` for png-srgb8, ``linear-rec709`` for exr-half-linear."""
+    """``srgb`` for png-srgb8 and webp-srgb8, ``linear-rec709`` for exr-half-linear."""
 
 
 @dataclass(frozen=True, kw_only=True)

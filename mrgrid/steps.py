@@ -88,6 +88,18 @@ class StepInfo:
 #: The steps in pipeline order (DESIGN.md §1). Later steps are added here as they land.
 STEPS: list[StepInfo] = []
 
+# reconstruct comes first in the pipeline (DESIGN.md §1); the other steps are appended below.
+STEPS.append(
+    StepInfo(
+        name="reconstruct",
+        summary="SfM of the 360° captures (pycolmap, 6-face cube rig, vehicle masked), GPS alignment to the site ENU frame, mesh import",
+        run="operators.reconstruct:run_reconstruct",
+        status="operators.reconstruct:reconstruct_status",
+        options="operators.reconstruct:ReconstructOptions",
+        needs=("pycolmap", "pyproj"),
+    )
+)
+
 
 def step(name: str) -> StepInfo:
     for s in STEPS:

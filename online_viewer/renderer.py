@@ -136,6 +136,9 @@ class Renderer:
             self.add_mesh("simplified", mesh)
         self._last_pos: np.ndarray | None = None
         self._velocity = np.zeros(3)
+        self._wanted: list[ViewKey] = []
+        self._wanted_key: tuple | None = None
+        self._uploaded_at, self._uploads_key = -1, None
         self.frame = FrameInfo()
         self._set_static_uniforms()
 
@@ -177,11 +180,20 @@ class Renderer:
             self._velocity = 0.7 * self._velocity + 0.3 * (pos - self._last_pos) / dt
         self._last_pos = pos.copy()
         blend, slots = self._resident_blend(pos)
-        keep = [ViewKey(i, self.variant) for i, _ in blend]
-        wanted = neighbourhood(self.dataset, pos, self._velocity, self.variant, self.options.lookahead_s)
-        self.cache.prefetch(wanted)
-        uploads = self.slots.prefetch(wanted, keep, self.options.uploads_per_frame)
-        cell = self.dataset.grid.cell(pos)
+        grid = self.dataset.grid
+        cell = grid.cell(pos)
+        ahead = grid.cell(pos + self._velocity * self.options.lookahead_s).base
+        key = (cell.base, ahead, self.variant)
+        if key != self._wanted_key:  # the wish list changes only when the cells do
+            self._wanted_key = key
+            self._wanted = neighbourhood(self.dataset, pos, self._velocity, self.variant, self.options.lookahead_s)
+            self.cache.prefetch(self._wanted)
+        uploads = 0
+        if self.cache.stats.decoded != self._uploaded_at or key != self._uploads_key:
+            keep = [ViewKey(i, self.variant) for i, _ in blend]
+            uploads = self.slots.prefetch(self._wanted, keep, self.options.uploads_per_frame)
+            if uploads < self.options.uploads_per_frame:  # all decoded wishes are resident
+                self._uploaded_at, self._uploads_key = self.cache.stats.decoded, key
         self.frame = FrameInfo(pos, cell.base, blend, slots, self.variant, self.frame.mode, uploads)
         return self.frame
 
@@ -220,6 +232,7 @@ class Renderer:
         if n == 0:
             return info
         ctx = self.ctx
+        self.slots.bind()
         ctx.enable_only(ctx.DEPTH_TEST)
         mvp = _mat(clip_from_world)
         if gpu_mesh is not None:

@@ -29,11 +29,18 @@ class ViewSlots:
         self.texture = ctx.texture_array((s, s, 6 * self.n_slots), 4, dtype="f1")
         self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.texture.repeat_x = self.texture.repeat_y = False
-        self.texture.use(unit)
         self.unit = unit
+        self.bind()
         self._slot_of: OrderedDict[ViewKey, int] = OrderedDict()
         self._free = list(range(self.n_slots))
         self.uploads = 0
+
+    def bind(self) -> None:
+        """Bind the array to its unit, unless it is still bound there (the normal case: never again)."""
+        key = (id(self.texture.ctx), self.unit)
+        if _BOUND.get(key) is not self:
+            self.texture.use(self.unit)
+            _BOUND[key] = self
 
     def resident(self, key: ViewKey) -> bool:
         return key in self._slot_of
@@ -85,4 +92,9 @@ class ViewSlots:
         return slot
 
     def release(self) -> None:
+        _BOUND.pop((id(self.texture.ctx), self.unit), None)
         self.texture.release()
+
+
+#: (context id, texture unit) → the ViewSlots bound there last (several renderers may share a context).
+_BOUND: dict[tuple[int, int], ViewSlots] = {}

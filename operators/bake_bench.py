@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import shutil
 import sys
 import tempfile
@@ -139,13 +140,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _demo_project(args: argparse.Namespace, work: Path) -> Project:
+    """A scratch copy of the demo project (inputs and truth only) with reference real views."""
+    base = work / "base"
     if args.project:
-        return Project(args.project)
-    from operators.demo_site import preset, run_demo_site
+        src = Path(args.project)
+        base.mkdir(parents=True)
+        for item in ("project.json", "inputs", "truth"):
+            s = src / item
+            (shutil.copytree if s.is_dir() else shutil.copy2)(s, base / item)
+    else:
+        from operators.demo_site import preset, run_demo_site
 
-    root = work / "demo_tiny"
-    run_demo_site(root, preset("tiny"), Progress.silent("demo-site"))
-    return Project(root)
+        run_demo_site(base, preset("tiny"), Progress.silent("demo-site"))
+    return Project(base)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -158,7 +165,8 @@ def main(args: argparse.Namespace) -> int:
         defaults = BakeOptions(points=args.points)
         _, sec, total = _bake_copy(project, work, "defaults", defaults)
         out: dict[str, Any] = {
-            "site": str(project.root), "face_size": args.face_size, "points": args.points,
+            "site": str(args.project or "demo-site --size tiny"), "face_size": args.face_size,
+            "points": args.points, "machine": f"{os.cpu_count()} cpus",
             "defaults": {"samples": defaults.samples, "adaptive": defaults.adaptive, "denoise": defaults.denoise},
             "seconds_per_point": sec, "bake_seconds_total": total, "real_views_seconds": real_s,
         }

@@ -10,11 +10,10 @@ import numpy as np
 from mrgrid.conventions import equirect_from_cube
 from mrgrid.errors import InputError
 from mrgrid.project import Project
-from mrgrid.views import read_view
 
 from . import bake_scene
 from .bake import BakeOptions, open_real_index
-from .bake_render import FaceRenderer, composite_point
+from .bake_render import FaceRenderer, composite_point, set_linear
 
 PREVIEW_IMAGE = "mrgrid_preview"
 
@@ -29,9 +28,9 @@ def preview_point(scene: bpy.types.Scene, project: Project, options: BakeOptions
     if not real.is_done(index):
         raise InputError(real.path(index), "no valid real view for this point; run `mrgrid resample` first")
     bake_scene.check_scene(scene)
-    real_rgb, real_depth, _ = read_view(real.path(index))
     renderer = FaceRenderer(scene, real.face_size, dataclasses.replace(options, samples=samples))
     try:
+        real_rgb, real_depth, _ = renderer.io.read_view(real.path(index))
         renderer.set_environment(real_rgb)
         for f in range(6):
             renderer.render_face(grid.position(index), f)
@@ -45,7 +44,7 @@ def preview_point(scene: bpy.types.Scene, project: Project, options: BakeOptions
         if img is not None:
             bpy.data.images.remove(img)
         img = bpy.data.images.new(PREVIEW_IMAGE, 4 * s, 2 * s, alpha=True, float_buffer=True)
-        img.colorspace_settings.name = "Linear Rec.709"
+        set_linear(img)
     rgba = np.concatenate([eq, np.ones(eq.shape[:2] + (1,), np.float32)], axis=-1)[::-1]
     img.pixels.foreach_set(np.ascontiguousarray(rgba).ravel())
     img.update()

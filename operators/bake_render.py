@@ -30,9 +30,8 @@ from mrgrid.errors import InputError
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult
-from mrgrid.views import read_view, write_view
 
-from . import bake_scene
+from . import bake_scene, exr_io
 from .bake import BakeOptions, BakePlan, blend_path, plan_bake, report_dict
 from .mr_composite import differential_composite
 
@@ -45,6 +44,16 @@ def blender_version() -> str:
     return f"Blender {bpy.app.version_string}" + (" (bpy module)" if bpy.app.binary_path == "" else "")
 
 
+def set_linear(img: bpy.types.Image) -> None:
+    """Mark a float image as scene-linear Rec.709 (named "Linear" before Blender 4)."""
+    for name in ("Linear Rec.709", "Linear"):
+        try:
+            img.colorspace_settings.name = name
+            return
+        except TypeError:
+            continue
+
+
 def configure_render(scene: bpy.types.Scene, options: BakeOptions, face_size: int) -> None:
     """The render settings the bake owns: engine, sampling, passes, film, output."""
     r, c = scene.render, scene.cycles
@@ -55,7 +64,11 @@ def configure_render(scene: bpy.types.Scene, options: BakeOptions, face_size: in
     c.adaptive_threshold = options.adaptive_threshold
     c.use_denoising = options.denoise
     if options.denoise:
-        c.denoiser = "OPENIMAGEDENOISE"
+        try:
+            c.denoiser = "OPENIMAGEDENOISE"
+        except TypeError:  # a build without it (Debian's Blender 3.4): the enum has no such item
+            raise InputError(None, f"{blender_version()} has no OpenImageDenoise; bake with --no-denoise "
+                             "(and more samples) or use an official Blender build", "denoise") from None
         c.denoising_input_passes = "RGB_ALBEDO_NORMAL"
     c.seed = options.seed
     c.use_animated_seed = False
@@ -77,29 +90,6 @@ def configure_render(scene: bpy.types.Scene, options: BakeOptions, face_size: in
     im.file_format = "OPEN_EXR_MULTILAYER"
     im.color_depth = "32"
     im.exr_codec = "ZIP"
-
-
-def read_passes(path: Path) -> dict[str, np.ndarray]:
-    """Passes of a multilayer EXR by pass name (``Combined``, ``Shadow Catcher``, ``Depth.Z`` …), row 0 = top.
-
-    Blender 5 writes one part per pass, earlier versions one part; names are
-    ``<view layer>.<pass>`` and the first view layer's are returned.
-    """
-    import OpenEXR
-
-    chans: dict[str, np.ndarray] = {}
-    with OpenEXR.File(str(path)) as exr:
-        for part in exr.parts:
-            for name, ch in part.channels.items():
-                chans[name] = np.array(ch.pixels, dtype=np.float32)
-    layers = sorted({k.split(".", 1)[0] for k in chans if "." in k})
-    layer = next((lay for lay in layers if f"{lay}.Combined" in chans), None)
-    if layer is None:
-        raise RuntimeError(f"{path}: no Combined pass in {sorted(chans)}")
-    out = {k.split(".", 1)[1]: v for k, v in chans.items() if k.startswith(layer + ".")}
-    if "Depth" in out and "Depth.Z" not in out:
-        out["Depth.Z"] = out.pop("Depth")
-    return out
 
 
 @dataclass
@@ -126,6 +116,7 @@ class FaceRenderer:
         configure_render(scene, options, face_size)
         self.env_node = bake_scene.find_env_node(scene.world)
         self._tmp = tempfile.TemporaryDirectory(prefix="mrgrid-bake-")
+        self.io = exr_io.backend()
         self._dirs = cube_face_render_dirs_in_cam(face_size)
         self._faces: list[dict[str, np.ndarray]] = []
         self._serial = 0
@@ -143,7 +134,7 @@ class FaceRenderer:
         rgba = np.concatenate([eq, np.ones((h, w, 1), np.float32)], axis=-1)[::-1]  # Blender: bottom row first
         self._serial += 1
         img = bpy.data.images.new(f"{ENV_IMAGE}.{self._serial:05d}", w, h, alpha=True, float_buffer=True)
-        img.colorspace_settings.name = "Linear Rec.709"
+        set_linear(img)
         img.pixels.foreach_set(np.ascontiguousarray(rgba).ravel())
         old, self.env_node.image = self.env_node.image, img
         if old is not None and old.name.startswith(ENV_IMAGE) and old.users == 0:
@@ -162,7 +153,7 @@ class FaceRenderer:
         path = Path(self._tmp.name) / f"face{face}.exr"
         self.scene.render.filepath = str(path)
         bpy.ops.render.render(write_still=True, scene=self.scene.name)
-        p = read_passes(path)
+        p = self.io.read_passes(path)
         if face == 0:
             self._faces = []
         self._faces.append(p)
@@ -181,6 +172,7 @@ class FaceRenderer:
         return PointPasses(comb, shadow, noisy, z.astype(np.float32))
 
     def close(self) -> None:
+        self.io.close()
         self._tmp.cleanup()
 
 
@@ -223,7 +215,7 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
     try:
         for k, n in enumerate(plan.todo):
             t0 = time.perf_counter()
-            real_rgb, real_depth, _ = read_view(plan.real.path(n))
+            real_rgb, real_depth, _ = renderer.io.read_view(plan.real.path(n))
             renderer.set_environment(real_rgb)
             pos = plan.grid.position(n)
             for f in range(6):
@@ -231,7 +223,7 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
                 renderer.render_face(pos, f)
                 yield BakeEvent(n, f, k, len(plan.todo))
             rgb, depth, alpha, shadow = composite_point(real_rgb, real_depth, renderer.passes())
-            write_view(plan.mr.path(n), rgb, depth, extra=view_extras(alpha, shadow),
+            renderer.io.write_view(plan.mr.path(n), rgb, depth, extra=view_extras(alpha, shadow),
                        header={"mrgrid": f"MR view of grid point {n} (bake, {blender})"})
             dt = time.perf_counter() - t0
             plan.mr.record(n, real_sha256=plan.real.points[n]["sha256"], seconds=round(dt, 3),

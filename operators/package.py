@@ -422,12 +422,16 @@ def _mesh_entry(project: Project, options: PackageOptions) -> Mesh | None:
 
 
 def _earlier_steps(project: Project) -> list[StepRecord]:
+    """Records of the steps whose outputs went in: their reports (simplify: its state file)."""
+    from . import simplify
+
     out = []
     for step in ("resample", "bake", "simplify"):
-        f = project.report_path(step)
         try:
-            rep = json.loads(f.read_text(encoding="utf-8"))
+            rep = json.loads(project.report_path(step).read_text(encoding="utf-8"))
         except (OSError, json.JSONDecodeError):
+            rep = simplify.read_state(project) if step == "simplify" else None
+        if not isinstance(rep, dict):
             continue
         opts = rep.get("options") if isinstance(rep.get("options"), dict) else {}
         secs = rep.get("seconds")

@@ -85,7 +85,7 @@ def main(args: argparse.Namespace) -> int:
     folder = _views_folder(args)
     views = load_views(folder, args.points) if folder else synthetic_views(args.points)
     result = bench_encodings(views, flip=not args.no_flip)
-    result["source"] = str(folder) if folder else "synthetic scene (tests.helpers-like ground + box), 512²"
+    result["source"] = str(folder) if folder else "synthetic scene (checkerboard ground + sky)"
     if args.visibility:
         from .visibility import bench_visibility
 
@@ -128,11 +128,11 @@ def load_views(folder: Path, limit: int) -> dict[int, tuple[np.ndarray, np.ndarr
     return out
 
 
-def synthetic_views(count: int, face: int = PAPER_FACE) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    """Views of a ground plane with a checkerboard and a box (no test imports): a fallback."""
+def synthetic_views(count: int, face: int | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Views (``face``², default 512²) of a checkerboard ground plane and a sky: a fallback."""
     from mrgrid.conventions.cube import cube_dirs
 
-    dirs = cube_dirs(face)
+    dirs = cube_dirs(face or PAPER_FACE)
     out = {}
     for n in range(count):
         o = np.array([5.0 * n, 3.0, 50.0])

@@ -43,6 +43,7 @@ from mrgrid.steps import StepResult, StepStatus
 from .sfm.align import Alignment, Sim3, ransac_sim3
 from .sfm.colmap import MapperKind, MatchMode, PanoPoseSfm, SfmSettings
 from .sfm.gps import GpsTable, enu_from_wgs84, read_gps_csv
+from .sfm.icp import MeshAlign
 from .sfm.mesh import MeshFrame
 
 STEP = "reconstruct"
@@ -89,8 +90,8 @@ class ReconstructOptions:
     """Dense real mesh (PLY/OBJ/glTF) to import; None = inputs/real_mesh.* when present."""
     mesh_frame: MeshFrame = MeshFrame.AUTO
     """Frame of the mesh file: site (ENU), reconstruction (the SfM model's frame) or auto (where the sparse points lie on it)."""
-    align_to_mesh: bool = False
-    """After the GPS alignment, register the sparse points to a site-frame mesh (ICP, similarity) so the cameras agree with the mesh later steps render with; kept only if it stays within max_gps_error_m of the GPS."""
+    mesh_align: MeshAlign = MeshAlign.VERTICAL
+    """With a site-frame mesh, register the sparse points to it after the GPS alignment (ICP with a GPS prior) so the cameras agree with the mesh later steps render with: off (GPS only, as the paper), vertical (rotation, scale, height from the mesh; horizontal position from GPS) or full; kept only if every GPS inlier stays within max_gps_error_m."""
     max_extent_ratio: float = 50.0
     """Refuse a mesh whose robust extent differs from the cameras' by more than this factor (wrong units)."""
     max_mesh_fit_share: float = 0.25
@@ -304,6 +305,10 @@ class Aligned:
     """The GPS RANSAC fit."""
     images: list[str]
     """Captures that took part (registered and with a usable fix), in the order of ``gps`` arrays."""
+    src: np.ndarray
+    """(N, 3) their camera centres in the SfM frame."""
+    dst: np.ndarray
+    """(N, 3) their GPS fixes in ENU."""
     refinement: dict[str, Any] = field(default_factory=dict)
     """The mesh refinement's figures, when tried."""
 
@@ -326,7 +331,7 @@ def _align(inputs: Inputs, poses: dict[str, PanoPoseSfm], options: ReconstructOp
         fit = ransac_sim3(src, dst, options.max_gps_error_m, seed=options.seed)
     except ValueError as exc:
         raise MrgridError(f"GPS alignment failed: {exc} ({inputs.gps.path})") from None
-    return Aligned(fit.sim3, fit, images)
+    return Aligned(fit.sim3, fit, images, src, dst)
 
 
 def _import_mesh(inputs: Inputs, options: ReconstructOptions, model: Model, aligned: Aligned) -> Any | None:
@@ -339,10 +344,11 @@ def _import_mesh(inputs: Inputs, options: ReconstructOptions, model: Model, alig
     centres = np.array([aligned.world_pose(p)[1] for p in model.poses.values()])
     imp = import_mesh(inputs.mesh_path, options.mesh_frame, aligned.sim3, centres, aligned.sim3.apply(points_sfm),
                       options.max_extent_ratio, options.max_mesh_fit_share)
-    if options.align_to_mesh and imp.report["frame_in_file"] == MeshFrame.SITE.value and len(points_sfm):
+    if options.mesh_align != MeshAlign.OFF and imp.report["frame_in_file"] == MeshFrame.SITE.value and len(points_sfm):
         from .sfm.icp import refine_on_mesh
 
-        aligned.refinement = refine_on_mesh(imp.mesh, points_sfm, aligned, inputs, model, options.max_gps_error_m)
+        aligned.refinement = {"mode": options.mesh_align.value, **refine_on_mesh(
+            imp.mesh, points_sfm, aligned, options.mesh_align, options.max_gps_error_m)}
     return imp
 
 

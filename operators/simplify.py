@@ -55,9 +55,13 @@ class BorderMode(enum.StrEnum):
     """Pin the real mesh's open border (the terrain's outline, which free collapses erode by
     metres), not the virtual model's: CAD models are made of many open parts (the demo
     palace: 16k border edges) whose pinned borders would stop decimation near 18 %. Each
-    part gets the share of triangles an unpinned decimation of the merged mesh gives it."""
+    part gets the share of triangles an unpinned decimation of the merged mesh gives it.
+    For a real mesh cropped near the grid; on the demo site the pinned 8 km outline costs
+    the terrain near the grid half its triangles (mean error 4.2 m instead of 2.1 m)."""
     NONE = "none"
-    """One decimation of the merged mesh, nothing pinned (borders may erode)."""
+    """One decimation of the merged mesh, nothing pinned: quadric error metrics share the
+    triangles between the parts; open borders may erode (the demo terrain's, 4 km out, by
+    tens of metres), which is what the viewer least sees. The default."""
     ALL = "all"
     """One decimation of the merged mesh with every open border pinned."""
 
@@ -76,8 +80,8 @@ class SimplifyOptions:
     """Merge the virtual model(s) (inputs/virtual/*)."""
     aggressiveness: float = 7.0
     """fast-simplification's ``agg``: higher collapses faster and less carefully (its default 7)."""
-    border: BorderMode = BorderMode.REAL
-    """Open borders: pin the real mesh's (its outline) and decimate each part to the ratio; pin none; or pin all."""
+    border: BorderMode = BorderMode.NONE
+    """Open borders to pin: none (the paper's plain quadric decimation of the combined model), the real mesh's outline, or all."""
     near_grid_m: float = 100.0
     """Also measure the error on the faces within this horizontal distance of the grid's box
     (what the viewer sees up close; the real mesh often extends kilometres further)."""

@@ -23,7 +23,6 @@ of a large grid; the views do not match their positions).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -226,7 +225,11 @@ def main(argv=None) -> int:
     manifest = _manifest(grid, a.face_size, tuple(points), mesh, o, a)
     write_manifest(manifest, a.out)
     if a.replicate:
-        replicate(a.out, manifest, a.replicate)
+        from tests.helpers.viewer_data import replicate_dataset
+
+        big = replicate_dataset(a.out, a.out.parent / f"{a.out.name}-{a.replicate}x{a.replicate}",
+                                (a.replicate, a.replicate))
+        print(f"replicated {a.replicate}×{a.replicate} into {big.parent}")
     print(f"done in {time.time() - t0:.1f} s")
     return 0
 
@@ -239,39 +242,6 @@ def _manifest(grid, face_size, points, mesh, o, a) -> Manifest:
         points=points, mesh=mesh,
         provenance=Provenance(steps=(StepRecord("viewer-bench-dataset", {"size": a.size, "face_size": face_size,
                                                                           "keep": a.keep}),)))
-
-
-def replicate(src: Path, manifest: Manifest, n: int) -> Path:
-    """``src-NxN``: an n × n grid over the same box, each point hard-linking the nearest original's files."""
-    lo, hi = manifest.grid.bounds()
-    spacing = (hi[0] - lo[0]) / (n - 1)
-    grid = GridSpec((lo[0], lo[1]), (spacing, spacing), (n, n), manifest.grid.levels)
-    out = src.parent / f"{src.name}-{n}x{n}"
-    (out / "points").mkdir(parents=True, exist_ok=True)
-    os.link(src / "mesh.glb", out / "mesh.glb") if not (out / "mesh.glb").exists() else None
-    points = []
-    for index in range(grid.n_points):
-        near = manifest.grid.nearest(grid.position(index))
-        entry = manifest.point(near)
-        stem = f"points/p{index:04d}"
-
-        def link(ref: FileRef, suffix: str, stem=stem) -> FileRef:
-            target = out / f"{stem}{suffix}"
-            if not target.exists():
-                os.link(src / ref.path, target)
-            return FileRef(f"{stem}{suffix}", ref.sha256, ref.bytes)
-
-        files = {"mr": VariantFiles(link(entry.variants["mr"].colour, ".mr.colour.png")),
-                 "real": VariantFiles(link(entry.variants["real"].colour, ".real.colour.png"),
-                                      link(entry.variants["real"].depth, ".real.depth.png"))}
-        points.append(PointEntry(index, grid.ijk(index), tuple(grid.position(index)), files,
-                                 link(entry.depth, ".depth.png")))
-    big = Manifest(site=manifest.site, grid=grid, face_size=manifest.face_size, colour=manifest.colour,
-                   depth=manifest.depth, views=manifest.views, points=tuple(points), mesh=manifest.mesh,
-                   provenance=manifest.provenance)
-    write_manifest(big, out)
-    print(f"replicated {n}×{n} = {grid.n_points} points into {out} (spacing {spacing:.2f} m)")
-    return out
 
 
 if __name__ == "__main__":

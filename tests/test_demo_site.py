@@ -280,3 +280,16 @@ def test_equirect_dirs_are_what_the_mask_uses():
 
 def test_options_defaults_are_the_tiny_preset():
     assert DemoSiteOptions() == PRESETS[Size.TINY]
+
+
+def test_paper_configuration_plans_without_rendering():
+    pytest.importorskip("pvlib")
+    from operators.demo_site.run import make_plan
+
+    try:
+        plan = make_plan(PRESETS[Size.PAPER])
+    except InputError:
+        pytest.skip("bpy wheel (bundled HDRIs) not installed")
+    assert plan.grid.counts == (21, 21) and plan.grid.n_points == 441
+    assert len(plan.flight.centres) == 174 and len(plan.images) == 174
+    assert np.abs(plan.flight.centres[:, :2]).max() <= 240 + 10

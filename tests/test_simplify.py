@@ -9,7 +9,14 @@ from mrgrid.progress import Progress
 from mrgrid.project import Project, ProjectSettings, Site
 from mrgrid.steps import step
 from operators import meshes
-from operators.simplify import SimplifyOptions, find_inputs, run_simplify, simplify_meshes, simplify_status
+from operators.simplify import (
+    BorderMode,
+    SimplifyOptions,
+    find_inputs,
+    run_simplify,
+    simplify_meshes,
+    simplify_status,
+)
 from tests.helpers.synth_views import GRID, terrain_mesh, write_meshes
 
 FAST = {"error_samples": 300}
@@ -53,7 +60,7 @@ def test_gltf_axes_are_east_up_minus_north_and_round_trip(tmp_path):
 def test_decimation_reaches_the_ratio_with_small_error_and_stays_sane():
     parts = {"real": [_terrain()], "virtual": [_building()]}
     n = sum(len(m.faces) for v in parts.values() for m in v)
-    out, rep = simplify_meshes(parts, SimplifyOptions(target_ratio=0.1, **FAST))
+    out, rep = simplify_meshes(parts, SimplifyOptions(target_ratio=0.1, border=BorderMode.REAL, **FAST))
     t = rep["triangles"]
     assert t["merged"] == n and t["target"] == round(0.1 * n)
     assert abs(t["simplified"] - t["target"]) <= 0.1 * t["target"] + 4
@@ -73,8 +80,17 @@ def test_target_triangles_overrides_the_ratio_and_a_bigger_target_keeps_all():
 
 
 # ---------------------------------------------------------------------- the step
+def test_pinning_the_real_border_keeps_the_terrain_outline():
+    parts = {"real": [_terrain()], "virtual": [_building()]}
+    free = simplify_meshes(parts, SimplifyOptions(target_ratio=0.1, **FAST))[1]
+    pinned = simplify_meshes(parts, SimplifyOptions(target_ratio=0.1, border=BorderMode.REAL, **FAST))[1]
+    assert free["geometric_error"]["by_part"]["real"]["max_m"] > 5.0, "free collapses erode the outline"
+    assert pinned["geometric_error"]["by_part"]["real"]["max_m"] < 3.0
+    assert np.allclose(pinned["after"]["bounds_enu"][0][:2], pinned["before"]["bounds_enu"][0][:2])
+
+
 def test_step_writes_glb_reports_and_resumes(project):
-    opts = SimplifyOptions(target_triangles=300, **FAST)
+    opts = SimplifyOptions(target_triangles=300, border=BorderMode.REAL, **FAST)
     assert not simplify_status(project, opts).complete
     res = run_simplify(project, opts, Progress.silent())
     glb = project.path("online", "mesh.glb")
@@ -91,7 +107,7 @@ def test_step_writes_glb_reports_and_resumes(project):
     mtime = glb.stat().st_mtime_ns
     run_simplify(project, opts, Progress.silent())
     assert glb.stat().st_mtime_ns == mtime, "a re-run with the same inputs does nothing"
-    assert not simplify_status(project, SimplifyOptions(target_triangles=200, **FAST)).complete
+    assert not simplify_status(project, SimplifyOptions(target_triangles=200, border=BorderMode.REAL, **FAST)).complete
 
 
 def test_step_is_registered_after_the_earlier_steps():

@@ -25,6 +25,8 @@ BENCH_TARGETS: dict[str, str | tuple[str, str, str]] = {
     "package": "operators.package_bench:register",
     "resample": ("offline VDTM: seconds per grid point (6 × 512², k = 16) and FLIP/PSNR vs the nearest capture",
                  "operators.vdtm.bench:add_arguments", "operators.vdtm.bench:main"),
+    "bake": ("Cycles bake: seconds per grid point at the default quality, and the time-vs-FLIP table "
+             "(vs 1024 spp) that chose the defaults", "operators.bake_bench:add_arguments", "operators.bake_bench:main"),
 }
 
 

@@ -38,7 +38,7 @@ class DemoSiteOptions:
     """Width of each equirectangular capture in pixels (height = width / 2)."""
     height: int = 256
     """Height of each equirectangular capture in pixels (must be width / 2)."""
-    samples: int = 16
+    samples: int = 8
     """Cycles samples per pixel of the captures (denoised with OpenImageDenoise)."""
     area_m: float = 80.0
     """Side of the square grid area in metres, centred on the site origin."""
@@ -152,12 +152,12 @@ _NON_NEGATIVE = ("altitude_variation_m", "flight_margin_m", "attitude_sigma_deg"
 PRESETS: dict[Size, DemoSiteOptions] = {
     Size.TINY: DemoSiteOptions(),
     Size.SMALL: DemoSiteOptions(
-        n_captures=24, width=1024, height=512, samples=16, area_m=160.0, grid_spacing_m=40.0,
+        n_captures=24, width=1024, height=512, samples=8, area_m=160.0, grid_spacing_m=40.0,
         flight_margin_m=30.0, terrain_size_m=1000.0, terrain_cell_m=2.0, texture_size_m=440.0,
         texture_px=2048, n_trees=450, palace_detail=1.0,
     ),
     Size.PAPER: DemoSiteOptions(
-        n_captures=174, width=2048, height=1024, samples=32, area_m=400.0, grid_spacing_m=20.0,
+        n_captures=174, width=2048, height=1024, samples=16, area_m=400.0, grid_spacing_m=20.0,
         flight_margin_m=40.0, altitude_variation_m=8.0, terrain_size_m=1400.0, terrain_cell_m=1.0,
         texture_size_m=800.0, texture_px=4096, n_trees=1200, palace_detail=1.0,
     ),

@@ -395,8 +395,16 @@ def save_blend(path: Path) -> Path:
     return path
 
 
+class _WarningsOnly(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno >= logging.WARNING
+
+
 def export_glb(path: Path, col: bpy.types.Collection) -> Path:
     """Export ``col``'s objects as binary glTF (Y-up, as glTF requires) atomically."""
+    gltf_log = logging.getLogger("glTFImporter")  # the add-on's logger; it resets its level per export
+    if not any(isinstance(f, _WarningsOnly) for f in gltf_log.filters):
+        gltf_log.addFilter(_WarningsOnly())
     for ob in bpy.context.scene.objects:
         ob.select_set(ob.name in col.objects)
     with atomic_path(path) as tmp:
@@ -404,8 +412,7 @@ def export_glb(path: Path, col: bpy.types.Collection) -> Path:
         with quiet():
             bpy.ops.export_scene.gltf(filepath=str(tmp), export_format="GLB", use_selection=True,
                                       export_yup=True, export_cameras=False, export_lights=False,
-                                      export_apply=False, export_extras=False,
-                                      export_loglevel=logging.WARNING)
+                                      export_apply=False, export_extras=False)
     return path
 
 

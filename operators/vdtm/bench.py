@@ -66,10 +66,11 @@ def bench_speed(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
     project, _ = write_site(tmp / "speed", grid, n_captures=max(24, args.k_best), width=width, completed=True,
                             mesh_cell_m=args.timing_cell_m, area_m=160.0, seed=3)
     made = time.monotonic() - t0
-    n = min(max(args.timing_points, 1), grid.n_points)
-    result = run_resample(project, _options(args, args.face_size, tuple(range(n))), Progress.silent("resample"))
+    n = 1 if args.quick else min(max(args.timing_points, 1), grid.n_points)
+    size = 32 if args.quick else args.face_size
+    result = run_resample(project, _options(args, size, tuple(range(n))), Progress.silent("resample"))
     rep = result.report
-    return {"seconds_per_point": rep["seconds_per_point"], "points": n, "face_size": args.face_size,
+    return {"seconds_per_point": rep["seconds_per_point"], "points": n, "face_size": size,
             "k_best": args.k_best, "blend_cameras": args.blend_cameras, "captures": max(24, args.k_best),
             "capture_size": rep["run"].get("capture_size"), "mesh_triangles": rep["run"]["mesh_triangles"],
             "setup_s": rep["run"]["setup_s"], "per_point_s": [p["seconds"] for p in rep["points"]],

@@ -87,6 +87,7 @@ def resolve_captures(project: Project, source: CaptureSource) -> CaptureSet:
     regs = poses.registered()
     if not regs:
         raise InputError(poses_path, "no registered panorama: nothing to resample from")
+    source = CaptureSource(source)
     warnings = []
     if len(regs) < len(poses.panoramas):
         left = [p.image for p in poses.panoramas if not p.registered]

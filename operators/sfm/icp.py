@@ -1,0 +1,183 @@
+"""Refine the GPS similarity on a georeferenced mesh: robust point-to-plane ICP with a GPS prior.
+
+Later steps texture the real mesh from the captures (VDTM), so the cameras must agree with
+*that* mesh; when the mesh is already in the site frame (a survey, or MVS georeferenced
+elsewhere) the SfM's sparse points are registered to it. One similarity (7 parameters)
+is estimated by Gauss–Newton on
+
+    Σ_points w (nᵀ(T p − q))² / σ_mesh²  +  Σ_fixes |T c − g|² / σ_gps²
+
+where q, n are the nearest surface sample and its face normal, w a trimmed (MAD) inlier
+weight, c the camera centres and g their GPS fixes: the mesh fixes what its shape
+determines (tilt, height, and heading/position where there is relief), the GPS keeps the
+rest. The result is kept only if the GPS inliers stay within ``max_gps_error_m`` of their
+cameras and the points sit closer to the mesh than before; otherwise the GPS similarity
+stays and the report says why. Pure numpy/scipy/trimesh.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .align import Sim3
+
+if TYPE_CHECKING:
+    from operators.reconstruct import Aligned
+
+class MeshAlign(StrEnum):
+    """What a site-frame mesh may change in the GPS alignment."""
+
+    OFF = "off"
+    """Nothing: GPS alone (the paper's method)."""
+    VERTICAL = "vertical"
+    """Rotation, scale and height from the mesh; the horizontal position stays the GPS mean (sparse points on
+    gently sloping ground say nothing about it: measured on the demo site, the fit cost is flat within ±3 m)."""
+    FULL = "full"
+    """All 7 parameters from the joint fit (sites whose sparse points cover walls and roofs)."""
+
+
+#: Surface samples per square metre of the cropped mesh (capped by MAX_SAMPLES).
+SAMPLES_PER_M2 = 20.0
+MAX_SAMPLES = 400_000
+CROP_MARGIN_M = 20.0
+SIGMA_MESH_M = 0.2
+SIGMA_GPS_M = 2.5
+MIN_TRIM_M = 0.3
+#: The inlier band starts this wide (GPS-level misalignment) and narrows by TRIM_DECAY per iteration,
+#: so that points on walls and trees, far from their surface at first, can steer the horizontal position.
+START_TRIM_M = 6.0
+TRIM_DECAY = 0.85
+
+
+def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: MeshAlign,
+                   max_gps_error_m: float, iterations: int = 40) -> dict[str, Any]:
+    """Refine ``aligned.sim3`` in place when the refinement is kept; return what happened."""
+    sel = aligned.gps.inliers
+    cams_sfm, fixes = aligned.src[sel], aligned.dst[sel]
+    pts0 = aligned.sim3.apply(points_sfm)
+    samples = SurfaceSamples.of(mesh, pts0)
+    if samples is None:
+        return {"kept": False, "why": "no mesh surface near the sparse points"}
+    before = samples.median_distance(pts0)
+    delta, info = icp_sim3(samples, pts0, aligned.sim3.apply(cams_sfm), fixes, iterations)
+    refined = delta.compose(aligned.sim3)
+    if mode == MeshAlign.VERTICAL:
+        refined = keep_gps_horizontal(refined, cams_sfm, fixes)
+    after = samples.median_distance(refined.apply(points_sfm))
+    gps_rms = float(np.sqrt(np.mean(((refined.apply(cams_sfm) - fixes) ** 2).sum(1))))
+    gps_max = float(np.max(np.linalg.norm(refined.apply(cams_sfm) - fixes, axis=1)))
+    out = {"median_distance_before_m": before, "median_distance_after_m": after,
+           "gps_rmse_after_m": gps_rms, "gps_max_after_m": gps_max, "sigma_mesh_m": SIGMA_MESH_M,
+           "sigma_gps_m": SIGMA_GPS_M, **info}
+    why = _reject_reason(info, before, after, gps_max, max_gps_error_m)
+    if why:
+        return {"kept": False, "why": why, **out}
+    aligned.sim3 = refined
+    return {"kept": True, **out}
+
+
+def keep_gps_horizontal(sim3: Sim3, cams_sfm: np.ndarray, fixes: np.ndarray) -> Sim3:
+    """``sim3`` with its horizontal translation moved so that the cameras' mean east/north is the fixes' mean."""
+    shift = (fixes - sim3.apply(cams_sfm)).mean(0)
+    return Sim3(sim3.scale, sim3.rotation, sim3.translation + np.array([shift[0], shift[1], 0.0]))
+
+
+def _reject_reason(info: dict[str, Any], before: float, after: float, gps_max: float, max_gps: float) -> str:
+    if info["inliers"] < 30:
+        return f"only {info['inliers']} sparse points lie on the mesh"
+    if after >= before:
+        return f"no closer to the mesh ({after:.2f} m vs {before:.2f} m median)"
+    if gps_max > max_gps:
+        return f"moves a camera {gps_max:.1f} m from its GPS fix (> max_gps_error_m {max_gps:g} m)"
+    return ""
+
+
+class SurfaceSamples:
+    """Dense samples of the mesh near the sparse points, with their face normals, in a KD-tree."""
+
+    def __init__(self, points: np.ndarray, normals: np.ndarray):
+        from scipy.spatial import cKDTree
+
+        self.points, self.normals = points, normals
+        self.tree = cKDTree(points)
+
+    @classmethod
+    def of(cls, mesh: Any, near: np.ndarray) -> SurfaceSamples | None:
+        import trimesh
+
+        lo, hi = near.min(0) - CROP_MARGIN_M, near.max(0) + CROP_MARGIN_M
+        tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)]
+        keep = np.all((tri.max(1) >= lo) & (tri.min(1) <= hi), axis=1)
+        if not keep.any():
+            return None
+        crop = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)[keep], process=False)
+        n = int(np.clip(crop.area * SAMPLES_PER_M2, 1000, MAX_SAMPLES))
+        pts, face = trimesh.sample.sample_surface(crop, n, seed=0)
+        return cls(np.asarray(pts), np.asarray(crop.face_normals)[face])
+
+    def nearest(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(sample points, normals, point-to-plane distances) nearest to ``pts``."""
+        _, idx = self.tree.query(pts)
+        q, n = self.points[idx], self.normals[idx]
+        return q, n, np.einsum("ij,ij->i", pts - q, n)
+
+    def median_distance(self, pts: np.ndarray) -> float:
+        return float(np.median(np.abs(self.nearest(pts)[2])))
+
+
+def icp_sim3(samples: SurfaceSamples, pts: np.ndarray, cams: np.ndarray, fixes: np.ndarray,
+             iterations: int = 40) -> tuple[Sim3, dict[str, Any]]:
+    """The similarity ``delta`` (in ENU) that registers ``pts`` to the surface, with the GPS prior
+    pulling ``cams`` towards ``fixes``; all inputs already in ENU."""
+    delta = Sim3.identity()
+    trim, n_in, it = np.inf, 0, 0
+    for it in range(1, iterations + 1):
+        p = delta.apply(pts)
+        q, n, d = samples.nearest(p)
+        mad_trim = 3.0 * 1.4826 * float(np.median(np.abs(d - np.median(d))))
+        trim = max(MIN_TRIM_M, mad_trim, START_TRIM_M * TRIM_DECAY ** (it - 1))
+        inl = np.abs(d) <= trim
+        n_in = int(inl.sum())
+        if n_in < 10:
+            break
+        step = _gauss_newton_step(p[inl], q[inl], n[inl], delta.apply(cams), fixes)
+        delta = step.compose(delta)
+        if abs(step.scale - 1) < 1e-6 and np.linalg.norm(step.translation) < 1e-4 and \
+                np.arccos(np.clip((np.trace(step.rotation) - 1) / 2, -1, 1)) < 1e-6:
+            break
+    return delta, {"iterations": it, "inliers": n_in, "points": len(pts), "trim_m": float(trim),
+                   "delta": delta.to_dict()}
+
+
+def _gauss_newton_step(p: np.ndarray, q: np.ndarray, n: np.ndarray, cams: np.ndarray, fixes: np.ndarray) -> Sim3:
+    """One linearised step about the centroid c: T x = (1+σ)(I+[ω]×)(x − c) + c + t."""
+    c = p.mean(0)
+    a = p - c
+    rows_mesh = np.hstack([np.cross(a, n), n, np.einsum("ij,ij->i", n, a)[:, None]]) / SIGMA_MESH_M
+    rhs_mesh = -np.einsum("ij,ij->i", n, p - q) / SIGMA_MESH_M
+    rows, rhs = [rows_mesh], [rhs_mesh]
+    for cam, fix in zip(cams, fixes, strict=True):
+        b = cam - c
+        j = np.hstack([-_skew(b), np.eye(3), b[:, None]]) / SIGMA_GPS_M
+        rows.append(j)
+        rhs.append((fix - cam) / SIGMA_GPS_M)
+    a_mat, b_vec = np.vstack(rows), np.concatenate(rhs)
+    x = np.linalg.solve(a_mat.T @ a_mat + 1e-9 * np.eye(7), a_mat.T @ b_vec)
+    rot = _rodrigues(x[:3])
+    s = 1.0 + x[6]
+    return Sim3(s, rot, c + x[3:6] - s * rot @ c)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def _rodrigues(w: np.ndarray) -> np.ndarray:
+    th = float(np.linalg.norm(w))
+    if th < 1e-12:
+        return np.eye(3)
+    k = _skew(w / th)
+    return np.eye(3) + np.sin(th) * k + (1 - np.cos(th)) * k @ k

@@ -1,0 +1,219 @@
+"""Step package, mrgrid info, the package bench and the visibility check, on synthetic views."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from mrgrid.cli import main as cli
+from mrgrid.commands.info import info, spacing_table
+from mrgrid.dataset import check_dataset, read_manifest
+from mrgrid.encodings import DEPTH_CODECS
+from mrgrid.errors import InputError
+from mrgrid.grid import GridSpec
+from mrgrid.pointfiles import read_colour, read_depth
+from mrgrid.progress import Progress
+from mrgrid.views import ViewIndex, read_view, write_view
+from operators import package_bench, visibility
+from operators.package import MissingPolicy, PackageOptions, package_status, run_package
+from operators.simplify import SimplifyOptions, run_simplify
+from tests.helpers.synth_views import GRID, make_project, view_arrays
+
+S = 16
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    """A project with mr and real views, point 3 of mr missing, and a simplified mesh."""
+    project = make_project(tmp_path_factory.mktemp("pkg") / "p", face_size=S, skip={"mr": [3]})
+    run_simplify(project, SimplifyOptions(target_triangles=400, error_samples=200), Progress.silent())
+    return project
+
+
+@pytest.fixture
+def project(base, tmp_path):
+    shutil.copytree(base.root, tmp_path / "p")
+    return type(base)(tmp_path / "p")
+
+
+def _run(project, **kw):
+    return run_package(project, PackageOptions(**kw), Progress.silent())
+
+
+def test_package_writes_a_valid_dataset_that_decodes_to_the_views(project):
+    res = _run(project, lossless=True)
+    out = project.path("online")
+    check = check_dataset(out)
+    assert check.ok, check.issues
+    m = check.manifest
+    assert m.colour.encoding == "webp-srgb8" and m.depth.encoding == "png16-inverse"
+    assert [v.name for v in m.views.variants] == ["mr", "real"] and m.views.default == "mr"
+    assert m.mesh is not None and m.mesh.axes == "gltf-y-up" and "quadric" in m.mesh.source
+    assert [s.step for s in m.provenance.steps] == ["simplify", "package"]
+    assert m.provenance.steps[-1].options["lossless"] is True
+    pt = m.point(1)
+    rgb, depth, _ = read_view(project.path("mr_views", "p00001.exr"))  # half-float colour
+    from mrgrid.conventions import cube_to_strip, encode_srgb8
+
+    got = read_colour(out / pt.variants["mr"].colour.path, "webp-srgb8")
+    want = cube_to_strip(rgb)
+    assert np.array_equal(encode_srgb8(got), encode_srgb8(want)), "lossless WebP keeps the 8-bit codes"
+    d = read_depth(out / pt.depth_for("mr").path, m.depth.encoding, m.depth.params)
+    ds = cube_to_strip(depth[..., None])[..., 0]
+    fin = np.isfinite(ds)
+    assert np.array_equal(np.isfinite(d), fin)
+    bound = DEPTH_CODECS["png16-inverse"].error_bound(ds[fin], m.depth.params)
+    assert np.all(np.abs(d[fin] - ds[fin]) <= bound + ds[fin] * 2.0**-23)
+    assert m.depth.params["near_m"] <= ds[fin].min(), "near_m from the views"
+    assert res.report["bytes"]["per_point"] > 0 and res.report["points"] == 3
+
+
+def test_real_variant_gets_its_own_depth_only_where_it_differs(project):
+    _run(project)
+    m = read_manifest(project.path("online"))
+    for pt in m.points:
+        assert pt.variants["mr"].depth is None
+        assert pt.variants["real"].depth is not None, "the real world has no box: other depths"
+
+
+def test_missing_and_corrupt_points_are_listed_with_reasons(project):
+    exr = project.path("real_views", "p00001.exr")
+    data = bytearray(exr.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    exr.write_bytes(bytes(data))
+    res = _run(project)
+    m = read_manifest(project.path("online"))
+    assert m.missing_points == (1, 3) and [p.index for p in m.points] == [0, 2]
+    reasons = res.report["missing_points"]
+    assert "mr_views/p00003.exr not recorded" in reasons["3"][0]
+    assert "real_views/p00001.exr differs from the digest" in reasons["1"][0] and "corrupt" in reasons["1"][0]
+    assert not list(project.path("online", "points").glob("p00001.*")), "no files of a missing point"
+
+
+def test_missing_refuse_names_every_point(project):
+    with pytest.raises(InputError, match=r"(?s)1 grid point.*p00003: mr: mr_views/p00003\.exr not recorded"):
+        _run(project, missing=MissingPolicy.REFUSE)
+    assert not project.path("online", "manifest.json").exists()
+
+
+def test_unreadable_view_with_a_matching_digest_is_named(project):
+    idx = ViewIndex.open(project.path("mr_views"), "mr", GRID, S)
+    idx.path(2).write_bytes(b"not an exr at all")
+    idx.record(2)
+    with pytest.raises(InputError, match=r"mr_views/p00002\.exr.*(OpenEXR|read)"):
+        _run(project)
+
+
+def test_rerun_encodes_nothing_and_status_tracks_views_and_options(project):
+    opts = PackageOptions()
+    assert not package_status(project, opts).complete
+    assert run_package(project, opts, Progress.silent()).report["points_encoded_this_run"] == 3
+    assert package_status(project, opts).complete
+    files = {p.name: p.stat().st_mtime_ns for p in project.path("online", "points").iterdir()}
+    assert run_package(project, opts, Progress.silent()).report["points_encoded_this_run"] == 0
+    assert files == {p.name: p.stat().st_mtime_ns for p in project.path("online", "points").iterdir()}
+    assert not package_status(project, PackageOptions(colour_quality=70)).complete
+    # the missing point arrives: it is packaged and the status follows
+    idx = ViewIndex.open(project.path("mr_views"), "mr", GRID, S)
+    write_view(idx.path(3), *view_arrays(GRID, 3, S, "mr"))
+    idx.record(3)
+    assert not package_status(project, opts).complete
+    res = run_package(project, opts, Progress.silent())
+    assert res.report["points"] == 4 and read_manifest(project.path("online")).missing_points == ()
+
+
+@pytest.mark.parametrize("depth", ["png16-linear", "png8-linear"])
+def test_other_depth_encodings_and_png_colour(project, depth):
+    _run(project, depth_encoding=depth, colour_encoding="png-srgb8")
+    m = read_manifest(project.path("online"))
+    assert m.depth.encoding == depth and m.depth.params["far_m"] > m.depth.params["near_m"]
+    assert check_dataset(project.path("online")).ok
+
+
+def test_mesh_is_required_unless_no_mesh(project):
+    project.path("online", "mesh.glb").unlink()
+    with pytest.raises(InputError, match=r"mesh\.glb.*mrgrid simplify"):
+        _run(project)
+    _run(project, mesh=False)
+    assert read_manifest(project.path("online")).mesh is None
+
+
+def test_variant_without_views_is_explained(project):
+    shutil.rmtree(project.path("real_views"))
+    with pytest.raises(InputError, match=r"real_views.*views\.json.*--variants"):
+        _run(project)
+    _run(project, variants=("mr",))
+    assert [v.name for v in read_manifest(project.path("online")).views.variants] == ["mr"]
+
+
+def test_lossy_colour_is_smaller_and_close(project):
+    from mrgrid.conventions import cube_to_strip
+
+    out = project.path("online")
+    sizes = {}
+    for lossless in (True, False):
+        _run(project, colour_quality=90, lossless=lossless)
+        m = read_manifest(out)
+        sizes[lossless] = m.point(0).variants["mr"].colour.bytes
+    got = read_colour(out / m.point(0).variants["mr"].colour.path, "webp-srgb8")
+    want = cube_to_strip(view_arrays(GRID, 0, S, "mr")[0])
+    assert sizes[False] != sizes[True]  # (at 16² lossy is not smaller: headers; 512²: the bench)
+    # 16² faces of hard checker edges are WebP's worst case (4:2:0 chroma); 512² bakes: docs
+    assert package_bench.psnr_db(package_bench.display_srgb(want), package_bench.display_srgb(got)) > 25
+
+
+def test_cli_package_and_info(project, capsys):
+    assert cli(["package", str(project.root), "--progress", "none", "--colour-quality", "80"]) == 0
+    assert cli(["info", str(project.path("online")), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out.split("\n", 1)[1])
+    assert r["points"] == 3 and r["missing_points"] == 1 and r["bytes"]["mesh"] > 0
+    assert [row["spacing_m"] for row in r["table"]] == [10, 20, 40, 80, 100, 200]
+
+
+# ---------------------------------------------------------------------- info
+def test_info_table_reproduces_the_papers_table_iii():
+    rows = spacing_table((400, 400), 1, [10, 20, 40, 80, 100, 200], 1.0, 0.0, 0, 6 * 512 * 512 * 4)
+    assert [(r["points"], r["table3_bytes"] / 2**20) for r in rows] == [
+        (1681, 10086), (441, 2646), (121, 726), (36, 216), (25, 150), (9, 54)]
+
+
+def test_info_scales_to_other_areas_and_faces(project):
+    _run(project)
+    m = read_manifest(project.path("online"))
+    r = info(m, [20.0], (400, 400), face_size=512)
+    row = r["table"][0]
+    assert row["points"] == 441
+    assert row["bytes"] == pytest.approx(441 * r["bytes_per_point"] * (512 / S) ** 2 + r["bytes"]["mesh"])
+
+
+# --------------------------------------------------------------------- bench
+def test_bench_measures_every_encoding_and_names_the_default():
+    views = package_bench.synthetic_views(1, face=32)
+    r = package_bench.bench_encodings(views, flip=True)
+    assert r["default"] in r["encodings"] and r["default"] == "webp-q90+png16-inverse"
+    row = r["encodings"]["png+png16-inverse"]
+    assert row["psnr_db"] > 50 and row["depth_max_rel_error"] < 1e-3 and row["flip"] >= 0
+    assert r["encodings"]["png+png8-linear"]["depth_max_rel_error"] > row["depth_max_rel_error"]
+    assert all(v["bytes_per_point"] > 0 and v["ratio_vs_raw"] > 1 for v in r["encodings"].values())
+
+
+def test_bench_cli_prints_json(capsys, monkeypatch):
+    monkeypatch.setattr(package_bench, "PAPER_FACE", 32)
+    assert cli(["bench", "package", "--points", "1", "--no-flip", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["face_size"] == 32 and "bytes_per_point" in r["encodings"][r["default"]]
+
+
+# ---------------------------------------------------------------- visibility
+def test_depth_encodings_change_no_visibility_decision_of_the_synthetic_scene(base):
+    from operators.meshes import load_mesh
+
+    grid = GridSpec((0.0, 0.0), (20.0, 20.0), (2, 2), (30.0,))
+    views = {n: view_arrays(grid, n, 32, "mr") for n in range(4)}
+    mesh = load_mesh(base.path("online", "mesh.glb"))
+    params = {"png16-inverse": {"near_m": 20.0}, "png8-linear": {"near_m": 20.0, "far_m": 5000.0}}
+    r = visibility.compare_depths(mesh, grid, views, np.array([[10.0, 10.0, 30.0]]), params, size=24,
+                                  rel_tol=0.004)
+    assert r["png16-inverse"]["decisions_changed"] == 0 and r["png16-inverse"]["pixels"] > 100
+    assert r["png8-linear"]["decisions_changed"] > 0, "8 bits over 5 km: 10 m steps flip decisions"

@@ -1,0 +1,203 @@
+"""resample on the GPU (llvmpipe through EGL is enough): views of the synthetic site vs its ray-traced truth,
+the step's files, resume, and bad input. Faces are 32² so the module stays quick."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import threading
+
+import numpy as np
+import pytest
+
+from mrgrid.conventions import cube_dirs
+from mrgrid.errors import InputError
+from mrgrid.progress import Cancelled, Progress
+from mrgrid.views import read_view
+from operators.resample import ResampleOptions, resample_status, run_resample
+from operators.vdtm.captures import CaptureSource
+from operators.vdtm.evaluate import display, evaluate, synthetic_truth
+from operators.vdtm.session import Resampler, SessionSettings
+from tests.helpers.synth_scene import GRID, Box, SynthSite, make_project, truth_view
+
+pytestmark = pytest.mark.gl
+
+S = 32
+SETTINGS = SessionSettings(face_size=S, k_best=8, depth_size=64)
+OPTS = ResampleOptions(face_size=S, k_best=8, depth_size=64)
+
+
+@pytest.fixture(scope="module")
+def gl_ok():
+    pytest.importorskip("moderngl")
+    from operators.vdtm.gl import create_context
+
+    try:
+        create_context().release()
+    except Exception as exc:  # noqa: BLE001
+        pytest.skip(f"no OpenGL 4.3 context: {exc}")
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory, gl_ok):
+    return make_project(tmp_path_factory.mktemp("rs") / "site")
+
+
+@pytest.fixture(scope="module")
+def views(site):
+    """Point 4's view (grid centre) at k = 8 and k = 1, and every point's at k = 8."""
+    project, _ = site
+    out = {}
+    for k in (8, 1):
+        with Resampler(project, dataclasses.replace(SETTINGS, k_best=k)) as rs:
+            out[k] = [rs.render(GRID.position(n)) for n in range(GRID.n_points)]
+    return out
+
+
+def _within_mesh(point, depth):
+    """Texels whose true ray hits the ground inside the test mesh's extent (±400 m)."""
+    hit = point + cube_dirs(S) * np.where(np.isfinite(depth), depth, 0)[..., None]
+    return np.isfinite(depth) & (np.abs(hit[..., :2]).max(axis=-1) < 390)
+
+
+def test_each_texel_sees_exactly_its_cube_direction(site, views):
+    _, world = site
+    for v in views[8]:
+        _, depth = truth_view(world, v.point, S)
+        inside = _within_mesh(v.point, depth)
+        rel = np.abs(v.faces.depth[inside] / depth[inside] - 1)
+        assert np.mean(rel < 1e-4) > 0.99, np.percentile(rel, [50, 99])
+        above = cube_dirs(S)[..., 2] > 0.02
+        assert np.all(~np.isfinite(v.faces.depth[above & ~np.isfinite(depth)]))
+
+
+def test_colour_matches_the_ray_traced_truth(site, views):
+    _, world = site
+    errs = []
+    for v in views[8]:
+        rgb, depth = truth_view(world, v.point, S)
+        e = np.abs(display(v.faces.rgb) - display(rgb)).mean(axis=-1)
+        errs.append(e[_within_mesh(v.point, depth) | ~np.isfinite(depth)].mean())
+    assert np.mean(errs) < 0.035, errs
+
+
+def test_blending_sees_what_the_nearest_capture_cannot(site, views):
+    """Disocclusions: texels the nearest capture does not see are seen by one of the k best."""
+    _, world = site
+    unseen_1 = np.mean([v.stats.unseen_fraction for v in views[1]])
+    unseen_8 = np.mean([v.stats.unseen_fraction for v in views[8]])
+    assert unseen_8 < 0.5 * unseen_1 and unseen_1 > 0.005
+    e = {k: [] for k in views}
+    for n in range(GRID.n_points):
+        rgb, _ = truth_view(world, GRID.position(n), S)
+        mask = views[1][n].faces.unseen
+        for k in views:
+            e[k].append(np.abs(display(views[k][n].faces.rgb) - display(rgb))[mask].mean() if mask.any() else 0)
+    assert np.mean(e[8]) < np.mean(e[1])
+
+
+def test_stats_per_point(views):
+    st = views[8][4].stats
+    assert len(st.cameras) == 8 and 0.3 < st.sky_fraction < 0.7
+    assert st.back_facing_fraction == 0 and st.nearest_surface_m > 5 and st.warnings == []
+
+
+# ----------------------------------------------------------------------------- the step
+
+
+@pytest.fixture
+def fresh(tmp_path, site):
+    project, _ = site
+    shutil.copytree(project.root, tmp_path / "p", ignore=shutil.ignore_patterns("real_views", "reports"))
+    from mrgrid.project import Project
+
+    return Project(tmp_path / "p")
+
+
+def test_step_writes_every_point_and_resumes(fresh):
+    res = run_resample(fresh, OPTS, Progress.silent())
+    assert res.report["points_rendered_now"] == 9 and res.report["source"] == "completed"
+    index = json.loads(fresh.path("real_views", "views.json").read_text())
+    assert sorted(index["points"]) == [str(n) for n in range(9)]
+    rgb, depth, extra = read_view(fresh.path("real_views", "p00004.exr"))
+    assert rgb.shape == (6, S, S, 3) and np.isinf(depth).any() and (extra["cameras"] >= 1).mean() > 0.9
+    rec = res.report["points"][4]
+    for key in ("seconds", "cameras", "sky_fraction", "unseen_fraction", "back_facing_fraction", "warnings"):
+        assert key in rec
+    assert resample_status(fresh, OPTS).complete
+    assert run_resample(fresh, OPTS, Progress.silent()).report["points_rendered_now"] == 0
+    fresh.path("real_views", "p00002.exr").unlink()
+    assert not resample_status(fresh, OPTS).complete
+    assert run_resample(fresh, OPTS, Progress.silent()).report["points_rendered_now"] == 1
+    changed = dataclasses.replace(OPTS, epsilon=0.5, points=(0, 1))
+    assert run_resample(fresh, changed, Progress.silent()).report["points_rendered_now"] == 2
+
+
+def test_cancel_keeps_finished_points(fresh):
+    stop = threading.Event()
+    prog = Progress("resample", 0, mode="none", cancel_event=stop)
+    prog.callback = lambda done, total: stop.set()
+    with pytest.raises(Cancelled):
+        run_resample(fresh, OPTS, prog)
+    assert len(json.loads(fresh.path("real_views", "views.json").read_text())["points"]) == 1
+    assert run_resample(fresh, OPTS, Progress.silent()).report["points_rendered_now"] == 8
+
+
+def test_missing_capture_fails_before_any_view(fresh):
+    (fresh.path("sky", "captures") / "c003.exr").unlink()
+    with pytest.raises(InputError, match="c003.exr"):
+        run_resample(fresh, OPTS, Progress.silent())
+    assert not fresh.path("real_views", "p00000.exr").exists()
+    run = run_resample(fresh, dataclasses.replace(OPTS, source=CaptureSource.RAW, points=(4,)), Progress.silent())
+    assert run.report["source"] == "raw" and any("raw" in w for w in run.report["warnings"])
+
+
+def test_cli_runs_the_step_and_reports_bad_input_in_one_line(fresh, capsys):
+    from mrgrid.cli import main
+
+    assert main(["resample", str(fresh.root), "--face-size", "16", "--k-best", "4", "--points", "0",
+                 "--progress", "none"]) == 0
+    (fresh.root / "inputs/real_mesh.ply").unlink()
+    assert main(["resample", str(fresh.root), "--face-size", "16", "--progress", "none"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "real_mesh" in err and "Traceback" not in err
+
+
+# ----------------------------------------------------------------------------- bad scenes
+
+
+def test_point_inside_geometry_is_warned(tmp_path, gl_ok):
+    boxes = (Box((-6.0, -6.0, 0.0), (6.0, 6.0, 45.0), (0.6, 0.6, 0.6)),)  # holds grid point 4 (0, 0, 30)
+    project, _ = make_project(tmp_path / "p", site=SynthSite(boxes), n_captures=6, width=64)
+    res = run_resample(project, dataclasses.replace(OPTS, k_best=4, points=(4, 0)), Progress.silent())
+    by_index = {p["index"]: p for p in res.report["points"]}
+    assert any("inside geometry" in w for w in by_index[4]["warnings"])
+    assert by_index[4]["back_facing_fraction"] > 0.9
+    assert not any("inside geometry" in w for w in by_index[0]["warnings"])
+
+
+def test_view_the_mesh_does_not_cover_falls_back_to_the_sky_sphere(tmp_path, gl_ok):
+    project, world = make_project(tmp_path / "p", mesh_extent_m=35.0, n_captures=8, width=128)
+    res = run_resample(project, dataclasses.replace(OPTS, points=(4,)), Progress.silent())
+    rec = res.report["points"][0]
+    assert rec["uncovered_below_horizon"] > 0.2
+    assert any("does not cover" in w for w in rec["warnings"])
+    rgb, depth, _ = read_view(project.path("real_views", "p00004.exr"))
+    true_rgb, _ = truth_view(world, GRID.position(4), S)
+    below = (cube_dirs(S)[..., 2] < -0.3) & np.isinf(depth)
+    assert below.sum() > 100
+    # The fallback samples the captures by direction: ground colours, not the sky's.
+    err_fallback = np.abs(display(rgb[below]) - display(true_rgb[below])).mean()
+    err_if_sky = np.abs(display(world.sky(np.abs(cube_dirs(S)[below]))) - display(true_rgb[below])).mean()
+    assert err_fallback < 0.5 * err_if_sky
+
+
+@pytest.mark.slow
+def test_vdtm_beats_the_nearest_capture_on_a_noisy_mesh(tmp_path, gl_ok):
+    """The must-show on the synthetic site (``mrgrid bench resample`` runs it at 128²)."""
+    project, world = make_project(tmp_path / "p", n_captures=16, width=256, mesh_noise_m=0.5, area_m=60.0)
+    res = evaluate(project, SessionSettings(face_size=64, k_best=16, depth_size=128), synthetic_truth(world, 64))
+    assert res["mean"]["vdtm"]["flip"] < res["mean"]["nearest"]["flip"]
+    assert res["mean"]["vdtm"]["psnr"] > res["mean"]["nearest"]["psnr"]
+    assert res["mean"]["nearest"]["flip"] < res["mean"]["nearest_pano"]["flip"]
