@@ -25,6 +25,16 @@ fi
 .venv/bin/python -m pip install --quiet --upgrade "pip>=24"
 .venv/bin/python -m pip install --quiet -c constraints.txt -e ".[all]"
 
+# The viewer's window test needs a virtual X display; as root on Debian/Ubuntu, install it.
+if [ "$verb" = test ] && ! command -v Xvfb >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    (apt-get update -qq && apt-get install -y -qq xvfb xdotool >/dev/null) \
+      || echo "bootstrap: could not install xvfb/xdotool; the window test will be skipped" >&2
+  else
+    echo "bootstrap: Xvfb not found (apt-get install xvfb xdotool); the window test will be skipped" >&2
+  fi
+fi
+
 case "$verb" in
   demo) exec .venv/bin/mrgrid demo "$@" ;;
   test) exec .venv/bin/python -m pytest -m "not slow" "$@" ;;

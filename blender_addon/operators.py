@@ -68,7 +68,7 @@ class MRGRID_OT_setup_project(_Reporting, bpy.types.Operator):
     bl_label = "Set Up Project"
 
     def run(self, context):
-        from operators import bake_scene
+        from operators import bake_import, bake_scene
 
         s = settings(context)
         project = project_from(context)
@@ -78,7 +78,7 @@ class MRGRID_OT_setup_project(_Reporting, bpy.types.Operator):
             context = bpy.context
             context.scene.mrgrid.project_dir = folder
         scene = context.scene
-        report = bake_scene.setup_project(scene, project, reimport=reimport, sun_strength=sun)
+        report = bake_import.setup_project(scene, project, reimport=reimport, sun_strength=sun)
         saved = project.settings_file.parent / "project.blend"
         if save:
             bake_scene.save_blend(saved)
@@ -109,13 +109,13 @@ class MRGRID_OT_import_real(_FileOperator, bpy.types.Operator):
     bl_label = "Import Real Mesh"
 
     def run(self, context):
-        from operators import bake_scene
+        from operators import bake_import
 
         project = project_from(context)
-        path = Path(bpy.path.abspath(self.filepath)) if self.filepath else bake_scene.real_mesh_source(project)
+        path = Path(bpy.path.abspath(self.filepath)) if self.filepath else bake_import.real_mesh_source(project)
         if path is None:
             raise InputError(project.path("inputs"), "no real_mesh.ply/.obj/.glb/.gltf/.fbx/.stl")
-        obs = bake_scene.import_real_mesh(context.scene, path, project)
+        obs = bake_import.import_real_mesh(context.scene, path, project)
         self.report({"INFO"}, f"imported {len(obs)} object(s) from {path.name} into Real")
         return {"FINISHED"}
 
@@ -127,13 +127,13 @@ class MRGRID_OT_import_virtual(_FileOperator, bpy.types.Operator):
     bl_label = "Import Virtual Model"
 
     def run(self, context):
-        from operators import bake_scene
+        from operators import bake_import
 
         project = project_from(context)
-        paths = [Path(bpy.path.abspath(self.filepath))] if self.filepath else bake_scene.virtual_sources(project)
+        paths = [Path(bpy.path.abspath(self.filepath))] if self.filepath else bake_import.virtual_sources(project)
         if not paths:
             raise InputError(project.path("virtual"), "no virtual model (.blend, .glb, .gltf, .fbx, .obj)")
-        names = [bake_scene.import_virtual(context.scene, p, project).name for p in paths]
+        names = [bake_import.import_virtual(context.scene, p, project).name for p in paths]
         self.report({"INFO"}, f"imported {', '.join(names)} into Virtual")
         return {"FINISHED"}
 
@@ -145,11 +145,11 @@ class MRGRID_OT_import_poses(_FileOperator, bpy.types.Operator):
     bl_label = "Import Poses"
 
     def run(self, context):
-        from operators import bake_scene
+        from operators import bake_import
 
         project = project_from(context)
         path = Path(bpy.path.abspath(self.filepath)) if self.filepath else project.path("reconstruction", "poses.json")
-        obs = bake_scene.import_poses(context.scene, path)
+        obs = bake_import.import_poses(context.scene, path)
         self.report({"INFO"}, f"{len(obs)} capture poses from {path.name}")
         return {"FINISHED"}
 
@@ -177,10 +177,10 @@ class MRGRID_OT_show_grid(_Reporting, bpy.types.Operator):
     bl_label = "Show Grid Points"
 
     def run(self, context):
-        from operators import bake_scene
+        from operators import bake_import
 
         grid = project_from(context).load().grid
-        obs = bake_scene.show_grid(context.scene, grid)
+        obs = bake_import.show_grid(context.scene, grid)
         self.report({"INFO"}, f"{len(obs)} grid points ({grid.counts[0]}×{grid.counts[1]}×{len(grid.levels)})")
         return {"FINISHED"}
 

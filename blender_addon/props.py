@@ -66,6 +66,8 @@ def options_property_group(cls: type, name: str) -> type:
             _, optional = field_type(cls, f.name)
             if optional and v == "":
                 v = None
+            elif isinstance(v, float):  # Blender stores float32: 0.01 comes back as 0.009999999776
+                v = float(f"{v:.7g}")
             values[f.name] = v
         return options_from_dict(cls, values, source="the add-on's panel")
 

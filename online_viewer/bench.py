@@ -144,6 +144,10 @@ def _result(ds, renderer, options, runs, manifest_s, open_s, load_before, ctx) -
         "ratio_ibr_to_simple_simplified": ratio("ibr_simplified_fps", "simple_simplified_fps"),
         "ratio_ibr_simplified_to_simple_full": ratio("ibr_simplified_fps", "simple_full_fps"),
         "cpu_ms_per_frame": cpu_ms,
+        # If the machine were idle: every thread's CPU time spread over the cores (llvmpipe
+        # rasterises on one thread per core); an estimate, not a measurement.
+        "idle_estimate_fps": {k: round(1000 * (os.cpu_count() or 1) / v, 1) if v else None
+                              for k, v in cpu_ms.items()},
         "width": options.width, "height": options.height,
         "frames": {f"{m}_{k}": n for (m, k), (n, _, _) in runs.items()},
         "triangles": {name: m.mesh.triangles for name, m in renderer.meshes.items()},
@@ -172,7 +176,7 @@ def format_table(r: dict[str, Any]) -> str:
         f"{'IBR':8s} {f(r['ibr_simplified_fps']):>12s} {f(r['ibr_full_fps']):>12s}",
         f"{'simple':8s} {f(r['simple_simplified_fps']):>12s} {f(r['simple_full_fps']):>12s}",
         f"triangles: simplified {tri.get('simplified', '—')}, full {tri.get('full', '—')}; "
-        f"CPU ms/frame {r['cpu_ms_per_frame']}",
+        f"CPU ms/frame {r['cpu_ms_per_frame']}; idle-machine estimate (fps) {r['idle_estimate_fps']}",
         f"IBR+simplified / simple+simplified = {r['ratio_ibr_to_simple_simplified']}; "
         f"/ simple+full = {r['ratio_ibr_simplified_to_simple_full']}",
         f"grid {r['grid_counts']} ({r['points']} points, {r['face_size']}² faces): open {r['open_s']} s "

@@ -4,7 +4,7 @@ Opening reads ``manifest.json`` once and touches no point file, so a 1681-point 
 opens as fast as a 9-point one apart from parsing its JSON. The full format
 validation (``mrgrid.dataset.validate_manifest``: JSON Schema plus the format's rules)
 costs about 1.5 ms per point in pure Python; for a large grid it runs on a background
-thread and reports problems as one warning, while a manifest that cannot even be read
+thread once the first frame is shown (``opened``) and reports problems as one warning, while a manifest that cannot even be read
 is validated at once so the error names what is wrong.
 
 Blending (paper Eq. 6, §8): ``ViewerDataset.blend`` takes the 4 (2D) or 8 (3D) corners
@@ -18,7 +18,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +96,8 @@ class ViewerDataset:
     """The parsed manifest."""
     validation: threading.Thread | None = None
     """The background validation, while it runs (None when it ran before opening)."""
+    opened: threading.Event = field(default_factory=threading.Event)
+    """Set by the viewer once its first frame is shown; the background validation waits for it."""
 
     @classmethod
     def open(cls, path: str | Path, validate: str = "auto") -> ViewerDataset:
@@ -124,7 +126,7 @@ class ViewerDataset:
             raise InputError(mpath, f"cannot read manifest: {type(exc).__name__}: {exc}") from exc
         ds = cls(mpath.parent, manifest)
         if mode == "background":
-            ds.validation = threading.Thread(target=_validate_quietly, args=(obj, str(mpath)),
+            ds.validation = threading.Thread(target=_validate_quietly, args=(obj, str(mpath), ds.opened),
                                              name="mrgrid-validate", daemon=True)
             ds.validation.start()
         return ds
@@ -200,9 +202,11 @@ class ViewerDataset:
         return int(indices[int(np.argmin(np.linalg.norm(pos - q, axis=1)))])
 
 
-def _validate_quietly(obj: object, source: str) -> None:
+def _validate_quietly(obj: object, source: str, opened: threading.Event, wait_s: float = 10.0) -> None:
+    """Validate after the viewer's first frame (pure Python: it would hold the GIL meanwhile)."""
     from mrgrid.dataset_validation import validate_manifest
 
+    opened.wait(wait_s)
     try:
         issues = validate_manifest(obj, source)
     except Exception as exc:  # noqa: BLE001 - a background check must never kill the viewer

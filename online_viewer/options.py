@@ -33,13 +33,15 @@ class ViewerOptions:
     """Absolute depth tolerance of the visibility test, metres."""
     nearest_only: bool = False
     """Show only the nearest grid point's view (no blending)."""
+    depth_prepass: bool = True
+    """Draw the mesh's depth first so the blend runs once per pixel (pays off when the mesh has much overdraw)."""
     exact_srgb: bool = False
     """Blend in linear light with the exact sRGB curve (default: gamma 2.0, exact at grid points, faster)."""
     depth_range_m: tuple[float, ...] = (1.0, 4096.0)
     """Range (near, far) of the 8-bit logarithmic depth the viewer keeps beside each colour texel, metres."""
     gpu_slots: int = 0
     """Views resident on the GPU at once (0 = 16 for a 2D grid, 32 for a 3D grid)."""
-    cache_mb: float = 384.0
+    cache_mb: float = 256.0
     """Decoded views kept in memory (LRU), megabytes."""
     decode_threads: int = 2
     """Background threads decoding point files ahead of the motion."""

@@ -237,11 +237,12 @@ class Renderer:
         mvp = _mat(clip_from_world)
         if gpu_mesh is not None:
             ctx.depth_func = "<"
-            target.color_mask = (False, False, False, False)
-            self.depth_prog["u_clip_from_world"].write(mvp)
-            gpu_mesh.vao(self.depth_prog).render()
-            target.color_mask = (True, True, True, True)
-            ctx.depth_func = "<="
+            if self.options.depth_prepass:
+                target.color_mask = (False, False, False, False)
+                self.depth_prog["u_clip_from_world"].write(mvp)
+                gpu_mesh.vao(self.depth_prog).render()
+                target.color_mask = (True, True, True, True)
+                ctx.depth_func = "<="
             ibr = self.blend_program("ibr", n)
             self._set_blend_uniforms(ibr, info, n)
             ibr["u_clip_from_world"].write(mvp)
@@ -253,6 +254,7 @@ class Renderer:
         sky["u_eye"].value = tuple(float(x) for x in camera.position)
         self._sky_vao(sky).render(vertices=3)
         ctx.depth_func = "<"
+        self.dataset.opened.set()
         return info
 
     def _sky_vao(self, prog):

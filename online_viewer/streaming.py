@@ -15,6 +15,7 @@ and the renderer blends the remaining neighbours.
 
 from __future__ import annotations
 
+import functools
 import logging
 import threading
 import time
@@ -69,9 +70,23 @@ def decode_log_depth(codes: np.ndarray, near_m: float, far_m: float) -> np.ndarr
     return np.where(c >= FAR_CODE - 0.5, np.inf, d)
 
 
+@functools.lru_cache(maxsize=8)
+def depth_code_lut(encoding: str, params: tuple[tuple[str, float], ...], depth_range: tuple[float, float]) -> np.ndarray:
+    """Log-depth code of every stored code of an integer depth encoding (a 65536- or 256-entry table)."""
+    from mrgrid.encodings import DEPTH_CODECS
+
+    codec = DEPTH_CODECS[encoding]
+    dtype = np.uint8 if codec.max_code == 255 else np.uint16
+    codes = np.arange(codec.max_code + 1, dtype=dtype)
+    return encode_log_depth(codec.decode(codes, dict(params)), *depth_range)
+
+
 def decode_view(colour: Path, depth: Path, manifest, depth_range: tuple[float, float]) -> np.ndarray:
-    """The (6, S, S, 4) uint8 view of one point's colour and depth files; raises InputError."""
-    from mrgrid.pointfiles import read_colour, read_depth
+    """The (6, S, S, 4) uint8 view of one point's colour and depth files; raises InputError.
+
+    Integer depth codes go through a table (``depth_code_lut``), not through metres.
+    """
+    from mrgrid.pointfiles import read_colour, read_depth, read_depth_codes
 
     s = int(manifest.face_size)
     if manifest.colour.encoding == "png-srgb8":
@@ -80,13 +95,18 @@ def decode_view(colour: Path, depth: Path, manifest, depth_range: tuple[float, f
         from mrgrid.conventions import encode_srgb8
 
         rgb = encode_srgb8(read_colour(colour, manifest.colour.encoding))
-    d = read_depth(depth, manifest.depth.encoding, manifest.depth.params)
-    for what, img, path in (("colour", rgb, colour), ("depth", d, depth)):
+    enc = manifest.depth.encoding
+    if enc == "exr-float32":
+        codes = encode_log_depth(read_depth(depth, enc, manifest.depth.params), *depth_range)
+    else:
+        lut = depth_code_lut(enc, tuple(sorted(manifest.depth.params.items())), tuple(depth_range))
+        codes = lut[read_depth_codes(depth, enc)]
+    for what, img, path in (("colour", rgb, colour), ("depth", codes, depth)):
         if img.shape[:2] != (6 * s, s):
             raise InputError(path, f"{what} image is {img.shape[1]}×{img.shape[0]}, expected {s}×{6 * s}")
     out = np.empty((6 * s, s, 4), dtype=np.uint8)
     out[..., :3] = rgb
-    out[..., 3] = encode_log_depth(d, *depth_range)
+    out[..., 3] = codes
     return out.reshape(6, s, s, 4)
 
 

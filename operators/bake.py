@@ -157,6 +157,27 @@ def plan_bake(project: Project, options: BakeOptions, for_writing: bool = True) 
     return plan
 
 
+def record_point(mr: ViewIndex, n: int, **meta: Any) -> None:
+    """Record point ``n`` in ``mr_views/views.json`` without losing other writers' points.
+
+    Farm workers bake disjoint ``--points`` ranges into one project at the same time;
+    each re-reads the index under an exclusive lock (``fcntl.flock`` on
+    ``views.json.lock``; no lock where the platform has none) and adds its point, so the
+    last writer never drops the others' records.
+    """
+    lock_path = mr.folder / (INDEX_FILE + ".lock")
+    with open(lock_path, "a", encoding="utf-8") as fh:
+        try:
+            import fcntl
+
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        except ImportError:  # pragma: no cover - Windows
+            pass
+        fresh = ViewIndex.open(mr.folder, mr.kind, mr.grid, mr.face_size)
+        mr.points = {**fresh.points, **{k: v for k, v in mr.points.items() if k not in fresh.points}}
+        mr.record(n, **meta)
+
+
 def bake_status(project: Project, options: BakeOptions) -> StepStatus:
     """Complete when every selected point has a valid MR view made from its current real view."""
     try:

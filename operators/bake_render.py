@@ -31,8 +31,8 @@ from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult
 
-from . import bake_scene, exr_io
-from .bake import BakeOptions, BakePlan, blend_path, plan_bake, report_dict
+from . import bake_import, bake_scene, exr_io
+from .bake import BakeOptions, BakePlan, blend_path, plan_bake, record_point, report_dict
 from .mr_composite import differential_composite
 
 ENV_IMAGE = "mrgrid_real_view"
@@ -226,8 +226,8 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
             renderer.io.write_view(plan.mr.path(n), rgb, depth, extra=view_extras(alpha, shadow),
                        header={"mrgrid": f"MR view of grid point {n} (bake, {blender})"})
             dt = time.perf_counter() - t0
-            plan.mr.record(n, real_sha256=plan.real.points[n]["sha256"], seconds=round(dt, 3),
-                           samples=options.samples, adaptive=options.adaptive, denoise=options.denoise)
+            record_point(plan.mr, n, real_sha256=plan.real.points[n]["sha256"], seconds=round(dt, 3),
+                         samples=options.samples, adaptive=options.adaptive, denoise=options.denoise)
             if seconds is not None:
                 seconds.append(dt)
             yield BakeEvent(n, 6, k, len(plan.todo))
@@ -245,7 +245,7 @@ def open_for_bake(project: Project, options: BakeOptions) -> bool:
     if options.blend is not None and str(options.blend):
         raise InputError(blend, "the .blend given with --blend does not exist")
     bake_scene.open_template()
-    bake_scene.setup_project(bpy.context.scene, project)
+    bake_import.setup_project(bpy.context.scene, project)
     return True
 
 

@@ -1,4 +1,4 @@
-"""The bake's Blender scene: template structure, imports, lighting, grid (imports bpy).
+"""The bake's Blender scene: template structure, world, lighting, checks (imports bpy; imports in ``bake_import``).
 
 Collections (the template's, ``blend_templates/mrgrid_template.blend``):
 
@@ -21,7 +21,6 @@ unless asked.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 from pathlib import Path
@@ -29,11 +28,10 @@ from typing import Any
 
 import bpy
 import numpy as np
-from mathutils import Matrix, Vector
+from mathutils import Vector
 
 from mrgrid.atomic import atomic_path
 from mrgrid.errors import InputError
-from mrgrid.grid import GridSpec
 from mrgrid.project import Project
 
 REAL, VIRTUAL, LIGHTING, GRID, CAPTURES = "Real", "Virtual", "Lighting", "Grid", "Captures"
@@ -47,11 +45,6 @@ PROJECT_PROP, LIGHTING_DONE_PROP = "mrgrid_project", "mrgrid_lighting_done"
 TEMPLATE = Path(__file__).resolve().parents[1] / "blend_templates" / "mrgrid_template.blend"
 #: Grey albedo of a real mesh without colours (photographic mid-grey).
 CATCHER_ALBEDO = 0.18
-
-REAL_MESH_SUFFIXES = (".ply", ".obj", ".glb", ".gltf", ".fbx", ".stl")
-#: Formats of virtual models, in order of preference when one model comes in several.
-VIRTUAL_SUFFIXES = (".blend", ".glb", ".gltf", ".fbx", ".obj")
-GEOMETRY_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD", "VOLUME"}
 
 
 # ----------------------------------------------------------------- files
@@ -241,138 +234,7 @@ def build_template(scene: bpy.types.Scene) -> None:
     scene.render.resolution_percentage = 100
 
 
-# ----------------------------------------------------------------- imports
-def _layer_collection(lc: bpy.types.LayerCollection, col: bpy.types.Collection):
-    if lc.collection == col:
-        return lc
-    for child in lc.children:
-        found = _layer_collection(child, col)
-        if found is not None:
-            return found
-    return None
-
-
-@contextlib.contextmanager
-def _active_collection(col: bpy.types.Collection):
-    """Make ``col`` the active collection (importers put new objects there)."""
-    vl = bpy.context.view_layer
-    keep = vl.active_layer_collection
-    lc = _layer_collection(vl.layer_collection, col)
-    if lc is not None:
-        vl.active_layer_collection = lc
-    try:
-        yield
-    finally:
-        with contextlib.suppress(ReferenceError, TypeError):
-            vl.active_layer_collection = keep
-
-
-def _legacy_op(addon: str, category: str, name: str):
-    """An importer of a legacy add-on (Blender < 4: ``import_mesh.ply``), enabled on demand."""
-    import addon_utils
-
-    addon_utils.enable(addon, default_set=False)
-    return getattr(getattr(bpy.ops, category), name)
-
-
-def _has_op(op) -> bool:
-    """Whether an operator exists (``bpy.ops`` makes up any name until it is called)."""
-    try:
-        op.get_rna_type()
-    except (KeyError, AttributeError):
-        return False
-    return True
-
-
-def _run_importer(path: Path) -> None:
-    suffix = path.suffix.lower()
-    fp = str(path)
-    wm = bpy.ops.wm
-    if suffix == ".ply":
-        (wm.ply_import if _has_op(wm.ply_import) else _legacy_op("io_mesh_ply", "import_mesh", "ply"))(filepath=fp)
-    elif suffix == ".obj":  # mesh files are in site ENU metres (Z up): keep their axes
-        wm.obj_import(filepath=fp, forward_axis="Y", up_axis="Z")
-    elif suffix in (".glb", ".gltf"):
-        bpy.ops.import_scene.gltf(filepath=fp)  # glTF is Y-up by specification; the importer converts
-    elif suffix == ".fbx":
-        bpy.ops.import_scene.fbx(filepath=fp)
-    elif suffix == ".stl":
-        (wm.stl_import if _has_op(wm.stl_import) else _legacy_op("io_mesh_stl", "import_mesh", "stl"))(filepath=fp)
-    else:
-        raise InputError(path, f"unsupported format {suffix!r}")
-
-
-def _import_into(col: bpy.types.Collection, path: Path) -> list[bpy.types.Object]:
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    before = set(bpy.data.objects)
-    with _active_collection(col):
-        try:
-            _run_importer(path)
-        except RuntimeError as exc:
-            raise InputError(path, f"the importer failed: {str(exc).strip().splitlines()[-1]}") from None
-    new = [ob for ob in bpy.data.objects if ob not in before]
-    for ob in new:  # importers link to the active collection; make sure
-        if col not in ob.users_collection:
-            col.objects.link(ob)
-        for other in list(ob.users_collection):
-            if other != col:
-                other.objects.unlink(ob)
-    return new
-
-
-def has_geometry(objects) -> bool:
-    """True when any object carries renderable geometry (a mesh needs faces)."""
-    for ob in objects:
-        if ob.type == "MESH" and len(ob.data.polygons) > 0:
-            return True
-        if ob.type in GEOMETRY_TYPES - {"MESH"}:
-            return True
-    return False
-
-
-def _remove_objects(objects) -> None:
-    for ob in list(objects):
-        data = ob.data
-        bpy.data.objects.remove(ob, do_unlink=True)
-        if data is not None and data.users == 0 and isinstance(data, bpy.types.Mesh):
-            bpy.data.meshes.remove(data)
-
-
-def _source_key(path: Path, project: Project | None) -> str:
-    p = Path(path).resolve()
-    if project is not None:
-        with contextlib.suppress(ValueError):
-            return p.relative_to(project.root.resolve()).as_posix()
-    return str(p)
-
-
-def catcher_material(mesh: bpy.types.Mesh) -> bpy.types.Material:
-    """A diffuse material for a real mesh: its first colour attribute, else mid-grey."""
-    attrs = getattr(mesh, "color_attributes", None)
-    attr = attrs[0].name if attrs is not None and len(attrs) else None
-    name = CATCHER_MATERIAL + (f"_{attr}" if attr else "")
-    mat = bpy.data.materials.get(name)
-    if mat is not None:
-        return mat
-    mat = bpy.data.materials.new(name)
-    _tag(mat, "material")
-    if mat.node_tree is None:
-        mat.use_nodes = True
-    nt = mat.node_tree
-    nt.nodes.clear()
-    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
-    bsdf.inputs["Color"].default_value = (CATCHER_ALBEDO, CATCHER_ALBEDO, CATCHER_ALBEDO, 1.0)
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    if attr:
-        node = nt.nodes.new("ShaderNodeAttribute")
-        node.attribute_type = "GEOMETRY"
-        node.attribute_name = attr
-        nt.links.new(node.outputs["Color"], bsdf.inputs["Color"])
-    return mat
-
-
+# ----------------------------------------------------------------- real meshes
 def real_meshes(col: bpy.types.Collection) -> list[bpy.types.Object]:
     """The meshes with faces under ``col``."""
     return [ob for ob in col.all_objects if ob.type == "MESH" and len(ob.data.polygons) > 0]
@@ -385,154 +247,6 @@ def mark_shadow_catchers(col: bpy.types.Collection) -> list[bpy.types.Object]:
         if not ob.is_shadow_catcher:
             ob.is_shadow_catcher = True
     return meshes
-
-
-def import_real_mesh(scene: bpy.types.Scene, path: Path, project: Project | None = None) -> list[bpy.types.Object]:
-    """Import the real mesh into ``Real`` (replacing only a previous import of the same file)."""
-    path = Path(path)
-    col = ensure_collections(scene)[REAL]
-    key = _source_key(path, project)
-    _remove_objects([ob for ob in col.all_objects if ob.get(ROLE) == "real_mesh" and ob.get(SOURCE) == key])
-    new = _import_into(col, path)
-    if not has_geometry(new):
-        _remove_objects(new)
-        raise InputError(path, "has no geometry (no mesh with faces); the real mesh must be a surface")
-    for ob in new:
-        _tag(ob, "real_mesh", key)
-        if ob.type == "MESH":
-            ob.is_shadow_catcher = True
-            if len(ob.data.materials) == 0:
-                ob.data.materials.append(catcher_material(ob.data))
-    return new
-
-
-def _append_blend(path: Path, into: bpy.types.Collection) -> list[bpy.types.Object]:
-    """Append a .blend's top-level collections (or, without any, its objects) under ``into``."""
-    try:
-        with bpy.data.libraries.load(str(path), link=False) as (src, dst):
-            dst.collections = list(src.collections)
-    except OSError as exc:
-        raise InputError(path, f"cannot read the .blend ({exc})") from None
-    loaded = [c for c in dst.collections if c is not None]
-    if loaded:
-        nested = {child for c in loaded for child in c.children}
-        for c in loaded:
-            if c not in nested:
-                into.children.link(c)
-        return [ob for c in loaded for ob in c.all_objects]
-    with bpy.data.libraries.load(str(path), link=False) as (src, dst):
-        dst.objects = list(src.objects)
-    obs = [ob for ob in dst.objects if ob is not None]
-    for ob in obs:
-        into.objects.link(ob)
-    return obs
-
-
-def _remove_collection_tree(col: bpy.types.Collection) -> None:
-    for child in list(col.children):
-        _remove_collection_tree(child)
-    _remove_objects([ob for ob in col.objects if len(ob.users_collection) <= 1])
-    bpy.data.collections.remove(col)
-
-
-def import_virtual(scene: bpy.types.Scene, path: Path, project: Project | None = None) -> bpy.types.Collection:
-    """Import a virtual model (.blend appended, glTF/FBX/OBJ imported) as ``Virtual/<name>``.
-
-    A previous import of the same file is replaced; a model without geometry is an
-    ``InputError`` and leaves nothing behind.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    if path.suffix.lower() not in VIRTUAL_SUFFIXES:
-        raise InputError(path, f"unsupported format {path.suffix!r}; use one of {', '.join(VIRTUAL_SUFFIXES)}")
-    virtual = ensure_collections(scene)[VIRTUAL]
-    key = _source_key(path, project)
-    for child in list(virtual.children):
-        if child.get(ROLE) == "virtual_import" and child.get(SOURCE) == key:
-            _remove_collection_tree(child)
-    col = bpy.data.collections.new(path.stem)
-    _tag(col, "virtual_import", key)
-    virtual.children.link(col)
-    if path.suffix.lower() == ".blend":
-        objects = _append_blend(path, col)
-    else:
-        objects = _import_into(col, path)
-    if not has_geometry(objects):
-        _remove_collection_tree(col)
-        raise InputError(path, "the virtual model has no geometry (no mesh with faces, curve or text)")
-    return col
-
-
-def real_mesh_source(project: Project) -> Path | None:
-    """``inputs/real_mesh.*`` of the project (first of the supported formats), or None."""
-    for suffix in REAL_MESH_SUFFIXES:
-        p = project.path("inputs", "real_mesh" + suffix)
-        if p.is_file():
-            return p
-    return None
-
-
-def virtual_sources(project: Project) -> list[Path]:
-    """One file per model in ``inputs/virtual`` (a .blend preferred to an export of the same name)."""
-    folder = project.path("virtual")
-    if not folder.is_dir():
-        return []
-    best: dict[str, Path] = {}
-    for p in sorted(folder.iterdir()):
-        s = p.suffix.lower()
-        if p.is_file() and s in VIRTUAL_SUFFIXES:
-            cur = best.get(p.stem)
-            if cur is None or VIRTUAL_SUFFIXES.index(s) < VIRTUAL_SUFFIXES.index(cur.suffix.lower()):
-                best[p.stem] = p
-    return [best[k] for k in sorted(best)]
-
-
-# ----------------------------------------------------------------- markers
-def _replace_markers(col: bpy.types.Collection, role: str) -> None:
-    _remove_objects([ob for ob in col.objects if ob.get(ROLE) == role])
-
-
-def _empty(name: str, col: bpy.types.Collection, role: str, matrix: np.ndarray, display: str,
-           size: float) -> bpy.types.Object:
-    ob = bpy.data.objects.new(name, None)
-    ob.empty_display_type = display
-    ob.empty_display_size = size
-    ob.matrix_world = Matrix(np.asarray(matrix, float).tolist())
-    ob.hide_render = True
-    _tag(ob, role)
-    col.objects.link(ob)
-    return ob
-
-
-def show_grid(scene: bpy.types.Scene, grid: GridSpec) -> list[bpy.types.Object]:
-    """One sphere empty per grid point (``p00000`` …) in ``Grid``; replaces the previous markers."""
-    col = ensure_collections(scene)[GRID]
-    _replace_markers(col, "grid_point")
-    size = max(0.5, min(grid.spacing) / 20)
-    out = []
-    for n in range(grid.n_points):
-        m = np.eye(4)
-        m[:3, 3] = grid.position(n)
-        ob = _empty(f"p{n:05d}", col, "grid_point", m, "SPHERE", size)
-        ob["mrgrid_index"] = n
-        out.append(ob)
-    return out
-
-
-def import_poses(scene: bpy.types.Scene, poses_path: Path) -> list[bpy.types.Object]:
-    """The registered capture poses as arrow empties in ``Captures`` (pano frame axes)."""
-    from mrgrid.poses import PoseSet
-
-    poses = PoseSet.read(poses_path)
-    col = ensure_collections(scene)[CAPTURES]
-    _replace_markers(col, "capture_pose")
-    out = []
-    for p in poses.registered():
-        m = np.eye(4)
-        m[:3, :3], m[:3, 3] = p.rotation, p.centre
-        out.append(_empty(Path(p.image).stem, col, "capture_pose", m, "ARROWS", 2.0))
-    return out
 
 
 # ----------------------------------------------------------------- lighting
@@ -601,33 +315,6 @@ def project_of_scene(scene: bpy.types.Scene) -> Project | None:
 
 def set_project(scene: bpy.types.Scene, project: Project) -> None:
     scene[PROJECT_PROP] = str(project.root.resolve())
-
-
-def setup_project(scene: bpy.types.Scene, project: Project, reimport: bool = False,
-                  sun_strength: float = 0.0) -> dict[str, Any]:
-    """Make ``scene`` ready to bake ``project``: structure, imports, lighting, grid markers.
-
-    Imports run when their collection is empty, or with ``reimport`` (replacing only the
-    previous import of the same file). Lighting and everything else the artist made stay.
-    """
-    settings = project.load()
-    cols = ensure_collections(scene)
-    ensure_camera(scene)
-    set_project(scene, project)
-    report: dict[str, Any] = {"imported_real": [], "imported_virtual": []}
-    src = real_mesh_source(project)
-    if src is not None and (reimport or not real_meshes(cols[REAL])):
-        report["imported_real"] = [ob.name for ob in import_real_mesh(scene, src, project)]
-    virtual_empty = not any(True for _ in cols[VIRTUAL].all_objects)
-    if reimport or virtual_empty:
-        for p in virtual_sources(project):
-            report["imported_virtual"].append(import_virtual(scene, p, project).name)
-    report["lighting"] = setup_lighting(scene, project, sun_strength)
-    show_grid(scene, settings.grid)
-    poses = project.path("reconstruction", "poses.json")
-    if poses.is_file():
-        import_poses(scene, poses)
-    return report
 
 
 def check_scene(scene: bpy.types.Scene) -> list[bpy.types.Object]:

@@ -96,7 +96,7 @@ def run(argv: list[str]) -> int:
 
     from mrgrid.options import options_from_args, options_from_dict
     from mrgrid.progress import Progress
-    from operators import bake_render, bake_scene
+    from operators import bake_import, bake_render, bake_scene
     from operators.bake import BakeOptions, bake_status, blend_path
 
     args = build_parser().parse_args(argv)
@@ -105,7 +105,7 @@ def run(argv: list[str]) -> int:
         if not bpy.data.filepath:
             target = project.root / "project.blend"
             bake_scene.open_blend(target) if target.is_file() else bake_scene.open_template()
-        report = bake_scene.setup_project(bpy.context.scene, project, args.reimport, args.sun_strength)
+        report = bake_import.setup_project(bpy.context.scene, project, args.reimport, args.sun_strength)
         print(f"mrgrid setup: {report}")
         if args.save:
             print(f"mrgrid setup: saved {bake_scene.save_blend(project.root / 'project.blend')}")

@@ -300,17 +300,20 @@ def _load_state(path: Path) -> dict[str, Any]:
 
 
 def _point_done(out_dir: Path, rec: dict[str, Any] | None, key: str, sources: dict[str, str]) -> bool:
+    """True when the point's files were made from ``sources`` with ``key`` and are intact."""
     if not rec or rec.get("key") != key or rec.get("sources") != sources:
         return False
-    return all((out_dir / p).is_file() for p in rec.get("files", []))
+    files = rec.get("files", {})
+    return bool(files) and all((out_dir / p).is_file() and sha256_file(out_dir / p) == h for p, h in files.items())
 
 
-def _rec_files(files: dict[str, Any]) -> list[str]:
-    out = [files["depth"]]
+def _rec_files(out_dir: Path, files: dict[str, Any]) -> dict[str, str]:
+    """{relative path: SHA-256} of a point's written files."""
+    paths = [files["depth"]]
     for k, v in files.items():
         if k != "depth":
-            out += [v["colour"]] + ([v["depth"]] if v["depth"] else [])
-    return out
+            paths += [v["colour"]] + ([v["depth"]] if v["depth"] else [])
+    return {p: sha256_file(out_dir / p) for p in paths}
 
 
 # --------------------------------------------------------------------------- the step
@@ -369,7 +372,7 @@ def run_package(project: Project, options: PackageOptions, progress: Progress) -
         if not _point_done(out_dir, recs.get(str(n)), key, digests):
             views = {v: _read(idx.path(n))[:2] for v, idx in sources.indexes.items()}
             files = encode_point(out_dir, n, views, options, params)
-            recs[str(n)] = {"key": key, "sources": digests, "layout": files, "files": _rec_files(files)}
+            recs[str(n)] = {"key": key, "sources": digests, "layout": files, "files": _rec_files(out_dir, files)}
             encoded += 1
             write_json(out_dir / STATE_FILE, {"key": key, "depth_range_cache": cache, "points": recs})
         progress.advance(note=f"p{n:05d}")

@@ -41,7 +41,7 @@ from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
 
 from .sfm.align import Alignment, Sim3, ransac_sim3
-from .sfm.colmap import MapperKind, MatchMode, PanoPoseSfm, SfmSettings
+from .sfm.colmap import MapperKind, MatchMode, PanoPoseSfm, SfmSettings, choose_match_mode
 from .sfm.gps import GpsTable, enu_from_wgs84, read_gps_csv
 from .sfm.icp import MeshAlign
 from .sfm.mesh import MeshFrame
@@ -147,6 +147,8 @@ class Inputs:
     """inputs/mask.png."""
     mesh_path: Path | None
     """The mesh to import, or None."""
+    model_path: Path | None
+    """The existing COLMAP model (absolute), or None to run SfM."""
     files: list[Path] = field(default_factory=list)
     """Every input file, for the fingerprints."""
 
@@ -162,12 +164,21 @@ def load_inputs(project: Project, options: ReconstructOptions) -> Inputs:
     if not mask.is_file():
         raise InputError(mask, "vehicle mask not found (white = vehicle; all black when nothing is occluded)")
     mesh = _mesh_path(project, options)
+    model = _project_path(project, options.existing_model)
     files = [project.settings_file, gps.path, mask, *(project.root / c for c in captures)]
     if mesh is not None:
         files.append(mesh)
-    if options.existing_model is not None:
-        files += sorted(p for p in Path(options.existing_model).glob("*") if p.is_file())
-    return Inputs(captures, gps, gps_enu, mask, mesh, files)
+    if model is not None:
+        files += sorted(p for p in model.glob("*") if p.is_file())
+    return Inputs(captures, gps, gps_enu, mask, mesh, model, files)
+
+
+def _project_path(project: Project, path: Path | None) -> Path | None:
+    """An option's path: absolute as given, else relative to the project root."""
+    if path is None:
+        return None
+    path = Path(path)
+    return path if path.is_absolute() else project.root / path
 
 
 def capture_names(project: Project) -> list[str]:
@@ -180,8 +191,7 @@ def capture_names(project: Project) -> list[str]:
 
 def _mesh_path(project: Project, options: ReconstructOptions) -> Path | None:
     if options.mesh is not None:
-        path = Path(options.mesh)
-        path = path if path.is_absolute() else project.root / path
+        path = _project_path(project, options.mesh)
         if not path.is_file():
             raise InputError(path, "mesh file not found", f"{STEP} option mesh")
         return path
@@ -195,9 +205,11 @@ def fingerprints(inputs: Inputs, options: ReconstructOptions) -> tuple[str, str]
     """(SfM fingerprint: captures, mask, SfM options; full fingerprint: every input and option)."""
     opts = options_to_dict(options)
     sfm = hashlib.sha256(json.dumps({k: opts[k] for k in SFM_FIELDS}, sort_keys=True).encode())
+    spatial = choose_match_mode(options.match_mode, len(inputs.captures), bool(inputs.gps_enu),
+                                options.exhaustive_max_panoramas) == MatchMode.SPATIAL
     for f in inputs.files:
-        if f.parent.name == "captures" or f == inputs.mask_path or (
-                options.existing_model is not None and f.parent == Path(options.existing_model)):
+        if (f.parent.name == "captures" or f == inputs.mask_path or f.parent == inputs.model_path
+                or (spatial and f == inputs.gps.path)):  # spatial matching pairs by GPS
             sfm.update(f.name.encode() + sha256_file(f).encode())
     full = hashlib.sha256(json.dumps(opts, sort_keys=True).encode() + sfm.hexdigest().encode())
     for f in inputs.files:
@@ -235,6 +247,7 @@ def run_reconstruct(project: Project, options: ReconstructOptions, progress: Pro
     progress.set_total(7)
     timings: dict[str, float] = {}
     model = _get_model(project, inputs, options, fp_sfm, progress, timings)
+    _check_registered(inputs, model, options)
     t0 = time.monotonic()
     aligned = _align(inputs, model.poses, options)
     progress.advance(note="GPS alignment")
@@ -285,11 +298,20 @@ def _get_model(project: Project, inputs: Inputs, options: ReconstructOptions, fp
                progress: Progress, timings: dict[str, float]) -> Model:
     from .sfm import pipeline
 
-    if options.existing_model is not None:
-        model = pipeline.from_existing(project, inputs.captures, Path(options.existing_model))
+    if inputs.model_path is not None:
+        model = pipeline.from_existing(project, inputs.captures, inputs.model_path)
         progress.advance(4, note="existing model")
         return model
     return pipeline.from_sfm(project, inputs, options, fp_sfm, progress, timings)
+
+
+def _check_registered(inputs: Inputs, model: Model, options: ReconstructOptions) -> None:
+    if len(model.poses) < options.min_registered:
+        missing = [Path(c).name for c in inputs.captures if c not in model.poses]
+        raise MrgridError(f"{len(model.poses)}/{len(inputs.captures)} panoramas registered, fewer than "
+                          f"min_registered = {options.min_registered}; not registered: {', '.join(missing[:10])}"
+                          f"{' …' if len(missing) > 10 else ''} (larger captures, a lower peak_threshold or "
+                          "exhaustive matching may help)")
 
 
 # --------------------------------------------------------------------------- alignment
@@ -343,7 +365,7 @@ def _import_mesh(inputs: Inputs, options: ReconstructOptions, model: Model, alig
     points_sfm = _sparse_points(model.equirect)
     centres = np.array([aligned.world_pose(p)[1] for p in model.poses.values()])
     imp = import_mesh(inputs.mesh_path, options.mesh_frame, aligned.sim3, centres, aligned.sim3.apply(points_sfm),
-                      options.max_extent_ratio, options.max_mesh_fit_share)
+                      options.max_extent_ratio, options.max_mesh_fit_share, options.max_gps_error_m)
     if options.mesh_align != MeshAlign.OFF and imp.report["frame_in_file"] == MeshFrame.SITE.value and len(points_sfm):
         from .sfm.icp import refine_on_mesh
 

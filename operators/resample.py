@@ -90,7 +90,7 @@ class ResampleOptions:
         """Raise InputError naming the option when a value is out of range."""
         checks = [
             ("face_size", 4 <= self.face_size <= 8192, "expected 4 … 8192"),
-            ("k_best", 1 <= self.k_best <= 256, "expected 1 … 256"),
+            ("k_best", 1 <= self.k_best <= 64, "expected 1 … 64 (uniform arrays of k cameras per shader)"),
             ("blend_cameras", 0 <= self.blend_cameras <= 64, "expected 0 … 64"),
             ("epsilon", self.epsilon > 0 and np.isfinite(self.epsilon), "expected a positive number"),
             ("depth_size", 4 <= self.depth_size <= 8192, "expected 4 … 8192"),
@@ -101,6 +101,7 @@ class ResampleOptions:
             ("cache_cameras", self.cache_cameras is None or self.cache_cameras >= 1, "expected ≥ 1"),
             ("near_m", self.near_m > 0, "expected > 0"),
             ("inside_back_facing", 0 < self.inside_back_facing <= 1, "expected 0 … 1"),
+            ("inside_distance_m", self.inside_distance_m >= 0, "expected ≥ 0"),
             ("uncovered_warn", 0 <= self.uncovered_warn <= 1, "expected 0 … 1"),
             ("uncovered_margin_deg", 0 <= self.uncovered_margin_deg < 90, "expected 0 … 90"),
         ]

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from mrgrid.conventions import equirect_dirs, sample_cube
+from mrgrid.conventions import encode_srgb8, equirect_dirs, sample_cube
 from mrgrid.encodings import DEPTH_CODECS
 from mrgrid.grid import GridSpec
 
@@ -75,11 +75,17 @@ def decoded_depths(depth: np.ndarray, encoding: str, params: dict[str, float]) -
     return codec.decode(codec.encode(depth, params), params)
 
 
+def display_codes(linear: np.ndarray) -> np.ndarray:
+    """The 8-bit sRGB codes a viewer would display for linear colour (clip to [0, 1])."""
+    return encode_srgb8(np.clip(linear, 0.0, 1.0)).astype(np.int16)
+
+
 def compare_depths(mesh: trimesh.Trimesh, grid: GridSpec, views: dict[int, tuple[np.ndarray, np.ndarray]],
                    viewpoints: np.ndarray, encodings: dict[str, dict[str, float]], size: int = 128,
                    rel_tol: float = VIEWER_REL_TOL, abs_tol: float = VIEWER_ABS_TOL) -> dict[str, Any]:
-    """Per encoding: share of visibility decisions and of pixels that differ from the float-depth
-    output, largest colour change, PSNR (linear, peak 1), over ``viewpoints`` (V, 3) ENU."""
+    """Per encoding, against the float-depth output over ``viewpoints`` (V, 3) ENU: visibility
+    decisions changed, displayed pixels changed (any 8-bit sRGB code), the largest code change
+    and the PSNR of the displayed images (peak 255)."""
     dirs = equirect_dirs(2 * size, size).reshape(-1, 3)
     acc = {e: {"decisions": 0, "flipped": 0, "pixels": 0, "changed": 0, "max_diff": 0.0, "sq": 0.0} for e in encodings}
     decoded = {e: {n: decoded_depths(d, e, p) for n, (_, d) in views.items()} for e, p in encodings.items()}
@@ -93,21 +99,21 @@ def compare_depths(mesh: trimesh.Trimesh, grid: GridSpec, views: dict[int, tuple
         ref_c, ref_v = blend(q, [(grid.position(k), w, *views[k]) for k, w in used], rel_tol, abs_tol)
         for e in encodings:
             c, v = blend(q, [(grid.position(k), w, views[k][0], decoded[e][k]) for k, w in used], rel_tol, abs_tol)
-            diff = np.abs(c - ref_c).max(axis=1)
+            diff = np.abs(display_codes(c) - display_codes(ref_c)).max(axis=1)
             a = acc[e]
             a["decisions"] += v.size
             a["flipped"] += int((v != ref_v).sum())
             a["pixels"] += len(q)
-            a["changed"] += int((diff > 0.5 / 255).sum())
-            a["max_diff"] = max(a["max_diff"], float(diff.max(initial=0.0)))
-            a["sq"] += float(((c - ref_c) ** 2).sum())
+            a["changed"] += int((diff > 0).sum())
+            a["max_diff"] = max(a["max_diff"], float(diff.max(initial=0)))
+            a["sq"] += float(((display_codes(c) - display_codes(ref_c)).astype(np.float64) ** 2).sum())
     return {e: {"visibility_decisions": a["decisions"], "decisions_changed": a["flipped"],
                 "decisions_changed_share": a["flipped"] / max(a["decisions"], 1),
                 "pixels": a["pixels"], "pixels_changed": a["changed"],
                 "pixels_changed_share": a["changed"] / max(a["pixels"], 1),
-                "max_colour_change": a["max_diff"],
-                "psnr_db_vs_float": float("inf") if a["sq"] == 0 else
-                float(10 * np.log10(1.0 / (a["sq"] / max(3 * a["pixels"], 1))))}
+                "max_code_change": int(a["max_diff"]), "identical_output": a["changed"] == 0,
+                "psnr_db_vs_float": None if a["sq"] == 0 else  # None: identical (JSON has no inf)
+                float(10 * np.log10(255.0**2 / (a["sq"] / max(3 * a["pixels"], 1))))}
             for e, a in acc.items()}
 
 

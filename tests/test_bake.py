@@ -198,3 +198,15 @@ def test_a_grid_of_zero_points_is_an_input_error(synth):
     synth.settings_file.write_text(json.dumps(d))
     with pytest.raises(InputError, match="project.json: grid.counts"):
         plan_bake(synth, BakeOptions())
+
+
+def test_concurrent_workers_keep_each_others_records(synth):
+    from operators.bake import record_point
+
+    a = plan_bake(synth, BakeOptions(points="0"))  # two workers open the index before either writes
+    b = plan_bake(synth, BakeOptions(points="1"))
+    for plan, n in ((a, 0), (b, 1)):
+        rgb, depth, _ = read_view(plan.real.path(n))
+        write_view(plan.mr.path(n), rgb, depth)
+        record_point(plan.mr, n, real_sha256=plan.real.points[n]["sha256"])
+    assert plan_bake(synth, BakeOptions()).done == [0, 1]

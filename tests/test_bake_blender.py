@@ -132,14 +132,14 @@ def test_lighting_edits_survive_setup_and_bake(tmp_path):
     import bpy
     from helpers.bake_synth import make_project
 
-    from operators import bake_scene
+    from operators import bake_import, bake_scene
     from operators.bake import BakeOptions
     from operators.bake_render import run_bake_headless
 
     project = make_project(tmp_path / "artist", size=16)
     blend = project.root / "project.blend"
     bake_scene.open_template()
-    bake_scene.setup_project(bpy.context.scene, project)
+    bake_import.setup_project(bpy.context.scene, project)
     bake_scene.save_blend(blend)
     opts = BakeOptions(points="1", samples=8, force=True)
     run_bake_headless(project, opts, Progress.silent())
@@ -157,7 +157,7 @@ def test_lighting_edits_survive_setup_and_bake(tmp_path):
     bpy.ops.wm.save_mainfile()
     n_objects = len(bpy.data.objects)
     # set-up again (with re-import) and bake again
-    report = bake_scene.setup_project(bpy.context.scene, project, reimport=True, sun_strength=5.0)
+    report = bake_import.setup_project(bpy.context.scene, project, reimport=True, sun_strength=5.0)
     assert report["imported_real"] and report["imported_virtual"] and not report["lighting"]["lights_added"]
     bake_scene.save_blend(blend)
     run_bake_headless(project, opts, Progress.silent())

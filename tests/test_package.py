@@ -114,6 +114,10 @@ def test_rerun_encodes_nothing_and_status_tracks_views_and_options(project):
     assert run_package(project, opts, Progress.silent()).report["points_encoded_this_run"] == 0
     assert files == {p.name: p.stat().st_mtime_ns for p in project.path("online", "points").iterdir()}
     assert not package_status(project, PackageOptions(colour_quality=70)).complete
+    damaged = project.path("online", "points", "p00000.depth.png")
+    damaged.write_bytes(damaged.read_bytes()[:-1] + b"\x00")
+    assert run_package(project, opts, Progress.silent()).report["points_encoded_this_run"] == 1, "re-made"
+    assert check_dataset(project.path("online")).ok
     # the missing point arrives: it is packaged and the status follows
     idx = ViewIndex.open(project.path("mr_views"), "mr", GRID, S)
     write_view(idx.path(3), *view_arrays(GRID, 3, S, "mr"))
@@ -189,6 +193,7 @@ def test_info_scales_to_other_areas_and_faces(project):
 
 # --------------------------------------------------------------------- bench
 def test_bench_measures_every_encoding_and_names_the_default():
+    pytest.importorskip("flip_evaluator")
     views = package_bench.synthetic_views(1, face=32)
     r = package_bench.bench_encodings(views, flip=True)
     assert r["default"] in r["encodings"] and r["default"] == "webp-q90+png16-inverse"

@@ -55,16 +55,21 @@ def views(site):
     return out
 
 
+@pytest.fixture(scope="module")
+def truths(site):
+    """(rgb, depth) of the ray-traced truth at every grid point."""
+    _, world = site
+    return [truth_view(world, GRID.position(n), S) for n in range(GRID.n_points)]
+
+
 def _within_mesh(point, depth):
     """Texels whose true ray hits the ground inside the test mesh's extent (±400 m)."""
     hit = point + cube_dirs(S) * np.where(np.isfinite(depth), depth, 0)[..., None]
     return np.isfinite(depth) & (np.abs(hit[..., :2]).max(axis=-1) < 390)
 
 
-def test_each_texel_sees_exactly_its_cube_direction(site, views):
-    _, world = site
-    for v in views[8]:
-        _, depth = truth_view(world, v.point, S)
+def test_each_texel_sees_exactly_its_cube_direction(views, truths):
+    for v, (_, depth) in zip(views[8], truths, strict=True):
         inside = _within_mesh(v.point, depth)
         rel = np.abs(v.faces.depth[inside] / depth[inside] - 1)
         assert np.mean(rel < 1e-4) > 0.99, np.percentile(rel, [50, 99])
@@ -72,25 +77,21 @@ def test_each_texel_sees_exactly_its_cube_direction(site, views):
         assert np.all(~np.isfinite(v.faces.depth[above & ~np.isfinite(depth)]))
 
 
-def test_colour_matches_the_ray_traced_truth(site, views):
-    _, world = site
+def test_colour_matches_the_ray_traced_truth(views, truths):
     errs = []
-    for v in views[8]:
-        rgb, depth = truth_view(world, v.point, S)
+    for v, (rgb, depth) in zip(views[8], truths, strict=True):
         e = np.abs(display(v.faces.rgb) - display(rgb)).mean(axis=-1)
         errs.append(e[_within_mesh(v.point, depth) | ~np.isfinite(depth)].mean())
     assert np.mean(errs) < 0.035, errs
 
 
-def test_blending_sees_what_the_nearest_capture_cannot(site, views):
+def test_blending_sees_what_the_nearest_capture_cannot(views, truths):
     """Disocclusions: texels the nearest capture does not see are seen by one of the k best."""
-    _, world = site
     unseen_1 = np.mean([v.stats.unseen_fraction for v in views[1]])
     unseen_8 = np.mean([v.stats.unseen_fraction for v in views[8]])
     assert unseen_8 < 0.5 * unseen_1 and unseen_1 > 0.005
     e = {k: [] for k in views}
-    for n in range(GRID.n_points):
-        rgb, _ = truth_view(world, GRID.position(n), S)
+    for n, (rgb, _) in enumerate(truths):
         mask = views[1][n].faces.unseen
         for k in views:
             e[k].append(np.abs(display(views[k][n].faces.rgb) - display(rgb))[mask].mean() if mask.any() else 0)
@@ -201,3 +202,15 @@ def test_vdtm_beats_the_nearest_capture_on_a_noisy_mesh(tmp_path, gl_ok):
     assert res["mean"]["vdtm"]["flip"] < res["mean"]["nearest"]["flip"]
     assert res["mean"]["vdtm"]["psnr"] > res["mean"]["nearest"]["psnr"]
     assert res["mean"]["nearest"]["flip"] < res["mean"]["nearest_pano"]["flip"]
+
+
+def test_bench_quick_prints_the_headline_numbers(tmp_path, capsys, gl_ok):
+    from mrgrid.cli import main
+
+    report = tmp_path / "bench.json"
+    assert main(["bench", "resample", "--quick", "--k-best", "4", "--json", "--report", str(report)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("seconds_per_point", "vdtm_flip_mean", "nearest_flip_mean", "vdtm_psnr_mean"):
+        assert out[key] > 0
+    assert out["speed"]["k_best"] == 4 and len(out["quality"]["points"]) == 9
+    assert json.loads(report.read_text())["seconds_per_point"] == out["seconds_per_point"]

@@ -11,7 +11,14 @@ from mrgrid.conventions import cube_dirs
 from mrgrid.errors import InputError
 from operators.resample import ResampleOptions, load_inputs
 from operators.vdtm.captures import CaptureSource, load_capture, load_width, resolve_captures
-from operators.vdtm.geometry import ENU_FROM_GLTF, face_clip_from_world, find_mesh, load_mesh, penalty, select_cameras
+from operators.vdtm.geometry import (
+    ENU_FROM_GLTF,
+    face_clip_from_world,
+    find_mesh,
+    load_mesh,
+    penalty,
+    select_cameras,
+)
 from operators.vdtm.renderer import SlotCache
 from tests.helpers.synth_scene import make_project
 

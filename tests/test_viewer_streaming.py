@@ -141,4 +141,5 @@ def test_a_41x41_grid_opens_without_reading_point_files_and_streams_within_budge
         assert cache.stats.decoded < 400
     finally:
         cache.close()
+    ds.opened.set()  # the background validation waits for the first frame
     ds.validation.join(60)

@@ -17,7 +17,8 @@ from ..steps import StepInfo, run_step
 
 def register(sub: argparse._SubParsersAction) -> None:
     for info in steps.STEPS:  # read at call time: tests swap the registry
-        p = sub.add_parser(info.name, help=info.summary, description=info.summary)
+        text = info.summary.replace("%", "%%")  # argparse treats help as a format string
+        p = sub.add_parser(info.name, help=text, description=text)
         p.add_argument("project", help="the project folder")
         p.add_argument("--progress", choices=["auto", "bar", "lines", "none"], default="auto")
         add_options_arguments(p, info.load("options"))

@@ -8,7 +8,7 @@
 // Blend space: by default colours are blended after c -> c^2 and written back with
 // sqrt, i.e. in gamma 2.0 (close to linear light, as sRGB ~ gamma 2.2); a single view
 // (a grid point) round-trips exactly. EXACT_SRGB blends in linear light with the sRGB
-// curve (pow() costs about 40 % of the frame on llvmpipe).
+// curve (its pow() calls cost about a third of the frame on llvmpipe).
 
 uniform sampler2DArray u_views;
 uniform vec3 u_centre[N_VIEWS];      // grid point positions c_k (ENU metres)

@@ -1,18 +1,25 @@
-"""Refine the GPS similarity on a georeferenced mesh: robust point-to-plane ICP with a GPS prior.
+"""Refine the GPS similarity on a georeferenced mesh: robust point-to-plane ICP.
 
 Later steps texture the real mesh from the captures (VDTM), so the cameras must agree with
 *that* mesh; when the mesh is already in the site frame (a survey, or MVS georeferenced
-elsewhere) the SfM's sparse points are registered to it. One similarity (7 parameters)
-is estimated by Gauss–Newton on
+elsewhere) the SfM's sparse points are registered to it, by Gauss–Newton on
 
-    Σ_points w (nᵀ(T p − q))² / σ_mesh²  +  Σ_fixes |T c − g|² / σ_gps²
+    Σ_points (nᵀ(T p − q))² / σ_mesh²   [ + Σ_fixes |T c − g|² / σ_gps²  in ``full`` mode ]
 
-where q, n are the nearest surface sample and its face normal, w a trimmed (MAD) inlier
-weight, c the camera centres and g their GPS fixes: the mesh fixes what its shape
-determines (tilt, height, and heading/position where there is relief), the GPS keeps the
-rest. The result is kept only if the GPS inliers stay within ``max_gps_error_m`` of their
-cameras and the points sit closer to the mesh than before; otherwise the GPS similarity
-stays and the report says why. Pure numpy/scipy/trimesh.
+with q, n the nearest dense surface sample and its face normal, over the points within a
+trimmed band (it starts GPS-wide, 6 m, and narrows to 0.5 m). Each source gives what it
+determines (``MeshAlign``):
+
+* ``vertical`` (default): the mesh gives tilt, height and scale (4 parameters); heading and
+  horizontal position are then refitted to the GPS fixes (2-D rigid fit). Measured on the
+  demo site, sparse points on gently sloping ground with few walls say nothing about the
+  other three: the fit cost changes by < 2 % over ±3 m of horizontal shift or ±2° of yaw,
+  so a 7-parameter fit there follows noise (it made the centres worse than GPS alone);
+* ``full``: all 7 parameters from the mesh with the GPS as a prior (sites with walls and roofs).
+
+The result is kept only if every GPS inlier stays within ``max_gps_error_m`` of its camera
+and the points sit closer to the mesh than before; otherwise the GPS similarity stays
+and the report says why. Pure numpy/scipy/trimesh.
 """
 
 from __future__ import annotations
@@ -33,10 +40,9 @@ class MeshAlign(StrEnum):
     OFF = "off"
     """Nothing: GPS alone (the paper's method)."""
     VERTICAL = "vertical"
-    """Rotation, scale and height from the mesh; the horizontal position stays the GPS mean (sparse points on
-    gently sloping ground say nothing about it: measured on the demo site, the fit cost is flat within ±3 m)."""
+    """Tilt, height and scale from the mesh; heading and horizontal position from the GPS."""
     FULL = "full"
-    """All 7 parameters from the joint fit (sites whose sparse points cover walls and roofs)."""
+    """All 7 parameters from the mesh, the GPS as a prior (sites whose sparse points cover walls and roofs)."""
 
 
 #: Surface samples per square metre of the cropped mesh (capped by MAX_SAMPLES).
@@ -45,11 +51,12 @@ MAX_SAMPLES = 400_000
 CROP_MARGIN_M = 20.0
 SIGMA_MESH_M = 0.2
 SIGMA_GPS_M = 2.5
-MIN_TRIM_M = 0.3
-#: The inlier band starts this wide (GPS-level misalignment) and narrows by TRIM_DECAY per iteration,
-#: so that points on walls and trees, far from their surface at first, can steer the horizontal position.
+MIN_TRIM_M = 0.5
+#: The inlier band starts this wide (GPS-level misalignment) and narrows by TRIM_DECAY per iteration to
+#: MIN_TRIM_M. A fixed schedule, not one from the residuals' MAD: measured on the demo site with one
+#: capture missing, a MAD band stayed 3 m wide around a poor fit and left a 2° tilt; the schedule 0.3°.
 START_TRIM_M = 6.0
-TRIM_DECAY = 0.85
+TRIM_DECAY = 0.7
 
 
 def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: MeshAlign,
@@ -62,10 +69,11 @@ def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: Me
     if samples is None:
         return {"kept": False, "why": "no mesh surface near the sparse points"}
     before = samples.median_distance(pts0)
-    delta, info = icp_sim3(samples, pts0, aligned.sim3.apply(cams_sfm), fixes, iterations)
-    refined = delta.compose(aligned.sim3)
     if mode == MeshAlign.VERTICAL:
-        refined = keep_gps_horizontal(refined, cams_sfm, fixes)
+        refined, info = refine_vertical(samples, points_sfm, aligned.sim3, cams_sfm, fixes, iterations)
+    else:
+        delta, info = icp_sim3(samples, pts0, aligned.sim3.apply(cams_sfm), fixes, mode, iterations)
+        refined = delta.compose(aligned.sim3)
     after = samples.median_distance(refined.apply(points_sfm))
     gps_rms = float(np.sqrt(np.mean(((refined.apply(cams_sfm) - fixes) ** 2).sum(1))))
     gps_max = float(np.max(np.linalg.norm(refined.apply(cams_sfm) - fixes, axis=1)))
@@ -79,10 +87,30 @@ def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: Me
     return {"kept": True, **out}
 
 
-def keep_gps_horizontal(sim3: Sim3, cams_sfm: np.ndarray, fixes: np.ndarray) -> Sim3:
-    """``sim3`` with its horizontal translation moved so that the cameras' mean east/north is the fixes' mean."""
-    shift = (fixes - sim3.apply(cams_sfm)).mean(0)
-    return Sim3(sim3.scale, sim3.rotation, sim3.translation + np.array([shift[0], shift[1], 0.0]))
+def refine_vertical(samples: SurfaceSamples, points_sfm: np.ndarray, sim3: Sim3, cams_sfm: np.ndarray,
+                    fixes: np.ndarray, iterations: int = 40, rounds: int = 3) -> tuple[Sim3, dict[str, Any]]:
+    """Alternate tilt/height/scale on the mesh with heading/position on the GPS, ``rounds`` times
+    (a horizontal offset biases the tilt through points on walls until the GPS has removed it)."""
+    info: dict[str, Any] = {}
+    for _ in range(rounds):
+        delta, info = icp_sim3(samples, sim3.apply(points_sfm), sim3.apply(cams_sfm), fixes, MeshAlign.VERTICAL,
+                               iterations)
+        sim3 = gps_heading_and_position(delta.compose(sim3), cams_sfm, fixes)
+    return sim3, {**info, "rounds": rounds}
+
+
+def gps_heading_and_position(sim3: Sim3, cams_sfm: np.ndarray, fixes: np.ndarray) -> Sim3:
+    """``sim3`` followed by the rotation about the vertical and the horizontal shift that best fit
+    the cameras' east/north to the fixes' (2-D rigid least squares): tilt, height and scale stay."""
+    c = sim3.apply(cams_sfm)[:, :2]
+    g = np.asarray(fixes, float)[:, :2]
+    mc, mg = c.mean(0), g.mean(0)
+    m = (g - mg).T @ (c - mc)
+    yaw = np.arctan2(m[1, 0] - m[0, 1], m[0, 0] + m[1, 1])
+    rz = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    t = np.zeros(3)
+    t[:2] = mg - rz[:2, :2] @ mc
+    return Sim3(1.0, rz, t).compose(sim3)
 
 
 def _reject_reason(info: dict[str, Any], before: float, after: float, gps_max: float, max_gps: float) -> str:
@@ -129,21 +157,20 @@ class SurfaceSamples:
 
 
 def icp_sim3(samples: SurfaceSamples, pts: np.ndarray, cams: np.ndarray, fixes: np.ndarray,
-             iterations: int = 40) -> tuple[Sim3, dict[str, Any]]:
-    """The similarity ``delta`` (in ENU) that registers ``pts`` to the surface, with the GPS prior
-    pulling ``cams`` towards ``fixes``; all inputs already in ENU."""
+             mode: MeshAlign = MeshAlign.FULL, iterations: int = 40) -> tuple[Sim3, dict[str, Any]]:
+    """The similarity ``delta`` (in ENU) that registers ``pts`` to the surface; in ``full`` mode with the
+    GPS prior pulling ``cams`` towards ``fixes``, in ``vertical`` mode changing tilt, height and scale only."""
     delta = Sim3.identity()
     trim, n_in, it = np.inf, 0, 0
     for it in range(1, iterations + 1):
         p = delta.apply(pts)
         q, n, d = samples.nearest(p)
-        mad_trim = 3.0 * 1.4826 * float(np.median(np.abs(d - np.median(d))))
-        trim = max(MIN_TRIM_M, mad_trim, START_TRIM_M * TRIM_DECAY ** (it - 1))
+        trim = max(MIN_TRIM_M, START_TRIM_M * TRIM_DECAY ** (it - 1))
         inl = np.abs(d) <= trim
         n_in = int(inl.sum())
         if n_in < 10:
             break
-        step = _gauss_newton_step(p[inl], q[inl], n[inl], delta.apply(cams), fixes)
+        step = _gauss_newton_step(p[inl], q[inl], n[inl], delta.apply(cams), fixes, mode)
         delta = step.compose(delta)
         if abs(step.scale - 1) < 1e-6 and np.linalg.norm(step.translation) < 1e-4 and \
                 np.arccos(np.clip((np.trace(step.rotation) - 1) / 2, -1, 1)) < 1e-6:
@@ -152,20 +179,26 @@ def icp_sim3(samples: SurfaceSamples, pts: np.ndarray, cams: np.ndarray, fixes: 
                    "delta": delta.to_dict()}
 
 
-def _gauss_newton_step(p: np.ndarray, q: np.ndarray, n: np.ndarray, cams: np.ndarray, fixes: np.ndarray) -> Sim3:
+#: Parameters of a step, x = (ω_x, ω_y, ω_z, t_x, t_y, t_z, σ), that each mode estimates.
+FREE = {MeshAlign.FULL: [0, 1, 2, 3, 4, 5, 6], MeshAlign.VERTICAL: [0, 1, 5, 6]}
+
+
+def _gauss_newton_step(p: np.ndarray, q: np.ndarray, n: np.ndarray, cams: np.ndarray, fixes: np.ndarray,
+                       mode: MeshAlign) -> Sim3:
     """One linearised step about the centroid c: T x = (1+σ)(I+[ω]×)(x − c) + c + t."""
     c = p.mean(0)
     a = p - c
-    rows_mesh = np.hstack([np.cross(a, n), n, np.einsum("ij,ij->i", n, a)[:, None]]) / SIGMA_MESH_M
-    rhs_mesh = -np.einsum("ij,ij->i", n, p - q) / SIGMA_MESH_M
-    rows, rhs = [rows_mesh], [rhs_mesh]
-    for cam, fix in zip(cams, fixes, strict=True):
-        b = cam - c
-        j = np.hstack([-_skew(b), np.eye(3), b[:, None]]) / SIGMA_GPS_M
-        rows.append(j)
-        rhs.append((fix - cam) / SIGMA_GPS_M)
-    a_mat, b_vec = np.vstack(rows), np.concatenate(rhs)
-    x = np.linalg.solve(a_mat.T @ a_mat + 1e-9 * np.eye(7), a_mat.T @ b_vec)
+    rows = [np.hstack([np.cross(a, n), n, np.einsum("ij,ij->i", n, a)[:, None]]) / SIGMA_MESH_M]
+    rhs = [-np.einsum("ij,ij->i", n, p - q) / SIGMA_MESH_M]
+    if mode == MeshAlign.FULL:
+        for cam, fix in zip(cams, fixes, strict=True):
+            b = cam - c
+            rows.append(np.hstack([-_skew(b), np.eye(3), b[:, None]]) / SIGMA_GPS_M)
+            rhs.append((fix - cam) / SIGMA_GPS_M)
+    free = FREE[mode]
+    a_mat, b_vec = np.vstack(rows)[:, free], np.concatenate(rhs)
+    x = np.zeros(7)
+    x[free] = np.linalg.solve(a_mat.T @ a_mat + 1e-9 * np.eye(len(free)), a_mat.T @ b_vec)
     rot = _rodrigues(x[:3])
     s = 1.0 + x[6]
     return Sim3(s, rot, c + x[3:6] - s * rot @ c)

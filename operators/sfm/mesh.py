@@ -7,7 +7,8 @@ On top of that, against the reconstruction:
 * degenerate (zero-area) faces are counted and dropped; a mesh made mostly of them is refused;
 * **frame**: a mesh from an MVS run on the SfM model is in the reconstruction's frame and
   is moved by the GPS similarity; one already georeferenced is in the site frame
-  (``MeshFrame``; ``auto`` picks the frame in which the sparse points lie on the mesh);
+  (``MeshFrame``; ``auto`` picks the frame in which the sparse points lie on the mesh, and
+  the site frame when the two agree to the GPS threshold, i.e. the model was georeferenced);
 * **extent**: the mesh's robust extent (the box of the central half of its vertices) must
   be within a factor ``max_extent_ratio`` of the cameras' (their spread or their height
   above the mesh): a mesh in millimetres is 1000× too large and is refused with the
@@ -63,9 +64,12 @@ class MeshImport:
 
 def import_mesh(
     path: Path, frame: MeshFrame, enu_from_sfm: Sim3, centres_enu: np.ndarray,
-    points_enu: np.ndarray, max_extent_ratio: float, max_fit_share: float,
+    points_enu: np.ndarray, max_extent_ratio: float, max_fit_share: float, same_frame_m: float = 10.0,
 ) -> MeshImport:
-    """Load ``path`` (any of operators.meshes.MESH_SUFFIXES), validate it and return it in ENU."""
+    """Load ``path`` (any of operators.meshes.MESH_SUFFIXES), validate it and return it in ENU.
+
+    With ``frame`` auto, a similarity that moves no camera by more than ``same_frame_m`` (the
+    SfM model is already georeferenced) cannot tell the frames apart: the file is read as site."""
     from operators import meshes
 
     loaded = meshes.load_mesh(path)
@@ -74,6 +78,8 @@ def import_mesh(
         raise InputError(path, f"{stats.degenerate_faces} of {stats.triangles} faces are degenerate (zero area)")
     mesh, dropped = meshes.clean(loaded)
     scale = _camera_scale(centres_enu)
+    if frame == MeshFrame.AUTO and _moves_at_most(enu_from_sfm, centres_enu, same_frame_m):
+        frame = MeshFrame.SITE
     chosen, fit = _choose_frame(path, mesh, frame, enu_from_sfm, points_enu)
     if chosen == MeshFrame.RECONSTRUCTION:
         mesh.vertices = enu_from_sfm.apply(mesh.vertices)
@@ -89,6 +95,12 @@ def import_mesh(
         "sparse_to_mesh_median_m": fit, **extent,
     }
     return MeshImport(mesh, report)
+
+
+def _moves_at_most(enu_from_sfm: Sim3, centres_enu: np.ndarray, dist_m: float) -> bool:
+    """True when ENU and the SfM frame agree to ``dist_m`` at the cameras."""
+    c = np.asarray(centres_enu, float).reshape(-1, 3)
+    return bool(len(c)) and float(np.max(np.linalg.norm(enu_from_sfm.inverse().apply(c) - c, axis=1))) <= dist_m
 
 
 def _camera_scale(centres: np.ndarray) -> float:
@@ -142,7 +154,7 @@ def _check_extent(path: Path, mesh: trimesh.Trimesh, centres: np.ndarray, scale:
     lo, hi = np.percentile(v, 25, axis=0), np.percentile(v, 75, axis=0)
     extent = float(np.linalg.norm(hi - lo))
     height = float(np.median(np.asarray(centres, float)[:, 2]) - np.median(v[:, 2])) if len(centres) else 0.0
-    cam = max(scale, abs(height), 1.0)
+    cam = max(scale, height, 1.0)  # a negative height (cameras "below" the mesh) is no scale
     ratio = extent / cam
     out = {"robust_extent_m": extent, "camera_scale_m": cam, "extent_ratio": ratio,
            "camera_height_above_mesh_m": height}

@@ -22,7 +22,6 @@ from mrgrid.project import Project
 
 from .align import Sim3
 from .colmap import (
-    PanoPoseSfm,
     largest_model,
     mean_reprojection_error,
     model_kind,
@@ -75,6 +74,7 @@ def from_sfm(project: Project, inputs: Inputs, options: ReconstructOptions, fp_s
         progress.advance(4, note="SfM model reused")
         source = "sfm (reused)"
     else:
+        log_to_file(project.path("logs", "reconstruct-colmap."))
         rec, stats = _run(processor, by_name, inputs, options, work, progress, timings)
         _write_model_dir(rec, sfm_dir, meta={"sfm_fingerprint": fp_sfm, "stats": stats})
         source = "sfm"
@@ -115,6 +115,15 @@ def _run(processor: Any, by_name: dict[str, str], inputs: Inputs, options: Recon
     return rec, stats
 
 
+def log_to_file(prefix: Path) -> None:
+    """Send COLMAP's INFO log to ``prefix<time>.<pid>`` files instead of the terminal (errors still show)."""
+    import pycolmap
+
+    prefix.parent.mkdir(parents=True, exist_ok=True)
+    pycolmap.logging.set_log_destination(pycolmap.logging.INFO, str(prefix))
+    pycolmap.logging.alsologtostderr = False  # pycolmap's default copies everything to stderr
+
+
 def _panos_in(model: Any) -> set[str]:
     out = set()
     for image in model.images.values():
@@ -127,7 +136,6 @@ def from_existing(project: Project, captures: list[str], path: Path) -> Model:
     """Poses from an existing COLMAP model (EQUIRECTANGULAR, or mrgrid's cube rig)."""
     from operators.reconstruct import Model
 
-    path = path if path.is_absolute() else project.root / path
     rec = read_model(path)
     by_name = {Path(c).name: c for c in captures}
     if model_kind(rec) == "equirect":
@@ -229,6 +237,3 @@ def cameras_json(model: Model) -> dict[str, Any]:
                            "reference": i == 0, "cam_from_pano": np.round(cam_from_pano(r), 12).tolist()})
     return d
 
-
-def pose_centres(poses: dict[str, PanoPoseSfm]) -> np.ndarray:
-    return np.array([p.centre for p in poses.values()], float).reshape(-1, 3)

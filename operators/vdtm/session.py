@@ -58,6 +58,8 @@ class PointStats:
     """Share of the texels looking more than ``WarnLimits.uncovered_margin_deg`` below the horizon that miss the mesh."""
     unseen_fraction: float
     """Share of mesh texels no selected camera sees (blended without the visibility test)."""
+    sky_unseen_fraction: float
+    """Share of sky texels no selected camera shows as sky (blended from every camera's image there)."""
     back_facing_fraction: float
     """Share of mesh texels whose first surface faces away from the grid point."""
     nearest_surface_m: float | None
@@ -109,16 +111,21 @@ class Resampler:
         n_caps = len(self.captures.captures)
         self.k = min(settings.k_best, n_caps)
         cache = settings.cache_cameras or 2 * settings.k_best
-        cache = max(self.k, min(cache, n_caps))
         self.ctx = gl.create_context()
-        self.renderer = VdtmRenderer(self.ctx, vertices, faces, RenderSettings(
-            face_size=settings.face_size, depth_size=settings.depth_size, max_cameras=self.k,
-            cache_cameras=cache, image_size=self.image_size, epsilon=settings.epsilon,
-            tolerance_m=settings.tolerance_m, tolerance_rel=settings.tolerance_rel,
-            tolerance_slope=settings.tolerance_slope, near_m=settings.near_m,
-            blend_cameras=settings.blend_cameras, smooth_blend=settings.smooth_blend,
-            depth_prepass=settings.depth_prepass,
-        ))
+        layers = int(self.ctx.info.get("GL_MAX_ARRAY_TEXTURE_LAYERS", 256))
+        cache = max(self.k, min(cache, n_caps, layers // 6))
+        try:
+            self.renderer = VdtmRenderer(self.ctx, vertices, faces, RenderSettings(
+                face_size=settings.face_size, depth_size=settings.depth_size, max_cameras=self.k,
+                cache_cameras=cache, image_size=self.image_size, epsilon=settings.epsilon,
+                tolerance_m=settings.tolerance_m, tolerance_rel=settings.tolerance_rel,
+                tolerance_slope=settings.tolerance_slope, near_m=settings.near_m,
+                blend_cameras=settings.blend_cameras, smooth_blend=settings.smooth_blend,
+                depth_prepass=settings.depth_prepass,
+            ))
+        except Exception:
+            self.ctx.release()
+            raise
         self.cameras = [Camera(c.name, c.centre, c.world_from_pano, self._loader(c)) for c in self.captures.captures]
         self._below = cube_dirs(settings.face_size)[..., 2] < -math.sin(math.radians(self.limits.uncovered_margin_deg))
 
@@ -146,7 +153,9 @@ class Resampler:
         st = PointStats(
             seconds=seconds, cameras=[str(n) for n in names], sky_fraction=float(sky.mean()),
             uncovered_below_horizon=float(sky[self._below].mean()) if self._below.any() else 0.0,
-            unseen_fraction=frac(faces.unseen), back_facing_fraction=frac(faces.back_facing),
+            unseen_fraction=frac(faces.unseen),
+            sky_unseen_fraction=float(faces.unseen[sky].mean()) if sky.any() else 0.0,
+            back_facing_fraction=frac(faces.back_facing),
             nearest_surface_m=float(faces.depth[mesh].min()) if n_mesh else None,
         )
         st.warnings = point_warnings(st, self.limits)

@@ -1,0 +1,201 @@
+"""The Blender extension in background mode (bpy module): registration, operators, bad input,
+the manifest (built with Blender's own extension tool) and the template .blend."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import tomllib
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+ROOT = Path(__file__).resolve().parents[1]
+S = 16
+
+
+@pytest.fixture(scope="module")
+def bpy():
+    bpy = pytest.importorskip("bpy")
+    import blender_addon
+
+    blender_addon.register()
+    yield bpy
+    blender_addon.unregister()
+
+
+@pytest.fixture
+def project(tmp_path):
+    from helpers.bake_synth import GRID, make_project
+
+    from mrgrid.poses import PanoPose, PoseSet
+
+    p = make_project(tmp_path / "proj", size=S)
+    poses = [PanoPose(f"inputs/captures/c{i:03d}.png", np.eye(3), GRID.position(i) + [0, 0, 2]) for i in range(2)]
+    PoseSet(poses, source="test").write(p.path("reconstruction", "poses.json"))
+    return p
+
+
+def _fresh(bpy, project):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.context.scene.mrgrid.project_dir = str(project.root)
+    return bpy.context.scene
+
+
+def test_register_and_unregister_twice_in_one_process():
+    bpy = pytest.importorskip("bpy")
+    import blender_addon
+
+    for _ in range(2):
+        blender_addon.register()
+        assert hasattr(bpy.types.Scene, "mrgrid") and "MRGRID_OT_bake" in dir(bpy.types)
+        blender_addon.unregister()
+        assert not hasattr(bpy.types.Scene, "mrgrid") and "MRGRID_OT_bake" not in dir(bpy.types)
+
+
+def test_panel_properties_adapt_the_bake_options(bpy):
+    from blender_addon.props import MRGRID_PG_bake as pg
+    from mrgrid.options import field_docs
+    from operators.bake import BakeOptions
+
+    docs = field_docs(BakeOptions)
+    props = pg.bl_rna.properties
+    for f in dataclasses.fields(BakeOptions):
+        assert props[f.name].description == docs[f.name]
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    b = bpy.context.scene.mrgrid.bake
+    assert b.to_options() == BakeOptions()
+    b.points, b.samples, b.denoise, b.adaptive_threshold = "0-1", 7, False, 0.03
+    opts = b.to_options()
+    assert (opts.points, opts.samples, opts.denoise) == ("0-1", 7, False) and abs(opts.adaptive_threshold - 0.03) < 1e-6
+    b.from_options(BakeOptions(points="1"))
+    assert b.to_options() == BakeOptions(points="1")
+
+
+def test_every_operator_runs_in_background_mode(bpy, project):
+    from operators import bake_scene
+
+    scene = _fresh(bpy, project)
+    assert bpy.ops.mrgrid.setup_project() == {"FINISHED"}
+    scene = bpy.context.scene
+    assert {c.name for c in scene.collection.children} >= {"Real", "Virtual", "Lighting", "Grid", "Captures"}
+    assert bake_scene.real_meshes(bpy.data.collections["Real"])
+    for op in ("import_real", "import_virtual", "import_poses", "setup_lighting", "show_grid"):
+        assert getattr(bpy.ops.mrgrid, op)() == {"FINISHED"}, op
+    assert len(bpy.data.collections["Captures"].objects) == 2 and len(bpy.data.collections["Grid"].objects) >= 2
+    assert len(bpy.data.collections["Virtual"].children) == 1  # re-import replaced, not duplicated
+    scene.mrgrid.bake.samples = 4
+    scene.mrgrid.preview_samples = 2
+    assert bpy.ops.mrgrid.preview_point() == {"FINISHED"}
+    assert tuple(bpy.data.images["mrgrid_preview"].size) == (4 * S, 2 * S)
+    assert not project.path("mr_views", "p00000.exr").exists()  # a preview writes nothing
+    assert bpy.ops.mrgrid.bake() == {"FINISHED"}
+    assert project.path("mr_views", "p00001.exr").is_file()
+    try:
+        assert bpy.ops.mrgrid.export() == {"FINISHED"}
+    except RuntimeError as exc:  # a later step may refuse this tiny project: a report, not a crash
+        assert "internal error" not in str(exc) and "Traceback" not in str(exc)
+
+
+def test_bad_input_is_reported_not_raised(bpy, project, tmp_path):
+    from helpers.bake_synth import write_vertices_only_obj
+
+    def report(op, **kw):
+        with pytest.raises(RuntimeError) as info:
+            op(**kw)
+        msg = str(info.value)
+        assert msg.startswith("Error: ") and "Traceback" not in msg and "internal error" not in msg
+        return msg
+
+    _fresh(bpy, project)
+    assert "no 'Real' collection" in report(bpy.ops.mrgrid.bake)
+    empty = write_vertices_only_obj(tmp_path / "points_only.obj")
+    bpy.ops.mrgrid.setup_project()
+    n_before = len(bpy.data.objects)
+    assert "no geometry" in report(bpy.ops.mrgrid.import_virtual, filepath=str(empty))
+    assert len(bpy.data.objects) == n_before and "points_only" not in bpy.data.collections
+    bpy.context.scene.mrgrid.project_dir = str(tmp_path / "nowhere")
+    assert "project.json" in report(bpy.ops.mrgrid.show_grid)
+    bpy.context.scene.mrgrid.project_dir = str(project.root)
+    bpy.context.scene.mrgrid.bake.points = "0-9"
+    assert "outside the grid's points 0-1" in report(bpy.ops.mrgrid.bake)
+    bpy.context.scene.mrgrid.bake.points = ""
+    mr = project.path("mr_views")
+    mr.rmdir() if mr.is_dir() and not any(mr.iterdir()) else None
+    if not mr.exists():
+        mr.write_text("not a folder")
+        assert "cannot write the output folder" in report(bpy.ops.mrgrid.bake)
+        mr.unlink()
+    d = json.loads(project.settings_file.read_text())
+    d["grid"]["counts"] = [0, 1]
+    project.settings_file.write_text(json.dumps(d))
+    assert "grid.counts" in report(bpy.ops.mrgrid.show_grid)
+    assert "grid.counts" in report(bpy.ops.mrgrid.bake)
+
+
+def test_manifest_builds_with_blenders_extension_tool(tmp_path):
+    bpy = pytest.importorskip("bpy")
+    manifest = tomllib.loads((ROOT / "blender_addon" / "blender_manifest.toml").read_text())
+    assert manifest["type"] == "add-on" and manifest["blender_version_min"] >= "4.2.0"
+    tool = Path(bpy.utils.system_resource("SCRIPTS")) / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
+    out = tmp_path / "mrgrid.zip"
+    r = subprocess.run([sys.executable, str(tool), "build", "--source-dir", str(ROOT / "blender_addon"),
+                        "--output-filepath", str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    names = zipfile.ZipFile(out).namelist()
+    assert {"__init__.py", "blender_manifest.toml", "operators.py", "props.py", "ui.py"} <= set(names)
+    v = subprocess.run([sys.executable, str(tool), "validate", str(out)], capture_output=True, text=True, timeout=120)
+    assert v.returncode == 0, v.stdout + v.stderr
+
+
+def test_template_is_reproducible(bpy, tmp_path):
+    sys.path.insert(0, str(ROOT / "blend_templates"))
+    import make_template
+
+    from operators import bake_scene
+
+    made = make_template.main(tmp_path / "t.blend")
+    committed = ROOT / "blend_templates" / "mrgrid_template.blend"
+    assert committed.stat().st_size < 300_000
+
+    def structure(path):
+        bake_scene.open_blend(path)
+        sc = bpy.context.scene
+        nodes = sorted(n.name for n in sc.world.node_tree.nodes)
+        return ({c.name for c in sc.collection.children}, sc.world.name, nodes, sc.render.engine,
+                sc.render.film_transparent, sc.camera.name)
+
+    assert structure(made) == structure(committed)
+    cols, world, nodes, engine, transparent, cam = structure(committed)
+    assert cols == {"Real", "Virtual", "Lighting", "Grid", "Captures"} and "mrgrid_env" in nodes
+    assert engine == "CYCLES" and transparent and cam == "mrgrid_camera"
+
+
+@pytest.mark.slow
+def test_packaged_extension_installs_and_registers(tmp_path):
+    """``python -m blender_addon.build`` (pip downloads the wheels), then Blender's own installer."""
+    pytest.importorskip("bpy")
+    r = subprocess.run([sys.executable, "-m", "blender_addon.build", "--out", str(tmp_path / "dist")], cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    zip_path = next((tmp_path / "dist").glob("mrgrid-*.zip"))
+    wheels = [n for n in zipfile.ZipFile(zip_path).namelist() if n.endswith(".whl")]
+    assert {w.split("/")[1].split("-")[0].lower() for w in wheels} == {"mrgrid", "openexr", "tqdm"}
+    script = (
+        "import sys, bpy\n"
+        "bpy.ops.extensions.package_install_files(filepath=sys.argv[1], repo='user_default', enable_on_install=True)\n"
+        "import mrgrid\n"
+        "print('ENABLED', [m for m in bpy.context.preferences.addons.keys() if 'mrgrid' in m], "
+        "'MRGRID_OT_bake' in dir(bpy.types), mrgrid.__file__)\n")
+    env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"}
+    env["BLENDER_USER_RESOURCES"] = str(tmp_path / "user")
+    out = subprocess.run([sys.executable, "-c", script, str(zip_path)], cwd=tmp_path, env=env, capture_output=True,
+                         text=True, timeout=300)
+    line = next(x for x in out.stdout.splitlines() if x.startswith("ENABLED"))
+    assert "bl_ext.user_default.mrgrid" in line and " True " in line and str(tmp_path / "user") in line

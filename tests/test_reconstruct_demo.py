@@ -1,0 +1,83 @@
+"""End to end: ``mrgrid reconstruct`` (pycolmap SfM) on the tiny demo site, checked against its truth.
+
+Marked ``slow``: the SfM takes 1–1.5 minutes on 2 shared cores, and without a ready site
+the fixture first generates one with Blender (about 5 minutes). Point ``MRGRID_TINY_SITE``
+at an existing tiny demo site (e.g. ``/tmp/demo_tiny``) to skip the generation; it is
+copied, never modified.
+
+What is asserted: every panorama registers; the SfM alone is accurate (after the best
+similarity onto the truth centres: < 0.25 m, < 0.5°, which also proves the pano-frame
+convention); and the metric frame is as good as 8 GPS fixes with σ = 2 m / 3 m allow
+(< 3 m centre RMSE; the expected error of an 8-fix similarity at that noise is ≈ 2.2 m).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+
+import pytest
+
+from mrgrid.cli import main
+from mrgrid.poses import PoseSet
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="session")
+def tiny_site(tmp_path_factory):
+    pytest.importorskip("pycolmap")
+    root = tmp_path_factory.mktemp("recon") / "tiny"
+    src = os.environ.get("MRGRID_TINY_SITE")
+    if src:
+        shutil.copytree(src, root, ignore=shutil.ignore_patterns("reconstruction", "reports", "sky", "real_views",
+                                                                  "mr_views", "online"))
+        return root
+    pytest.importorskip("bpy")
+    from operators.demo_site import PRESETS, Size, run_demo_site
+
+    run_demo_site(root, PRESETS[Size.TINY])
+    return root
+
+
+def test_reconstruct_the_tiny_demo_site(tiny_site, capsys):
+    t0 = time.monotonic()
+    assert main(["reconstruct", str(tiny_site), "--progress", "none"]) == 0
+    elapsed = time.monotonic() - t0
+    r = json.loads((tiny_site / "reports" / "reconstruct.json").read_text())
+    print(f"\nreconstruct on the tiny site: {elapsed:.1f} s\n" + (tiny_site / "reports" / "reconstruct.txt").read_text())
+    assert r["registered"] == r["total"] == 8
+    assert r["reprojection_error_px"] < 1.0
+    sfm_alone = r["truth"]["after_best_fit_to_truth"]
+    assert sfm_alone["centre_rmse_m"] < 0.25 and sfm_alone["rotation_err_max_deg"] < 0.5
+    assert r["centre_rmse_m"] < 3.0 and r["rotation_err_deg"] < 2.5
+    assert r["gps"]["outliers"] == []
+    poses = PoseSet.read(tiny_site / "reconstruction" / "poses.json")
+    assert len(poses.registered()) == 8
+    cams = json.loads((tiny_site / "reconstruction" / "cameras.json").read_text())
+    assert sorted(v["look"] for v in cams["views"]) == ["+X", "+Y", "+Z", "-X", "-Y", "-Z"]
+    # a re-run finds everything up to date; one with another GPS threshold reuses the SfM model
+    assert main(["reconstruct", str(tiny_site), "--progress", "none", "--max-gps-error-m", "8"]) == 0
+    r2 = json.loads((tiny_site / "reports" / "reconstruct.json").read_text())
+    assert r2["model"]["source"] == "sfm (reused)" and r2["seconds"] < 30
+
+
+def test_an_existing_model_gives_the_same_poses(tiny_site, tmp_path):
+    """The cube-rig model in the SfM frame and the equirect model in ENU, read back as existing models."""
+    import numpy as np
+
+    rec = tiny_site / "reconstruction"
+    if not (rec / "poses.json").is_file():
+        assert main(["reconstruct", str(tiny_site), "--progress", "none"]) == 0
+    before = PoseSet.read(rec / "poses.json").by_image()
+    for name in ("sfm", "equirect"):
+        shutil.copytree(rec / "colmap" / name, tmp_path / name)
+        assert main(["reconstruct", str(tiny_site), "--progress", "none", "--existing-model", str(tmp_path / name)]) == 0
+        after = PoseSet.read(rec / "poses.json").by_image()
+        for image, pose in before.items():
+            assert np.allclose(after[image].centre, pose.centre, atol=1e-3), (name, image)
+            assert np.allclose(after[image].rotation, pose.rotation, atol=1e-5), (name, image)
+        r = json.loads((tiny_site / "reports" / "reconstruct.json").read_text())
+        assert r["model"]["source"].startswith("existing model") and r["registered"] == 8
