@@ -148,3 +148,16 @@ def test_init_refuses_to_overwrite(tmp_path, capsys):
     assert "already exists" in capsys.readouterr().err
     assert main([*args, "--overwrite", "--altitude", "10", "30", "50"]) == 0
     assert Project(tmp_path / "p").load().grid.is_3d
+
+
+def test_every_command_has_help(capsys):
+    from mrgrid.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert {"demo", "init", "run", "validate"} <= set(sub.choices)
+    for name in sub.choices:
+        with pytest.raises(SystemExit) as e:
+            main([name, "--help"])
+        assert e.value.code == 0, name
+        assert "usage: mrgrid" in capsys.readouterr().out
