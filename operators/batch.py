@@ -104,7 +104,10 @@ def run(argv: list[str]) -> int:
     if args.command == "setup":
         if not bpy.data.filepath:
             target = project.root / "project.blend"
-            bake_scene.open_blend(target) if target.is_file() else bake_scene.open_template()
+            if target.is_file():
+                bake_scene.open_blend(target)
+            else:
+                bake_scene.open_template()
         report = bake_import.setup_project(bpy.context.scene, project, args.reimport, args.sun_strength)
         print(f"mrgrid setup: {report}")
         if args.save:
@@ -121,17 +124,20 @@ def run(argv: list[str]) -> int:
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: progress.cancel_event.set())
         if bpy.data.filepath:
+            scene_from = bpy.data.filepath
             result = bake_render.run_bake_in_scene(bpy.context.scene, project, options, progress)
             if options.save_blend:
                 bake_scene.save_blend(Path(bpy.data.filepath))
         else:
+            blend = blend_path(project, options)
+            scene_from = str(blend) if blend.is_file() else "the template (set up in memory, not saved)"
             result = bake_render.run_bake_headless(project, options, progress)
     from mrgrid.atomic import write_json
 
     write_json(project.report_path("bake"), {"step": "bake", "seconds": result.seconds, **result.report})
     print(f"mrgrid bake: baked {result.report['points_baked'] or 'nothing'} "
           f"(already done: {result.report['points_already_done'] or 'none'}) in {result.seconds:.1f} s; "
-          f"blend {blend_path(project, options) if not bpy.data.filepath else bpy.data.filepath}")
+          f"scene: {scene_from}")
     return 0
 
 

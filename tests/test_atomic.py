@@ -29,3 +29,15 @@ def test_clean_stale_temps_and_checksum(tmp_path):
     assert len(clean_stale_temps(tmp_path)) == 1
     assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
     assert sha256_file(tmp_path / "keep.txt") == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+
+
+def test_outputs_get_umask_permissions_not_0600(tmp_path):
+    import os
+    import stat
+
+    mask = os.umask(0o022)
+    try:
+        p = write_text(tmp_path / "x.txt", "x")
+    finally:
+        os.umask(mask)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o644

@@ -87,6 +87,10 @@ def test_a_mesh_in_millimetres_is_caught_by_the_extent_check(tmp_path, scene):
     mm = trimesh.Trimesh(mesh.vertices * 1000.0, mesh.faces, process=False)
     with pytest.raises(InputError, match=r"mm\.ply: implausible extent: .* is it in millimetres\?"):
         _import(_save(mm, tmp_path / "mm.ply"), pts, frame=MeshFrame.SITE)
+    # ground 9 m up (as on the demo site): ×1000 puts the mesh "above" the cameras, which must not pass for scale
+    high = trimesh.Trimesh((mesh.vertices + [0, 0, 9.0]) * 1000.0, mesh.faces, process=False)
+    with pytest.raises(InputError, match="is it in millimetres"):
+        _import(_save(high, tmp_path / "mm9.ply"), pts)
 
 
 def test_a_mesh_the_points_do_not_lie_on_is_refused(tmp_path, scene):

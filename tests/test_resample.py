@@ -152,6 +152,8 @@ def test_missing_capture_fails_before_any_view(fresh):
     assert not fresh.path("real_views", "p00000.exr").exists()
     run = run_resample(fresh, dataclasses.replace(OPTS, source=CaptureSource.RAW, points=(4,)), Progress.silent())
     assert run.report["source"] == "raw" and any("raw" in w for w in run.report["warnings"])
+    assert run.report["points"][0]["sky_unseen_fraction"] > 0.01  # the vehicle's cap over the zenith
+    assert any("shown by no capture" in w for w in run.report["points"][0]["warnings"])
 
 
 def test_cli_runs_the_step_and_reports_bad_input_in_one_line(fresh, capsys):

@@ -182,6 +182,9 @@ def point_warnings(st: PointStats, limits: WarnLimits) -> list[str]:
     if st.uncovered_below_horizon > limits.uncovered_fraction:
         out.append(f"the mesh does not cover {100 * st.uncovered_below_horizon:.1f} % of the view more than "
                    f"{limits.uncovered_margin_deg:g}° below the horizon: sky fallback (captures by direction) used there")
+    if st.sky_unseen_fraction > limits.uncovered_fraction:
+        out.append(f"{100 * st.sky_unseen_fraction:.1f} % of the sky is shown by no capture (hidden by the vehicle?): "
+                   "filled from every capture's pixels there; resample completed captures (mrgrid complete-sky)")
     if st.sky_fraction >= 1.0:
         out.append("no mesh in view at all: the whole view is the sky fallback")
     return out
