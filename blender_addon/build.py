@@ -22,7 +22,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
-ADDON_FILES = ("__init__.py", "props.py", "operators.py", "ui.py")
+ADDON_FILES = ("__init__.py", "props.py", "operators.py", "ui.py", "README.md")
 #: Third-party wheels bundled (numpy comes with Blender).
 THIRD_PARTY = ("openexr", "tqdm")
 #: Blender platform name → pip platform tag of the binary wheels.

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 
 from .. import steps
+from ..errors import MrgridError
 from ..options import add_options_arguments, options_from_args
 from ..progress import Progress
 from ..project import Project
@@ -21,8 +22,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         p = sub.add_parser(info.name, help=text, description=text)
         p.add_argument("project", help="the project folder")
         p.add_argument("--progress", choices=["auto", "bar", "lines", "none"], default="auto")
-        add_options_arguments(p, info.load("options"))
+        try:
+            options_cls = info.load("options")
+        except ImportError as exc:  # one broken or missing step must not break the whole CLI
+            p.set_defaults(func=lambda args, info=info, exc=exc: _unavailable(info, exc))
+            continue
+        add_options_arguments(p, options_cls)
         p.set_defaults(func=lambda args, info=info: _run_one(info, args))
+
+
+def _unavailable(info: StepInfo, exc: ImportError) -> int:
+    raise MrgridError(f"{info.name} is not available in this installation ({exc})")
 
 
 def _run_one(info: StepInfo, args: argparse.Namespace) -> int:

@@ -21,11 +21,30 @@ def write_png(path: str | Path, img: np.ndarray) -> Path:
     return write_bytes(path, buf.getvalue())
 
 
-def _png_bytes(img, colors: int | None) -> bytes:
+#: Colours of the annotations, kept exact when a figure is reduced to a palette.
+FLIGHT, GPS, GRID, PALACE, WHITE, BLACK, MASK = ((60, 200, 255), (255, 140, 0), (255, 40, 200), (255, 220, 60),
+                                                 (255, 255, 255), (0, 0, 0), (230, 40, 40))
+KEEP = (FLIGHT, GPS, GRID, PALACE, WHITE, BLACK, MASK)
+
+
+def _quantize(img, colors: int):
+    """A palette image of ``colors`` entries whose last ones are exactly the annotation colours."""
     from PIL import Image
 
-    im = img if colors is None else img.quantize(colors=colors, method=Image.Quantize.MEDIANCUT,
-                                                  dither=Image.Dither.NONE)
+    img = img.convert("RGB")
+    n = colors - len(KEEP)
+    base = img.quantize(colors=n, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    pal = base.getpalette()[: 3 * n]
+    pal += [0] * (3 * n - len(pal))
+    for c in KEEP:
+        pal += list(c)
+    pal_img = Image.new("P", (1, 1))
+    pal_img.putpalette(pal + [0] * (768 - len(pal)))
+    return img.quantize(palette=pal_img, dither=Image.Dither.NONE)
+
+
+def _png_bytes(img, colors: int | None) -> bytes:
+    im = img if colors is None else _quantize(img, colors)
     buf = io.BytesIO()
     im.save(buf, format="PNG", optimize=True)
     return buf.getvalue()
@@ -63,11 +82,11 @@ def contact_sheet(images: list[np.ndarray], labels: list[str], mask: np.ndarray 
     for k, (img, text) in enumerate(zip(images, labels, strict=True)):
         t = np.asarray(Image.fromarray(img).resize((thumb_w, th), Image.LANCZOS)).copy()
         if edge is not None:
-            t[edge] = (230, 40, 40)
+            t[edge] = MASK
         x = pad + (k % cols) * (thumb_w + pad)
         y = pad + (k // cols) * (th + lab + pad)
         sheet.paste(Image.fromarray(t), (x, y + lab))
-        draw.text((x + 2, y + 1), text, fill=(230, 230, 230))
+        draw.text((x + 2, y + 1), text, fill=WHITE)
     return sheet
 
 
@@ -87,33 +106,36 @@ def annotate_top_view(img: np.ndarray, half: float, centres: np.ndarray, gps_enu
     for x0, y0, x1, y1 in outlines:
         pts = [px(x0, y0), px(x1, y0), px(x1, y1), px(x0, y1), px(x0, y0)]
         for a, b in zip(pts[:-1], pts[1:], strict=True):
-            _dashed(draw, a, b, (255, 220, 60))
-    line = [px(x, y) for x, y in centres[:, :2]]
-    draw.line(line, fill=(60, 200, 255), width=2)
-    for (x, y), (gx, gy) in zip(centres[:, :2], gps_enu[:, :2], strict=True):
-        draw.line([px(x, y), px(gx, gy)], fill=(255, 120, 40), width=1)
-    for k, (x, y) in enumerate(centres[:, :2]):
-        u, v = px(x, y)
-        draw.ellipse([u - 4, v - 4, u + 4, v + 4], fill=(60, 200, 255), outline=(0, 0, 0))
-        draw.text((u + 5, v - 12), str(k), fill=(255, 255, 255))
+            _dashed(draw, a, b, PALACE)
     for x, y in grid_xy:
         u, v = px(x, y)
-        draw.rectangle([u - 3, v - 3, u + 3, v + 3], outline=(255, 60, 200), width=2)
+        draw.rectangle([u - 4, v - 4, u + 4, v + 4], fill=GRID, outline=BLACK)
+    draw.line([px(x, y) for x, y in centres[:, :2]], fill=FLIGHT, width=2)
+    for (x, y), (gx, gy) in zip(centres[:, :2], gps_enu[:, :2], strict=True):
+        u, v = px(gx, gy)
+        draw.line([px(x, y), (u, v)], fill=GPS, width=2)
+        draw.line([(u - 4, v - 4), (u + 4, v + 4)], fill=GPS, width=2)
+        draw.line([(u - 4, v + 4), (u + 4, v - 4)], fill=GPS, width=2)
+    for k, (x, y) in enumerate(centres[:, :2]):
+        u, v = px(x, y)
+        draw.ellipse([u - 4, v - 4, u + 4, v + 4], fill=FLIGHT, outline=BLACK)
+        draw.text((u + 5, v - 12), str(k), fill=WHITE)
     # scale bar (100 m) and north arrow
     u0, v0 = px(-half * 0.92, -half * 0.92)
     u1, _ = px(-half * 0.92 + 100, 0)
-    draw.line([(u0, v0), (u1, v0)], fill=(255, 255, 255), width=3)
-    draw.text((u0, v0 - 14), "100 m", fill=(255, 255, 255))
+    draw.line([(u0, v0), (u1, v0)], fill=WHITE, width=3)
+    draw.text((u0, v0 - 14), "100 m", fill=WHITE)
     ua, va = px(half * 0.9, half * 0.8)
-    draw.polygon([(ua, va - 18), (ua - 7, va), (ua + 7, va)], fill=(255, 255, 255))
-    draw.text((ua - 3, va + 2), "N", fill=(255, 255, 255))
-    draw.text((6, 4), title, fill=(255, 255, 255))
-    legend = [("flight / captures", (60, 200, 255)), ("GPS error", (255, 120, 40)),
-              ("grid points", (255, 60, 200)), ("virtual palace (outline)", (255, 220, 60))]
+    draw.polygon([(ua, va - 18), (ua - 7, va), (ua + 7, va)], fill=WHITE)
+    draw.text((ua - 3, va + 2), "N", fill=WHITE)
+    draw.rectangle([0, 0, 250, 78], fill=BLACK)
+    draw.text((6, 4), title, fill=WHITE)
+    legend = [("flight / captures", FLIGHT), ("GPS fix (error x1)", GPS), ("grid points", GRID),
+              ("virtual palace (outline)", PALACE)]
     for k, (text, col) in enumerate(legend):
         y = 20 + 13 * k
         draw.rectangle([6, y + 3, 14, y + 10], fill=col)
-        draw.text((18, y), text, fill=(255, 255, 255))
+        draw.text((18, y), text, fill=WHITE)
     return im
 
 

@@ -43,7 +43,8 @@ LAYOUTS = ("cube", "equirect", "pinhole")
 _SKY_Z = 1.0e8
 
 
-def _open(project_root: Path) -> None:
+def open_truth_scene(project_root: Path) -> None:
+    """Load ``truth/site.blend`` of a demo project (unless it is the open file already)."""
     blend = (project_root / "truth" / "site.blend").resolve()
     if not blend.is_file():
         raise InputError(blend, "no truth scene (generate the project with `mrgrid demo-site`)")
@@ -97,7 +98,7 @@ def render_reference(project_root: str | Path, position, what: str = "mr", layou
     if layout not in LAYOUTS:
         raise ValueError(f"{layout=} but expected one of {LAYOUTS}")
     pos = np.asarray(position, float).reshape(3)
-    _open(Path(project_root))
+    open_truth_scene(Path(project_root))
     _show(what)
     sc = bpy.context.scene
     sc.cycles.samples = int(samples)
@@ -149,7 +150,7 @@ def render_capture_again(project_root: str | Path, index: int) -> np.ndarray:
     from . import capture
 
     root = Path(project_root)
-    _open(root)
+    open_truth_scene(root)
     _show("real")
     site = json.loads((root / "truth" / "site.json").read_text(encoding="utf-8"))
     o = site["options"]

@@ -216,6 +216,21 @@ def _write_meshes(project: Project, plan: Plan, meshes: dict) -> tuple[dict, lis
 
 
 # ----------------------------------------------------------------- figures
+def write_figures(project_root: str | Path) -> list[Path]:
+    """Redraw ``truth/figures/`` of an existing demo project from its truth scene and options."""
+    import json
+
+    from mrgrid.options import options_from_dict
+
+    from . import reference
+
+    root = Path(project_root)
+    site = json.loads((root / "truth" / "site.json").read_text(encoding="utf-8"))
+    plan = make_plan(options_from_dict(DemoSiteOptions, site["options"], source=str(root / "truth" / "site.json")))
+    reference.open_truth_scene(root)
+    return _write_figures(Project(root), plan)
+
+
 def _write_figures(project: Project, plan: Plan) -> list[Path]:
     from PIL import Image
 
@@ -285,4 +300,4 @@ def _report(project: Project, plan: Plan, mesh_report: dict, timings: dict, blen
     }
 
 
-__all__ = ["DemoSiteResult", "Plan", "make_plan", "run_demo_site"]
+__all__ = ["DemoSiteResult", "Plan", "make_plan", "run_demo_site", "write_figures"]

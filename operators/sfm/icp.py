@@ -180,7 +180,7 @@ def icp_sim3(samples: SurfaceSamples, pts: np.ndarray, cams: np.ndarray, fixes: 
 
 
 #: Parameters of a step, x = (ω_x, ω_y, ω_z, t_x, t_y, t_z, σ), that each mode estimates.
-FREE = {MeshAlign.FULL: [0, 1, 2, 3, 4, 5, 6], MeshAlign.VERTICAL: [0, 1, 5, 6]}
+FREE = {MeshAlign.FULL: [0, 1, 2, 3, 4, 5, 6], MeshAlign.VERTICAL: [0, 1, 5]}
 
 
 def _gauss_newton_step(p: np.ndarray, q: np.ndarray, n: np.ndarray, cams: np.ndarray, fixes: np.ndarray,

@@ -55,6 +55,14 @@ class SkyInputs:
     """Every input file (for the fingerprint)."""
 
 
+
+def completed_capture_path(project: Project, image: str) -> Path:
+    """Where complete-sky writes the HDR version of capture ``image`` (``sky/captures/<stem>.exr``).
+
+    The one owner of that naming: the resample step reads the completed captures through it.
+    """
+    return project.path("sky", "captures", f"{Path(image).stem}.exr")
+
 def load_inputs(project: Project, skip_unregistered: bool = False) -> SkyInputs:
     """Read and validate the step's inputs; every error names the file (and field)."""
     settings = project.load()
@@ -102,7 +110,7 @@ def _match_captures(
         if stem in stems:
             raise InputError(files[pano.image], f"two captures share the name {stem!r}; outputs would collide")
         stems.add(stem)
-        out = project.path("sky", "captures", f"{stem}.exr")
+        out = completed_capture_path(project, pano.image)
         captures.append(Capture(pano.image, files[pano.image], np.asarray(pano.rotation, float), out))
     if not captures:
         raise InputError(poses_path, "no registered panorama: nothing to complete")

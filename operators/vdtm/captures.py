@@ -27,6 +27,8 @@ from mrgrid.exr import exr_size, read_exr_rgb
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 
+from ..sky.inputs import completed_capture_path
+
 
 class CaptureSource(StrEnum):
     """Which images the resampling blends."""
@@ -37,11 +39,6 @@ class CaptureSource(StrEnum):
     """``sky/captures/<stem>.exr`` from complete-sky (an error if one is missing)."""
     RAW = "raw"
     """``inputs/captures/*`` linearised 8-bit sRGB; the vehicle's mask is never used."""
-
-
-def completed_capture_path(project: Project, image: str) -> Path:
-    """Where complete-sky writes the HDR version of capture ``image`` (``operators/complete_sky.py``)."""
-    return project.path("sky", "captures", f"{Path(image).stem}.exr")
 
 
 @dataclass(frozen=True)
