@@ -70,8 +70,8 @@ class ReconstructOptions:
     """Sequential matching: pair each panorama with this many following ones (file-name order)."""
     spatial_max_distance_m: float = 100.0
     """Spatial matching: pair panoramas whose GPS fixes are at most this far apart, metres."""
-    mapper: MapperKind = MapperKind.INCREMENTAL
-    """COLMAP mapper: incremental or global."""
+    mapper: MapperKind = MapperKind.GLOBAL
+    """COLMAP mapper: global (default: one model for the whole flight; measured on the small demo site the incremental mapper split it into overlapping models, 18 or 11 of 24 registered) or incremental."""
     face_px: int | None = None
     """Side of each virtual cube view in pixels; None = a quarter of the capture width, at least 256."""
     max_features: int = 8192
@@ -91,7 +91,7 @@ class ReconstructOptions:
     mesh_frame: MeshFrame = MeshFrame.AUTO
     """Frame of the mesh file: site (ENU), reconstruction (the SfM model's frame) or auto (where the sparse points lie on it)."""
     mesh_align: MeshAlign = MeshAlign.VERTICAL
-    """With a site-frame mesh, register the sparse points to it after the GPS alignment (ICP with a GPS prior) so the cameras agree with the mesh later steps render with: off (GPS only, as the paper), vertical (rotation, scale, height from the mesh; horizontal position from GPS) or full; kept only if every GPS inlier stays within max_gps_error_m."""
+    """With a site-frame mesh, register the sparse points to it after the GPS alignment (point-to-plane ICP) so the cameras agree with the mesh later steps render with: off (GPS only, as the paper), vertical (tilt and height from the mesh; scale, heading and horizontal position from GPS) or full; kept only if every GPS inlier stays within max_gps_error_m."""
     max_extent_ratio: float = 50.0
     """Refuse a mesh whose robust extent differs from the cameras' by more than this factor (wrong units)."""
     max_mesh_fit_share: float = 0.25

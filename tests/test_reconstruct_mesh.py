@@ -151,18 +151,22 @@ def test_full_icp_recovers_all_seven_parameters_on_walls(scene):
     assert angle < 0.1 and est.scale == pytest.approx(1.0, abs=0.002)
 
 
-def test_vertical_icp_takes_tilt_height_scale_from_the_mesh_and_the_rest_from_gps(scene):
+def test_vertical_icp_takes_tilt_and_height_from_the_mesh_and_the_rest_from_gps(scene):
+    from operators.sfm.align import umeyama
+
     mesh, pts = scene
     off = _tilted(1.5, 0.02, 1.01, [3.0, -2.0, 1.5])  # ENU from "SfM" (here: the true points)
     rng = np.random.default_rng(2)
     fixes = CENTRES + rng.normal(scale=[0.3, 0.3, 3], size=CENTRES.shape)  # good horizontal GPS, poor height
     noisy = pts + rng.normal(scale=0.05, size=pts.shape)
     sfm_pts, sfm_cams = off.inverse().apply(noisy), off.inverse().apply(CENTRES)
-    start = gps_heading_and_position(Sim3.identity(), sfm_cams, fixes)  # a GPS-only start (tilted)
+    start = umeyama(sfm_cams, fixes)  # the GPS similarity: tilted and off in height by the 3 m noise
     est, info = refine_vertical(SurfaceSamples.of(mesh, pts), sfm_pts, start, sfm_cams, fixes)
     residual = est.rotation @ off.rotation.T  # est should be `off`
-    assert np.abs(residual[2] - [0, 0, 1]).max() < 3e-4  # up is up: the GPS start's 1.1° tilt is gone
-    assert est.scale == pytest.approx(1.01, rel=1e-3) and info["rounds"] == 3
+    assert np.abs(residual[2] - [0, 0, 1]).max() < 3e-4  # up is up: the GPS start's tilt is gone
+    assert est.scale == start.scale and info["rounds"] == 3  # the scale stays the GPS one
     err = est.apply(sfm_cams) - CENTRES
-    assert np.abs(err[:, 2]).max() < 0.15  # height from the mesh, not from the 3 m GPS noise
+    assert np.abs(err[:, 2]).max() < 0.3  # height from the mesh, not from the 3 m GPS noise
     assert np.sqrt((err[:, :2] ** 2).sum(1).mean()) < 0.5  # east/north as good as the GPS
+    gps_err = start.apply(sfm_cams) - CENTRES
+    assert np.abs(err[:, 2]).max() < np.abs(gps_err[:, 2]).max()

@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import InputError
 from ..jsonio import read_json
 
@@ -27,6 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, help="project folder (default: demo/<size>)")
     p.add_argument("--seed", type=int, default=0, help="demo-site seed (default 0)")
     p.add_argument("--progress", choices=["auto", "bar", "lines", "none"], default="auto")
+    p.add_argument("--flythrough-seconds", type=float, default=4.0,
+                   help="length of the fly-through rendered from the online dataset (0: none)")
     p.set_defaults(func=_demo)
 
 
@@ -59,8 +63,30 @@ def _demo(args: argparse.Namespace) -> int:
         with Progress("demo-site", options.n_captures + 3, mode=args.progress) as progress:
             result = run_demo_site(out, options, progress)
         print(f"generated the {args.size} demo site in {out} ({result.seconds:.0f} s)")
-    events = run_pipeline(Project(out), progress_mode=args.progress)
+    project = Project(out)
+    events = run_pipeline(project, progress_mode=args.progress)
     for e in events:
         print(f"  {e.step:14s} {e.action:12s} {e.detail}")
     print(f"reports: {out / 'reports'}   online dataset: {out / 'online'}")
+    if args.flythrough_seconds > 0 and (out / "online" / "manifest.json").is_file():
+        video = render_flythrough(project, args.flythrough_seconds, args.progress)
+        print(f"fly-through: {video}   (interactive: mrgrid view {out / 'online'})")
     return 0
+
+
+def render_flythrough(project, seconds: float, progress_mode: str = "auto") -> Path:
+    """Render an orbit over the grid from the online dataset to ``reports/flythrough.mp4``."""
+    from online_viewer.camera import orbit_path
+    from online_viewer.headless import render_path
+
+    from ..progress import Progress
+
+    grid = project.load().grid
+    lo, hi = grid.bounds()
+    centre = (lo + hi) / 2
+    radius = max(float(np.max(hi[:2] - lo[:2])) / 2 * 0.8, 1.0)
+    path = orbit_path(centre[:2], radius, float(centre[2]), seconds=seconds, fps=15.0)
+    video = project.path("reports", "flythrough.mp4")
+    with Progress("flythrough", 0, mode=progress_mode) as prog:
+        render_path(project.path("online"), path, video, progress=prog)
+    return video

@@ -90,6 +90,10 @@ class DemoSiteOptions:
     """Which HDRI bundled with bpy lights the site (its sun sets the capture time)."""
     threads: int = 2
     """Cycles render threads (fixed, for reproducible renders)."""
+    view_face_size: int = 64
+    """Cube face size (texels) the project asks of resample and bake (project.json steps)."""
+    bake_samples: int = 8
+    """Cycles samples per pixel the project asks of the bake (project.json steps)."""
 
     # ----------------------------------------------------------------- derived
     @property
@@ -154,12 +158,13 @@ PRESETS: dict[Size, DemoSiteOptions] = {
     Size.SMALL: DemoSiteOptions(
         n_captures=24, width=1024, height=512, samples=8, area_m=160.0, grid_spacing_m=40.0,
         flight_margin_m=30.0, terrain_size_m=1000.0, terrain_cell_m=2.0, texture_size_m=440.0,
-        texture_px=2048, n_trees=450, palace_detail=1.0,
+        texture_px=2048, n_trees=450, palace_detail=1.0, view_face_size=256, bake_samples=16,
     ),
     Size.PAPER: DemoSiteOptions(
         n_captures=174, width=2048, height=1024, samples=16, area_m=400.0, grid_spacing_m=20.0,
         flight_margin_m=40.0, altitude_variation_m=8.0, terrain_size_m=1400.0, terrain_cell_m=1.0,
         texture_size_m=800.0, texture_px=4096, n_trees=1200, palace_detail=1.0,
+        view_face_size=512, bake_samples=64,
     ),
 }
 

@@ -155,6 +155,8 @@ def _write_pure_outputs(project: Project, plan: Plan) -> list[Path]:
         name=f"demo site (seed {o.seed})",
         site=Site(o.lat_deg, o.lon_deg, o.height_m, sun.iso_utc(plan.alignment.time_utc)),
         grid=plan.grid,
+        steps={"resample": {"face_size": o.view_face_size},
+               "bake": {"samples": o.bake_samples}},
     )
     project.create(settings, overwrite=True)
     truth = project.path("truth")

@@ -40,9 +40,9 @@ class MapperKind(StrEnum):
     """COLMAP's mapper."""
 
     INCREMENTAL = "incremental"
-    """Incremental SfM (robust, the default)."""
+    """Incremental SfM (may split a flight into several models; only the largest is kept)."""
     GLOBAL = "global"
-    """Global SfM (GLOMAP-style; faster on large sets)."""
+    """Global SfM (GLOMAP-style rotation averaging and global positioning; the default)."""
 
 
 @dataclass(frozen=True)

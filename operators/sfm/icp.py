@@ -10,11 +10,13 @@ with q, n the nearest dense surface sample and its face normal, over the points 
 trimmed band (it starts GPS-wide, 6 m, and narrows to 0.5 m). Each source gives what it
 determines (``MeshAlign``):
 
-* ``vertical`` (default): the mesh gives tilt, height and scale (4 parameters); heading and
-  horizontal position are then refitted to the GPS fixes (2-D rigid fit). Measured on the
-  demo site, sparse points on gently sloping ground with few walls say nothing about the
-  other three: the fit cost changes by < 2 % over ±3 m of horizontal shift or ±2° of yaw,
-  so a 7-parameter fit there follows noise (it made the centres worse than GPS alone);
+* ``vertical`` (default): the mesh gives tilt and height (3 parameters); heading and
+  horizontal position are then refitted to the GPS fixes (2-D rigid fit), and the scale
+  stays the GPS similarity's. Measured on the demo sites, sparse points on gently sloping
+  ground with few walls say little about the other four: the fit cost changes by < 2 %
+  over ±3 m of horizontal shift or ±2° of yaw, and the scale it gave was 0.9 % off on the
+  small site (1.3 m at its edge) where the GPS similarity's was 0.1 %; a 7-parameter fit
+  there follows noise (it made the centres worse than GPS alone);
 * ``full``: all 7 parameters from the mesh with the GPS as a prior (sites with walls and roofs).
 
 The result is kept only if every GPS inlier stays within ``max_gps_error_m`` of its camera
@@ -40,7 +42,7 @@ class MeshAlign(StrEnum):
     OFF = "off"
     """Nothing: GPS alone (the paper's method)."""
     VERTICAL = "vertical"
-    """Tilt, height and scale from the mesh; heading and horizontal position from the GPS."""
+    """Tilt and height from the mesh; scale, heading and horizontal position from the GPS."""
     FULL = "full"
     """All 7 parameters from the mesh, the GPS as a prior (sites whose sparse points cover walls and roofs)."""
 
@@ -89,7 +91,7 @@ def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: Me
 
 def refine_vertical(samples: SurfaceSamples, points_sfm: np.ndarray, sim3: Sim3, cams_sfm: np.ndarray,
                     fixes: np.ndarray, iterations: int = 40, rounds: int = 3) -> tuple[Sim3, dict[str, Any]]:
-    """Alternate tilt/height/scale on the mesh with heading/position on the GPS, ``rounds`` times
+    """Alternate tilt/height on the mesh with heading/position on the GPS, ``rounds`` times
     (a horizontal offset biases the tilt through points on walls until the GPS has removed it)."""
     info: dict[str, Any] = {}
     for _ in range(rounds):
@@ -159,7 +161,7 @@ class SurfaceSamples:
 def icp_sim3(samples: SurfaceSamples, pts: np.ndarray, cams: np.ndarray, fixes: np.ndarray,
              mode: MeshAlign = MeshAlign.FULL, iterations: int = 40) -> tuple[Sim3, dict[str, Any]]:
     """The similarity ``delta`` (in ENU) that registers ``pts`` to the surface; in ``full`` mode with the
-    GPS prior pulling ``cams`` towards ``fixes``, in ``vertical`` mode changing tilt, height and scale only."""
+    GPS prior pulling ``cams`` towards ``fixes``, in ``vertical`` mode changing tilt and height only."""
     delta = Sim3.identity()
     trim, n_in, it = np.inf, 0, 0
     for it in range(1, iterations + 1):
@@ -180,7 +182,7 @@ def icp_sim3(samples: SurfaceSamples, pts: np.ndarray, cams: np.ndarray, fixes: 
 
 
 #: Parameters of a step, x = (ω_x, ω_y, ω_z, t_x, t_y, t_z, σ), that each mode estimates.
-FREE = {MeshAlign.FULL: [0, 1, 2, 3, 4, 5, 6], MeshAlign.VERTICAL: [0, 1, 5]}
+FREE = {MeshAlign.FULL: [0, 1, 2, 3, 4, 5, 6], MeshAlign.VERTICAL: [0, 1, 5]}  # vertical: ω_x, ω_y, t_z
 
 
 def _gauss_newton_step(p: np.ndarray, q: np.ndarray, n: np.ndarray, cams: np.ndarray, fixes: np.ndarray,
