@@ -6,7 +6,8 @@
       project.json            settings: site origin (WGS84), capture time, grid, step options
       inputs/
         captures/             360° equirectangular captures, 8-bit sRGB (*.jpg, *.png)
-        gps.csv               GPS fixes: image,lat_deg,lon_deg,height_m,time_utc
+        gps.csv               GPS fixes: image,lat_deg,lon_deg,height_m,time_utc (image = the
+                              capture path relative to the project root, as in poses.json)
         mask.png              vehicle-occluded region of every capture (white = missing)
         real_mesh.ply|obj|glb dense real-world mesh from an MVS tool (optional)
         virtual/              the virtual model(s): .blend, .glb/.gltf, .fbx, .obj

@@ -187,11 +187,12 @@ def choose_defaults(rows: list[dict[str, Any]], flip_budget: float) -> dict[str,
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--project", help="a demo project (default: generate `demo-site --size tiny` in a temp folder)")
-    p.add_argument("--face-size", type=int, default=32, help="cube face size of the real views made for the bench")
+    p.add_argument("--face-size", type=int, default=64,
+                   help="cube face size of the real views made for the bench (64: about 20 min on 2 cores)")
     p.add_argument("--points", default="1,4", help="grid points to bake (range list); seconds per point are "
                    "those after the first (the first also builds the scene)")
     p.add_argument("--no-table", action="store_true", help="only seconds per point at the default quality")
-    p.add_argument("--flip-budget", type=float, default=0.06,
+    p.add_argument("--flip-budget", type=float, default=0.05,
                    help="mean FLIP over the virtual objects' pixels allowed when choosing defaults")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--keep", action="store_true", help="keep the scratch folder")

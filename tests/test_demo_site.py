@@ -293,3 +293,12 @@ def test_paper_configuration_plans_without_rendering():
     assert plan.grid.counts == (21, 21) and plan.grid.n_points == 441
     assert len(plan.flight.centres) == 174 and len(plan.images) == 174
     assert np.abs(plan.flight.centres[:, :2]).max() <= 240 + 10
+
+
+def test_an_existing_project_is_not_replaced_without_overwrite(tmp_path):
+    from operators.demo_site import run_demo_site
+
+    (tmp_path / "project.json").write_text("{}")
+    with pytest.raises(InputError, match="already exists"):
+        run_demo_site(tmp_path, PRESETS[Size.TINY])
+    assert (tmp_path / "project.json").read_text() == "{}"

@@ -1,14 +1,15 @@
 """End to end: ``mrgrid reconstruct`` (pycolmap SfM) on the tiny demo site, checked against its truth.
 
-Marked ``slow``: the SfM takes 1–1.5 minutes on 2 shared cores, and without a ready site
-the fixture first generates one with Blender (about 5 minutes). Point ``MRGRID_TINY_SITE``
+Marked ``slow``: the two tests take about 1 minute on 2 shared cores (up to 2 under load),
+and without a ready site the fixture first generates one with Blender (about 5 minutes). Point ``MRGRID_TINY_SITE``
 at an existing tiny demo site (e.g. ``/tmp/demo_tiny``) to skip the generation; it is
 copied, never modified.
 
 What is asserted: every panorama registers; the SfM alone is accurate (after the best
 similarity onto the truth centres: < 0.25 m, < 0.5°, which also proves the pano-frame
 convention); and the metric frame is as good as 8 GPS fixes with σ = 2 m / 3 m allow
-(< 3 m centre RMSE; the expected error of an 8-fix similarity at that noise is ≈ 2.2 m).
+(< 3 m, < 2.5°; measured 1.9 m, 1.2°: the true centres themselves fitted to these fixes
+are 2.2 m, 2.0° off, see docs/reconstruct.md).
 """
 
 from __future__ import annotations

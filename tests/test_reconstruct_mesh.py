@@ -170,3 +170,11 @@ def test_vertical_icp_takes_tilt_and_height_from_the_mesh_and_the_rest_from_gps(
     assert np.sqrt((err[:, :2] ** 2).sum(1).mean()) < 0.5  # east/north as good as the GPS
     gps_err = start.apply(sfm_cams) - CENTRES
     assert np.abs(err[:, 2]).max() < np.abs(gps_err[:, 2]).max()
+
+
+def test_gps_heading_and_position_is_a_2d_rigid_fit():
+    sim = Sim3(2.0, _tilted(0.0, 0.03, 1.0, [0, 0, 0]).rotation, np.array([1.0, 2.0, 3.0]))
+    wrong = Sim3(1.0, _yaw(5.0), np.array([4.0, -3.0, 0.0])).compose(sim)  # 5° and 5 m off in the plane
+    fixed = gps_heading_and_position(wrong, CENTRES / 2, sim.apply(CENTRES / 2))
+    assert np.allclose(fixed.apply(CENTRES / 2), sim.apply(CENTRES / 2), atol=1e-9)
+    assert fixed.scale == 2.0

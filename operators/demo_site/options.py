@@ -147,7 +147,7 @@ class DemoSiteOptions:
 
 
 _POSITIVE = ("samples", "area_m", "grid_spacing_m", "altitude_m", "speed_m_s", "terrain_size_m", "terrain_cell_m",
-             "texture_size_m", "texture_px", "palace_detail", "threads")
+             "texture_size_m", "texture_px", "palace_detail", "threads", "view_face_size", "bake_samples")
 _NON_NEGATIVE = ("altitude_variation_m", "flight_margin_m", "attitude_sigma_deg", "gps_sigma_h_m", "gps_sigma_v_m",
                  "survey_noise_m", "n_trees")
 
