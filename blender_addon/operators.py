@@ -73,11 +73,11 @@ class MRGRID_OT_setup_project(_Reporting, bpy.types.Operator):
         s = settings(context)
         project = project_from(context)
         reimport, save, sun, folder = s.reimport, s.save_blend, s.sun_strength, s.project_dir
-        if bake_scene.collection(context.scene, bake_scene.REAL) is None and not bpy.data.objects:
-            bake_scene.open_template()  # an empty file: start from the template itself
-            context = bpy.context
-            context.scene.mrgrid.project_dir = folder
+        folder = folder or str(project.root)
         scene = context.scene
+        if bake_scene.collection(scene, bake_scene.REAL) is None:
+            bake_scene.build_template(scene, rename=False)  # first set-up: the template's content, in place
+        scene.mrgrid.project_dir = folder
         report = bake_import.setup_project(scene, project, reimport=reimport, sun_strength=sun)
         saved = project.settings_file.parent / "project.blend"
         if save:

@@ -222,9 +222,13 @@ def configure_defaults(scene: bpy.types.Scene) -> None:
     scene.unit_settings.system = "METRIC"
 
 
-def build_template(scene: bpy.types.Scene) -> None:
-    """The template's content in ``scene`` (see ``blend_templates/make_template.py``)."""
-    scene.name = "mrgrid"
+def build_template(scene: bpy.types.Scene, rename: bool = True) -> None:
+    """The template's content in ``scene`` (see ``blend_templates/make_template.py``).
+
+    Also the first set-up of an artist's own file (``rename=False``): what exists is kept.
+    """
+    if rename:
+        scene.name = "mrgrid"
     ensure_collections(scene)
     ensure_world(scene)
     ensure_camera(scene)

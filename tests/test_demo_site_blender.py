@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import json
-import time
 
 import numpy as np
 import pytest
@@ -20,16 +19,10 @@ from mrgrid.project import Project
 pytestmark = pytest.mark.blender
 
 
-@pytest.fixture(scope="session")
-def tiny_site(tmp_path_factory):
-    pytest.importorskip("bpy")
-    from operators.demo_site import PRESETS, Size, run_demo_site
-
-    root = tmp_path_factory.mktemp("demo") / "tiny"
-    t0 = time.perf_counter()
-    result = run_demo_site(root, PRESETS[Size.TINY])
-    print(f"tiny demo site generated in {time.perf_counter() - t0:.1f} s: {result.report['timings']}")
-    return result
+@pytest.fixture
+def tiny_site(tiny_site_master):
+    """The session's tiny demo site (tests/conftest.py); read-only here."""
+    return tiny_site_master
 
 
 def _png(path) -> np.ndarray:
