@@ -84,6 +84,21 @@ def mesh_stats(mesh: trimesh.Trimesh) -> MeshStats:
     )
 
 
+def real_mesh_path(project) -> Path:
+    """The dense real mesh every step reads: ``reconstruction/real_mesh.ply`` (validated and in
+    the site frame, written by reconstruct) when present, else the one ``inputs/real_mesh.*``."""
+    checked = project.path("reconstruction", "real_mesh.ply")
+    if checked.is_file():
+        return checked
+    found = [p for s in MESH_SUFFIXES if (p := project.path("inputs", f"real_mesh{s}")).is_file()]
+    if not found:
+        raise InputError(project.path("inputs"), "no dense real mesh (expected real_mesh with one of "
+                                                 f"{', '.join(MESH_SUFFIXES)})")
+    if len(found) > 1:
+        raise InputError(found[1], f"more than one real mesh ({', '.join(p.name for p in found)}); keep one")
+    return found[0]
+
+
 def load_mesh(path: str | Path) -> trimesh.Trimesh:
     """One file as a single triangle mesh in ENU; ``InputError`` naming the file when it
     is missing, unreadable, needs exporting first, or holds no triangles."""

@@ -35,8 +35,8 @@ from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
 from mrgrid.views import ViewIndex, write_view
 
+from .meshes import real_mesh_path
 from .vdtm.captures import CaptureSet, CaptureSource, resolve_captures
-from .vdtm.geometry import find_mesh
 from .vdtm.session import Resampler, SessionSettings, WarnLimits
 
 STEP = "resample"
@@ -144,7 +144,7 @@ def load_inputs(project: Project, options: ResampleOptions) -> ResampleInputs:
     grid = project.load().grid
     options.validate(grid)
     captures = resolve_captures(project, options.source)
-    mesh_path = find_mesh(project.path("inputs"))
+    mesh_path = real_mesh_path(project)
     wanted = sorted(set(options.points)) if options.points else list(range(grid.n_points))
     return ResampleInputs(grid, captures, mesh_path, wanted)
 

@@ -110,13 +110,11 @@ def find_inputs(project: Project, options: SimplifyOptions) -> dict[str, list[Pa
     """{"real": [file], "virtual": [files]} the step would read; InputError when a part is absent."""
     out: dict[str, list[Path]] = {"real": [], "virtual": []}
     if options.include_real:
-        found = [p for s in meshes.MESH_SUFFIXES if (p := project.path("inputs", f"real_mesh{s}")).is_file()]
-        if not found:
-            raise InputError(project.path("inputs"), "no real mesh (real_mesh.ply|obj|glb); "
-                             "pass --no-include-real to simplify the virtual model alone")
-        if len(found) > 1:
-            raise InputError(found[1], f"two real meshes ({', '.join(p.name for p in found)}); keep one")
-        out["real"] = found
+        try:
+            out["real"] = [meshes.real_mesh_path(project)]
+        except InputError as exc:
+            raise InputError(exc.path, f"{exc.message}; pass --no-include-real to simplify the "
+                             "virtual model alone") from None
     if options.include_virtual:
         out["virtual"] = _virtual_files(project.path("virtual"))
     return out

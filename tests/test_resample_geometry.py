@@ -9,12 +9,12 @@ from hypothesis import strategies as st
 
 from mrgrid.conventions import cube_dirs
 from mrgrid.errors import InputError
+from mrgrid.project import Project
+from operators.meshes import gltf_from_enu, real_mesh_path
 from operators.resample import ResampleOptions, load_inputs
 from operators.vdtm.captures import CaptureSource, load_capture, load_width, resolve_captures
 from operators.vdtm.geometry import (
-    ENU_FROM_GLTF,
     face_clip_from_world,
-    find_mesh,
     load_mesh,
     penalty,
     select_cameras,
@@ -90,7 +90,7 @@ def test_glb_meshes_are_converted_from_y_up(tmp_path):
 
     v = np.array([[0.0, 0, 0], [10, 0, 0], [0, 20, 5]])
     path = tmp_path / "m.glb"
-    path.write_bytes(trimesh.Trimesh(v @ np.linalg.inv(ENU_FROM_GLTF).T, [[0, 1, 2]], process=False)
+    path.write_bytes(trimesh.Trimesh(gltf_from_enu(v), [[0, 1, 2]], process=False)
                      .export(file_type="glb"))
     verts, faces = load_mesh(path)
     np.testing.assert_allclose(np.sort(verts, axis=0), np.sort(v, axis=0), atol=1e-5)
@@ -103,11 +103,11 @@ def test_bad_meshes_name_the_file(tmp_path, project):
     with pytest.raises(InputError, match="real_mesh.obj"):
         load_mesh(bad)
     with pytest.raises(InputError, match="no dense real mesh"):
-        find_mesh(tmp_path / "nowhere")
+        real_mesh_path(Project(tmp_path / "nowhere"))
     (project.path("inputs") / "real_mesh.obj").write_text("v 0 0 0\n")
     try:
         with pytest.raises(InputError, match="more than one real mesh"):
-            find_mesh(project.path("inputs"))
+            real_mesh_path(project)
     finally:
         (project.path("inputs") / "real_mesh.obj").unlink()
 

@@ -141,7 +141,7 @@ def test_missing_parts_and_blend_files_are_explained(project):
         find_inputs(project, SimplifyOptions())
     assert find_inputs(project, SimplifyOptions(include_virtual=False))["virtual"] == []
     project.path("inputs", "real_mesh.ply").unlink()
-    with pytest.raises(InputError, match="no real mesh"):
+    with pytest.raises(InputError, match="no dense real mesh"):
         find_inputs(project, SimplifyOptions(include_virtual=False))
     with pytest.raises(InputError, match="include_real or include_virtual"):
         SimplifyOptions(include_real=False, include_virtual=False).validate()

@@ -25,11 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from mrgrid.conventions import cube_face_axes
-from mrgrid.errors import InputError
 
-MESH_SUFFIXES = (".ply", ".obj", ".glb", ".gltf")
 #: glTF is +Y up: ENU (east, north, up) = (x, −z, y) of glTF (``tests/helpers/synth_dataset``).
-ENU_FROM_GLTF = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 def face_clip_from_world(face: int, centre: np.ndarray, near: float, far: float) -> np.ndarray:
@@ -63,36 +60,10 @@ def select_cameras(centres: np.ndarray, point: np.ndarray, k: int) -> np.ndarray
     return np.lexsort((np.arange(len(d)), d))[: max(int(k), 0)]
 
 
-def find_mesh(inputs_dir: Path) -> Path:
-    """``inputs/real_mesh.{ply,obj,glb,gltf}``: exactly one must exist."""
-    found = [inputs_dir / f"real_mesh{s}" for s in MESH_SUFFIXES if (inputs_dir / f"real_mesh{s}").is_file()]
-    if not found:
-        raise InputError(inputs_dir / "real_mesh.ply",
-                         f"no dense real mesh (expected real_mesh with one of {', '.join(MESH_SUFFIXES)})")
-    if len(found) > 1:
-        raise InputError(found[1], f"more than one real mesh: {', '.join(p.name for p in found)}; keep one")
-    return found[0]
-
-
 def load_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices float32 (V, 3) in ENU metres, faces uint32 (F, 3)) of a triangle mesh file.
+    """(vertices float32 (V, 3) in ENU metres, faces uint32 (F, 3)) of a triangle mesh file,
+    read and checked by ``operators.meshes.load_mesh`` (glTF's +Y up converted there)."""
+    from ..meshes import load_mesh as load_enu
 
-    PLY and OBJ are read as ENU; glTF/GLB (+Y up) is converted with ``ENU_FROM_GLTF``.
-    Scenes are flattened with their node transforms.
-    """
-    import trimesh
-
-    path = Path(path)
-    try:
-        mesh = trimesh.load(path, force="mesh", process=False)
-    except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
-        raise InputError(path, f"not a readable mesh ({type(exc).__name__}: {exc})") from None
-    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
-    verts = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
-    if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
-        raise InputError(path, "the mesh has no triangles")
-    if not np.all(np.isfinite(verts)):
-        raise InputError(path, "the mesh has non-finite vertex coordinates")
-    if path.suffix.lower() in (".glb", ".gltf"):
-        verts = verts @ ENU_FROM_GLTF.T
-    return verts.astype(np.float32), faces.astype(np.uint32)
+    mesh = load_enu(path)
+    return np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.uint32)

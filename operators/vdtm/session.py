@@ -20,9 +20,10 @@ import numpy as np
 from mrgrid.conventions import cube_dirs
 from mrgrid.project import Project
 
+from ..meshes import real_mesh_path
 from . import gl
 from .captures import CaptureSet, CaptureSource, load_capture, load_width, resolve_captures
-from .geometry import find_mesh, load_mesh, select_cameras
+from .geometry import load_mesh, select_cameras
 from .renderer import Camera, FaceSet, RenderSettings, VdtmRenderer
 
 
@@ -99,7 +100,7 @@ class Resampler:
         self.project, self.settings = project, settings
         self.limits = limits or WarnLimits()
         self.captures = captures or resolve_captures(project, settings.source)
-        self.mesh_path = mesh_path or find_mesh(project.path("inputs"))
+        self.mesh_path = mesh_path or real_mesh_path(project)
         t0 = time.monotonic()
         vertices, faces = load_mesh(self.mesh_path)
         self.mesh_seconds = time.monotonic() - t0
