@@ -1,9 +1,7 @@
 """End to end: ``mrgrid reconstruct`` (pycolmap SfM) on the tiny demo site, checked against its truth.
 
-Marked ``slow``: the two tests take about 1 minute on 2 shared cores (up to 2 under load),
-and without a ready site the fixture first generates one with Blender (about 5 minutes). Point ``MRGRID_TINY_SITE``
-at an existing tiny demo site (e.g. ``/tmp/demo_tiny``) to skip the generation; it is
-copied, never modified.
+The two tests take about 1 minute on 2 shared cores (up to 2 under load) on a copy of
+the session's tiny demo site (generated once per session by ``tests/conftest.py``).
 
 What is asserted: every panorama registers; the SfM alone is accurate (after the best
 similarity onto the truth centres: < 0.25 m, < 0.5°, which also proves the pano-frame
@@ -15,7 +13,6 @@ are 2.2 m, 2.0° off, see docs/reconstruct.md).
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import time
 
@@ -24,22 +21,15 @@ import pytest
 from mrgrid.cli import main
 from mrgrid.poses import PoseSet
 
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.blender
 
 
-@pytest.fixture(scope="session")
-def tiny_site(tmp_path_factory):
+@pytest.fixture(scope="module")
+def tiny_site(tiny_site_master, tmp_path_factory):
+    """A copy of the session's tiny demo site (tests/conftest.py), shared by this module's tests."""
     pytest.importorskip("pycolmap")
     root = tmp_path_factory.mktemp("recon") / "tiny"
-    src = os.environ.get("MRGRID_TINY_SITE")
-    if src:
-        shutil.copytree(src, root, ignore=shutil.ignore_patterns("reconstruction", "reports", "sky", "real_views",
-                                                                  "mr_views", "online"))
-        return root
-    pytest.importorskip("bpy")
-    from operators.demo_site import PRESETS, Size, run_demo_site
-
-    run_demo_site(root, PRESETS[Size.TINY])
+    shutil.copytree(tiny_site_master.root, root)
     return root
 
 
