@@ -222,6 +222,8 @@ def _axis_cell(x: float, x0: float, dx: float, n: int) -> tuple[int, float]:
     if n == 1:
         return 0, 0.0
     u = (x - x0) / dx
+    if abs(u - round(u)) < 1e-9:  # a grid point (up to rounding of x0 + i·dx) blends itself alone
+        u = float(round(u))
     i0 = int(min(max(math.floor(u), 0), n - 2))
     return i0, float(min(max(u - i0, 0.0), 1.0))
 

@@ -7,8 +7,13 @@ image (6·S high, S wide; faces +X −X +Y −Y +Z −Z top to bottom in the GL 
 * ``R``, ``G``, ``B`` — linear scene-referred Rec.709 colour, half float;
 * ``Z`` — radial distance in metres from the grid point along the texel's direction,
   float32, ``+inf`` for sky/background (``SKY_DEPTH``);
-* optional extra channels a step records (the bake's virtual-object alpha ``A``,
-  the shadow-catcher factor ``shadow``), half float.
+* optional extra channels a step records (the bake's virtual-object alpha ``A``, the
+  shadow-catcher factor ``shadow`` and the per-channel factor it applied,
+  ``shadow.R``/``shadow.G``/``shadow.B``), half float.
+
+Half float tops out at 65504: a direct sun (≈ 2·10⁵ × the sky) does not fit in a view
+file and is clipped in LDR captures anyway, so the bake's sun comes from the artist's
+lights (paper §4.4), not from the real view.
 
 Beside them ``views.json`` (the folder's index) lists each finished point with its
 file's SHA-256 and size and the step's per-point metadata. A point is *done* exactly when

@@ -253,7 +253,15 @@ def import_virtual(scene: bpy.types.Scene, path: Path, project: Project | None =
 
 
 def real_mesh_source(project: Project) -> Path | None:
-    """``inputs/real_mesh.*`` of the project (first of the supported formats), or None."""
+    """The real mesh the other steps use (``operators.meshes.real_mesh_path``: reconstruct's
+    checked copy in the site frame first); else ``inputs/real_mesh.*`` in a format only
+    Blender reads (FBX, STL); None when there is none."""
+    from .meshes import real_mesh_path
+
+    try:
+        return real_mesh_path(project)
+    except InputError:
+        pass
     for suffix in REAL_MESH_SUFFIXES:
         p = project.path("inputs", "real_mesh" + suffix)
         if p.is_file():

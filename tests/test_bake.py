@@ -210,3 +210,22 @@ def test_concurrent_workers_keep_each_others_records(synth):
         write_view(plan.mr.path(n), rgb, depth)
         record_point(plan.mr, n, real_sha256=plan.real.points[n]["sha256"])
     assert plan_bake(synth, BakeOptions()).done == [0, 1]
+
+
+def test_exr_helper_process_round_trips_views_and_errors(synth, tmp_path):
+    import sys
+
+    from operators.exr_io import InProcess, Worker
+
+    real = synth.path("real_views", "p00000.exr")
+    worker = Worker(sys.executable)
+    try:
+        rgb, depth, extra = worker.read_view(real)
+        ref = InProcess().read_view(real)
+        assert np.array_equal(rgb, ref[0]) and np.array_equal(depth, ref[1])
+        out = worker.write_view(tmp_path / "copy.exr", rgb, depth, extra={"A": np.zeros_like(depth)})
+        assert out.is_file() and np.array_equal(read_view(out)[0], rgb)
+        with pytest.raises(InputError, match="EXR file not found"):
+            worker.read_view(tmp_path / "missing.exr")
+    finally:
+        worker.close()
