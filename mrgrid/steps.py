@@ -85,20 +85,47 @@ class StepInfo:
         return dataclasses.replace(opts, **overrides) if overrides else opts
 
 
-#: The steps in pipeline order (DESIGN.md §1). Later steps are added here as they land.
-STEPS: list[StepInfo] = []
+def _step(name: str, summary: str, needs: tuple[str, ...] = ()) -> StepInfo:
+    """A step following the naming convention: module ``operators.<name_>`` with
+    ``run_<name_>``, ``<name_>_status`` and ``<Name>Options`` (``complete-sky`` →
+    ``operators.complete_sky:run_complete_sky``, ``CompleteSkyOptions``)."""
+    mod = name.replace("-", "_")
+    cls = "".join(part.capitalize() for part in name.split("-")) + "Options"
+    return StepInfo(name, summary, run=f"operators.{mod}:run_{mod}", status=f"operators.{mod}:{mod}_status",
+                    options=f"operators.{mod}:{cls}", needs=needs)
 
-# reconstruct comes first in the pipeline (DESIGN.md §1); the other steps are appended below.
-STEPS.append(
-    StepInfo(
-        name="reconstruct",
-        summary="SfM of the 360° captures (pycolmap, 6-face cube rig, vehicle masked), GPS alignment to the site ENU frame, mesh import",
-        run="operators.reconstruct:run_reconstruct",
-        status="operators.reconstruct:reconstruct_status",
-        options="operators.reconstruct:ReconstructOptions",
+
+#: The steps in pipeline order (DESIGN.md §1).
+STEPS: list[StepInfo] = [
+    _step(
+        "reconstruct",
+        "SfM of the 360° captures (pycolmap, 6-face cube rig, vehicle masked), GPS alignment to the site ENU frame, mesh import",
         needs=("pycolmap", "pyproj"),
-    )
-)
+    ),
+    _step(
+        "complete-sky",
+        "Fill the vehicle-occluded sky of every capture (unified sky image + All Sky Model), write HDR EXR",
+    ),
+    _step(
+        "resample",
+        "Resample the captures to every grid point's real-world cube map (offline VDTM on the GPU, OpenGL via EGL)",
+        needs=("moderngl",),
+    ),
+    _step(
+        "bake",
+        "Bake the MR cube map of every grid point with Cycles: IBL from the real view, differential shadows on the real mesh, the artist's lights",
+        needs=("bpy",),
+    ),
+    _step(
+        "simplify",
+        "Merge the real mesh and the virtual model(s), decimate to 1.4 % (quadric), measure the error, write online/mesh.glb",
+        needs=("fast_simplification", "trimesh"),
+    ),
+    _step(
+        "package",
+        "Encode the baked (and real-only) cube maps into the compact online dataset: 8-bit sRGB colour, 16-bit depth, manifest",
+    ),
+]
 
 
 def step(name: str) -> StepInfo:
@@ -158,55 +185,3 @@ def run_pipeline(
             res = run_step(info, project, opts, prog)
         events.append(PipelineEvent(info.name, "ran", f"{res.seconds:.1f} s"))
     return events
-
-STEPS.append(
-    StepInfo(
-        name="complete-sky",
-        summary="Fill the vehicle-occluded sky of every capture (unified sky image + All Sky Model), write HDR EXR",
-        run="operators.complete_sky:run_complete_sky",
-        status="operators.complete_sky:complete_sky_status",
-        options="operators.complete_sky:CompleteSkyOptions",
-    )
-)
-
-STEPS.append(
-    StepInfo(
-        name="resample",
-        summary="Resample the captures to every grid point's real-world cube map (offline VDTM on the GPU, OpenGL via EGL)",
-        run="operators.resample:run_resample",
-        status="operators.resample:resample_status",
-        options="operators.resample:ResampleOptions",
-        needs=("moderngl",),
-    )
-)
-
-STEPS.append(
-    StepInfo(
-        name="bake",
-        summary="Bake the MR cube map of every grid point with Cycles: IBL from the real view, differential shadows on the real mesh, the artist's lights",
-        run="operators.bake:run_bake",
-        status="operators.bake:bake_status",
-        options="operators.bake:BakeOptions",
-        needs=("bpy",),
-    )
-)
-
-STEPS.append(
-    StepInfo(
-        name="simplify",
-        summary="Merge the real mesh and the virtual model(s), decimate to 1.4 % (quadric), measure the error, write online/mesh.glb",
-        run="operators.simplify:run_simplify",
-        status="operators.simplify:simplify_status",
-        options="operators.simplify:SimplifyOptions",
-        needs=("fast_simplification", "trimesh"),
-    )
-)
-STEPS.append(
-    StepInfo(
-        name="package",
-        summary="Encode the baked (and real-only) cube maps into the compact online dataset: 8-bit sRGB colour, 16-bit depth, manifest",
-        run="operators.package:run_package",
-        status="operators.package:package_status",
-        options="operators.package:PackageOptions",
-    )
-)

@@ -161,3 +161,15 @@ def test_every_command_has_help(capsys):
             main([name, "--help"])
         assert e.value.code == 0, name
         assert "usage: mrgrid" in capsys.readouterr().out
+
+
+def test_every_registered_step_resolves_and_documents_every_option():
+    import dataclasses
+
+    assert [s.name for s in steps.STEPS] == ["reconstruct", "complete-sky", "resample", "bake", "simplify", "package"]
+    for info in steps.STEPS:
+        assert callable(info.load("run")) and callable(info.load("status"))
+        cls = info.load("options")
+        docs = field_docs(cls)
+        undocumented = [f.name for f in dataclasses.fields(cls) if f.init and not docs.get(f.name)]
+        assert not undocumented, f"{info.name}: options without a docstring: {undocumented}"
