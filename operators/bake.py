@@ -59,6 +59,10 @@ class BakeOptions:
     """Save the .blend after the bake (never done unless asked; the artist's file stays as it was)."""
     force: bool = False
     """Bake again the points already baked and valid (otherwise a re-run resumes)."""
+    sun_strength: float = 0.0
+    """Irradiance (W/m²) of a sun lamp added at the capture time's solar position when the
+    scene is set up from the template (no project .blend); 0 = none. A .blend of the artist's
+    is used as it is."""
 
     def check(self, source: str | Path | None = None) -> None:
         """Raise ``InputError`` naming the field for any value that cannot work."""

@@ -68,15 +68,11 @@ def true_sun_irradiance(root: Path) -> float:
     beyond half-float range at large ones), so, as the paper's artists did (§4.4), the
     bench lights the bake with the artist's sun lamp at this strength.
     """
-    from mrgrid.conventions import equirect_dirs
     from mrgrid.exr import read_exr_rgb
 
-    sky = read_exr_rgb(Path(root) / "truth" / "sky.exr").mean(-1)
-    h, w = sky.shape
-    lat = np.arcsin(np.clip(equirect_dirs(w, h)[..., 2], -1, 1))
-    d_omega = (2 * np.pi / w) * (np.pi / h) * np.cos(lat)
-    disc = sky >= 0.25 * sky.max()
-    return float((sky * d_omega)[disc].sum())
+    from .demo_site.sun import sun_irradiance
+
+    return sun_irradiance(read_exr_rgb(Path(root) / "truth" / "sky.exr"))
 
 
 def artist_blend(project: Project) -> Path:

@@ -245,7 +245,7 @@ def open_for_bake(project: Project, options: BakeOptions) -> bool:
     if options.blend is not None and str(options.blend):
         raise InputError(blend, "the .blend given with --blend does not exist")
     bake_scene.open_template()
-    bake_import.setup_project(bpy.context.scene, project)
+    bake_import.setup_project(bpy.context.scene, project, sun_strength=options.sun_strength)
     return True
 
 

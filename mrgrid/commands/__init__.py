@@ -17,4 +17,5 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mrgrid.commands.demo_site",
     "mrgrid.commands.render",
     "mrgrid.commands.bench",
+    "mrgrid.commands.farm",
 )

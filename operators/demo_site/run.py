@@ -156,7 +156,8 @@ def _write_pure_outputs(project: Project, plan: Plan) -> list[Path]:
         site=Site(o.lat_deg, o.lon_deg, o.height_m, sun.iso_utc(plan.alignment.time_utc)),
         grid=plan.grid,
         steps={"resample": {"face_size": o.view_face_size},
-               "bake": {"samples": o.bake_samples}},
+               # the sun a cube view cannot carry comes from a lamp, as the paper's artists did
+               "bake": {"samples": o.bake_samples, "sun_strength": round(sun.sun_irradiance(plan.sky), 3)}},
     )
     project.create(settings, overwrite=True)
     truth = project.path("truth")

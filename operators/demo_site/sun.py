@@ -78,6 +78,19 @@ def elevation_azimuth(d: np.ndarray) -> tuple[float, float]:
     return float(np.arctan2(d[2], np.hypot(d[0], d[1]))), float(np.mod(np.arctan2(d[0], d[1]), 2 * np.pi))
 
 
+def sun_irradiance(sky: np.ndarray, threshold: float = 0.25) -> float:
+    """Irradiance normal to the sun of an equirect sky (linear RGB, world convention):
+    the solid-angle integral of the mean RGB over the sun's disc (texels ≥ ``threshold``
+    × the brightest). A bake's sun lamp at this strength stands in for the sun that a
+    cube view cannot carry (paper §4.4: the artist's lights)."""
+    lum = np.asarray(sky, np.float64).mean(-1)
+    h, w = lum.shape
+    lat = np.arcsin(np.clip(equirect_dirs(w, h)[..., 2], -1, 1))
+    d_omega = (2 * np.pi / w) * (np.pi / h) * np.cos(lat)
+    disc = lum >= threshold * lum.max()
+    return float((lum * d_omega)[disc].sum())
+
+
 def horizontal_irradiance(sky: np.ndarray) -> float:
     """∫ L cos θ dω over the upper hemisphere of an equirect sky's luminance."""
     h, w = sky.shape[:2]
