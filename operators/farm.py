@@ -258,8 +258,9 @@ def run_farm_bake(project: Project, options: BakeOptions, farm: FarmOptions, pro
     report = {
         "points_selected": format_points(plan.selected), "points_baked": format_points(sorted(run.baked)),
         "points_already_done": format_points(plan.done), "points_without_real_view": format_points(plan.no_real),
-        "points_failed": format_points(sorted(run.failed_points)), "failed_tasks": run.failed, "duplicates_discarded": format_points(sorted(set(run.duplicates))),
-        "rejected": format_points(sorted(set(run.rejected))), "farm": options_to_dict(farm),
+        "points_failed": format_points(sorted(run.failed_points)), "failed_tasks": run.failed,
+        "duplicates_discarded": format_points(sorted(set(run.duplicates))),
+        "points_rejected": format_points(sorted(set(run.rejected))), "farm": options_to_dict(farm),
         "options": options_to_dict(options), "seconds": time.perf_counter() - t0,
     }
     write_json(project.report_path("farm-bake"), report)

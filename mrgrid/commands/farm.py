@@ -48,6 +48,8 @@ def _farm_bake(args: argparse.Namespace) -> int:
     r = result.report
     print(f"mrgrid farm bake: baked {r['points_baked'] or 'nothing'}; already done: {r['points_already_done'] or 'none'}"
           f"; failed: {r['points_failed'] or 'none'} in {result.seconds:.1f} s")
+    if r["points_rejected"]:
+        print(f"  staged files that failed verification (not recorded; re-run to bake them): {r['points_rejected']}")
     for name, why in r["failed_tasks"].items():
         print(f"  failed {name}: {why}")
-    return 0 if not r["failed_tasks"] else 3
+    return 3 if r["failed_tasks"] or r["points_rejected"] else 0
