@@ -141,19 +141,25 @@ def run(argv: list[str]) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def script_main(entry, argv: list[str] | None = None, cancelled_hint: str = "") -> int:
+    """Run ``entry(args after --)`` as a Blender/Python script: put mrgrid on sys.path, then
+    turn bad input into one line and exit 1, a cancel into exit 130 (shared by the farm worker)."""
     _bootstrap_paths()
     from mrgrid.errors import MrgridError
     from mrgrid.progress import Cancelled
 
     try:
-        return run(_script_argv(sys.argv if argv is None else argv))
+        return entry(_script_argv(sys.argv if argv is None else argv))
     except MrgridError as exc:
         print(f"mrgrid: error: {exc}", file=sys.stderr)
         return 1
     except Cancelled as exc:
-        print(f"mrgrid: {exc}; finished points are kept, re-run to resume", file=sys.stderr)
+        print(f"mrgrid: {exc}{cancelled_hint}", file=sys.stderr)
         return 130
+
+
+def main(argv: list[str] | None = None) -> int:
+    return script_main(run, argv, "; finished points are kept, re-run to resume")
 
 
 if __name__ == "__main__":

@@ -68,21 +68,9 @@ def run(argv: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from operators.batch import _bootstrap_paths, _script_argv
+    from operators.batch import script_main
 
-    _bootstrap_paths()
-    from mrgrid.errors import MrgridError
-    from mrgrid.progress import Cancelled
-
-    try:
-        return run(_script_argv(sys.argv if argv is None else argv))
-    except MrgridError as exc:
-        print(f"mrgrid: error: {exc}", file=sys.stderr)
-        return 1
-    except Cancelled as exc:
-        print(f"mrgrid: {exc}", file=sys.stderr)
-        return 130
-
+    return script_main(run, argv)
 
 if __name__ == "__main__":
     code = main()
