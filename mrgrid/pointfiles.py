@@ -15,7 +15,8 @@ import numpy as np
 from .atomic import atomic_path
 from .encodings import COLOUR_CODECS, DEPTH_CODECS, WEBP_MAX_SIDE, Params
 from .errors import InputError
-from .exr import exr_size, read_exr, read_exr_rgb, write_exr
+from .exr import read_exr, read_exr_rgb, write_exr
+from .images import image_size  # noqa: F401  (re-exported: the dataset check reads sizes here)
 
 
 def _strip_shape(a: np.ndarray, channels: int | None) -> None:
@@ -122,16 +123,3 @@ def read_depth(path: str | Path, encoding: str, params: Params) -> np.ndarray:
     """Read a depth strip as radial metres float32 (6S, S), sky = +inf."""
     return DEPTH_CODECS[encoding].decode(read_depth_codes(path, encoding), params)
 
-
-def image_size(path: str | Path) -> tuple[int, int]:
-    """(width, height) of a PNG or EXR file from its header, without reading the pixels."""
-    path = Path(path)
-    if path.suffix.lower() == ".exr":
-        return exr_size(path)
-    from PIL import Image
-
-    try:
-        with Image.open(path) as im:
-            return im.size
-    except (OSError, SyntaxError) as exc:
-        raise InputError(path, f"cannot read image header: {exc}") from exc

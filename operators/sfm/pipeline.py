@@ -17,6 +17,7 @@ import numpy as np
 
 from mrgrid.atomic import write_json
 from mrgrid.errors import InputError
+from mrgrid.images import image_size
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 
@@ -43,13 +44,7 @@ SFM_META = "mrgrid-sfm.json"
 
 def capture_size(path: Path) -> tuple[int, int]:
     """(width, height) of a capture; InputError naming it when unreadable."""
-    from PIL import Image, UnidentifiedImageError
-
-    try:
-        with Image.open(path) as im:
-            return im.size
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
+    return image_size(path)
 
 
 def from_sfm(project: Project, inputs: Inputs, options: ReconstructOptions, fp_sfm: str,

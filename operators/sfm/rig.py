@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from mrgrid.errors import InputError
+from mrgrid.images import read_mask
 
 from .frames import COLMAP_PANO_FROM_PANO, look_direction_label
 
@@ -65,15 +66,9 @@ def default_face_px(pano_width: int) -> int:
 
 def vehicle_mask(path: Path, size: tuple[int, int], dilate_px: int) -> np.ndarray:
     """(H, W) bool, True = vehicle (no features), read from a white-on-black mask and dilated."""
-    from PIL import Image, UnidentifiedImageError
-
     if not path.is_file():
         raise InputError(path, "vehicle mask not found (white = occluded by the vehicle, same size as the captures)")
-    try:
-        with Image.open(path) as im:
-            missing = np.asarray(im.convert("L")) > 127
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
+    missing = read_mask(path)
     if missing.shape != (size[1], size[0]):
         raise InputError(path, f"size {missing.shape[1]}×{missing.shape[0]} differs from the captures' {size[0]}×{size[1]}")
     if missing.all():

@@ -15,6 +15,7 @@ import numpy as np
 
 from mrgrid.conventions import decode_srgb8
 from mrgrid.errors import InputError
+from mrgrid.images import read_mask
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 
@@ -118,15 +119,9 @@ def _match_captures(
 
 
 def _read_mask(path: Path) -> np.ndarray:
-    from PIL import Image, UnidentifiedImageError
-
     if not path.is_file():
         raise InputError(path, "mask not found (white = occluded by the vehicle, same size as the captures)")
-    try:
-        with Image.open(path) as im:
-            missing = np.asarray(im.convert("L")) > 127
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
+    missing = read_mask(path)
     if missing.all():
         raise InputError(path, "the mask covers every pixel: no capture would show any sky")
     return missing

@@ -23,7 +23,8 @@ import numpy as np
 
 from mrgrid.conventions import decode_srgb8, equirect_dirs
 from mrgrid.errors import InputError
-from mrgrid.exr import exr_size, read_exr_rgb
+from mrgrid.exr import read_exr_rgb
+from mrgrid.images import image_size, read_mask, read_rgb8
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 
@@ -124,22 +125,10 @@ def _resolve_source(project: Project, images: list[str], source: CaptureSource, 
     return CaptureSource.RAW
 
 
-def _native_size(path: Path) -> tuple[int, int]:
-    if path.suffix.lower() == ".exr":
-        return exr_size(path)
-    from PIL import Image, UnidentifiedImageError
-
-    try:
-        with Image.open(path) as im:
-            return im.size
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
-
-
 def _common_size(refs: list[CaptureRef]) -> tuple[int, int]:
     size = None
     for r in refs:
-        s = _native_size(r.path)
+        s = image_size(r.path)
         if s[0] != 2 * s[1]:
             raise InputError(r.path, f"size {s[0]}×{s[1]} is not equirectangular (width = 2 × height)")
         if size is not None and s != size:
@@ -150,13 +139,7 @@ def _common_size(refs: list[CaptureRef]) -> tuple[int, int]:
 
 
 def _read_mask(path: Path, size: tuple[int, int]) -> np.ndarray:
-    from PIL import Image, UnidentifiedImageError
-
-    try:
-        with Image.open(path) as im:
-            mask = np.asarray(im.convert("L")) > 127
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
+    mask = read_mask(path)
     if mask.shape != (size[1], size[0]):
         raise InputError(path, f"size {mask.shape[1]}×{mask.shape[0]} differs from the captures' {size[0]}×{size[1]}")
     return mask
@@ -192,11 +175,4 @@ def load_capture(ref: CaptureRef, captures: CaptureSet, width: int) -> np.ndarra
 
 
 def _read_srgb8(path: Path) -> np.ndarray:
-    from PIL import Image, UnidentifiedImageError
-
-    try:
-        with Image.open(path) as im:
-            codes = np.asarray(im.convert("RGB"))
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
-    return decode_srgb8(codes)
+    return decode_srgb8(read_rgb8(path))

@@ -20,6 +20,7 @@ from mrgrid.poses import PanoPose, PoseSet
 from mrgrid.project import Project, ProjectSettings, Site
 from operators.sky.allsky import allsky_relative_luminance
 from operators.sky.solar import parse_time, solar_position
+from operators.vdtm.synthetic import rotation
 
 #: Nara, a morning in May (sun ≈ 58° high in the south-east).
 SITE = Site(34.69, 135.80, 60.0, "2026-05-01T01:30:00Z")
@@ -40,14 +41,6 @@ class SynthSky:
         y = self.lz * allsky_relative_luminance(dirs_in_world, self.sun_dir, self.si)
         return y[..., None] * SKY_CHROMA
 
-
-def rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
-    """world_from_pano = Rz(yaw) Ry(pitch) Rx(roll), radians."""
-    cy, sy, cp, sp, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
 
 
 def render_capture(sky: SynthSky, world_from_pano: np.ndarray, width: int) -> np.ndarray:
