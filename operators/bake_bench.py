@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from mrgrid.metrics import flip_map
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 
@@ -93,14 +94,6 @@ def view_srgb8(path: Path, width: int) -> np.ndarray:
 
     rgb, _, _ = read_view(path)
     return encode_srgb8(np.clip(equirect_from_cube(rgb, width, width // 2, "nearest"), 0, 1))
-
-
-def flip_map(ref: np.ndarray, test: np.ndarray) -> np.ndarray:
-    """Per-pixel LDR FLIP error (H, W) between two 8-bit sRGB images (0 = identical)."""
-    import flip_evaluator as flip
-
-    err, _, _ = flip.evaluate(ref.astype(np.float32) / 255, test.astype(np.float32) / 255, "LDR", applyMagma=False)
-    return np.asarray(err, np.float32).reshape(ref.shape[:2])
 
 
 def influence_region(mr_view: Path, width: int) -> np.ndarray:

@@ -32,10 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from mrgrid.conventions import cube_to_strip, linear_to_srgb
+from mrgrid import metrics
+from mrgrid.conventions import cube_to_strip
 from mrgrid.encodings import DEFAULT_DEPTH_PARAMS
 from mrgrid.grid import GridSpec
 from mrgrid.jsonio import read_json
+from mrgrid.metrics import display_srgb, flip_mean
 from mrgrid.pointfiles import read_colour, read_depth, write_colour, write_depth
 from mrgrid.views import INDEX_FILE, ViewIndex, read_view
 
@@ -148,25 +150,10 @@ def synthetic_views(count: int, face: int | None = None) -> dict[int, tuple[np.n
 
 
 # --------------------------------------------------------------------------- metrics
-def display_srgb(linear: np.ndarray) -> np.ndarray:
-    """The display transform of the online colour: clip to [0, 1], sRGB curve (float)."""
-    return linear_to_srgb(np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0))
-
-
 def psnr_db(ref: np.ndarray, test: np.ndarray) -> float:
     """PSNR in dB of two images with values in [0, 1] (peak 1); inf when identical."""
-    mse = float(np.mean((np.asarray(ref, np.float64) - np.asarray(test, np.float64)) ** 2))
-    return float("inf") if mse == 0 else 10.0 * np.log10(1.0 / mse)
-
-
-def flip_mean(ref_srgb: np.ndarray, test_srgb: np.ndarray) -> float:
-    """Mean LDR FLIP error (0 = identical) between two sRGB images in [0, 1]."""
-    import flip_evaluator
-
-    _, mean, _ = flip_evaluator.evaluate(np.ascontiguousarray(ref_srgb, np.float32),
-                                         np.ascontiguousarray(test_srgb, np.float32), "LDR",
-                                         inputsRGB=True, applyMagma=False)
-    return float(mean)
+    v = metrics.psnr_db(ref, test)
+    return float("inf") if v is None else v
 
 
 def measure_colour(views, encoding: str, quality: int | None, tmp: Path, flip: bool) -> Measured:

@@ -18,4 +18,5 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mrgrid.commands.render",
     "mrgrid.commands.bench",
     "mrgrid.commands.farm",
+    "mrgrid.commands.evaluate",
 )

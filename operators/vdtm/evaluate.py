@@ -26,7 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from mrgrid.conventions import cube_dirs, linear_to_srgb, sample_equirect
+from mrgrid import metrics as metrics_mod
+from mrgrid.conventions import cube_dirs, sample_equirect
+from mrgrid.metrics import display_srgb
 from mrgrid.project import Project
 from mrgrid.views import read_view, write_view
 
@@ -41,25 +43,19 @@ Truth = Callable[[int, np.ndarray], np.ndarray]
 
 def display(rgb: np.ndarray) -> np.ndarray:
     """sRGB-encoded float32 in 0…1 of linear ``rgb`` (what an 8-bit capture records)."""
-    return np.clip(linear_to_srgb(np.nan_to_num(np.asarray(rgb, np.float32), nan=0.0, posinf=1.0)), 0, 1)
+    return display_srgb(rgb)
 
 
 def flip_mean(ref: np.ndarray, test: np.ndarray) -> float:
     """Mean LDR FLIP of two cubes (6, S, S, 3) of linear colour, averaged over the faces."""
-    import flip_evaluator
-
-    out = []
-    for f in range(ref.shape[0]):
-        _, mean, _ = flip_evaluator.evaluate(display(ref[f]), display(test[f]), "LDR", inputsRGB=True,
-                                             applyMagma=False, computeMeanError=True)
-        out.append(float(mean))
-    return float(np.mean(out))
+    return float(np.mean([metrics_mod.flip_mean(display(ref[f]), display(test[f])) for f in range(ref.shape[0])]))
 
 
 def psnr(ref: np.ndarray, test: np.ndarray) -> float:
-    """PSNR in dB of the display-referred images (peak 1)."""
-    mse = float(np.mean((display(ref) - display(test)) ** 2))
-    return float("inf") if mse == 0 else float(10 * np.log10(1.0 / mse))
+    """PSNR in dB of the display-referred cubes (peak 1); inf when identical."""
+    s = ref.shape[-2]
+    v = metrics_mod.psnr_db(display(ref).reshape(-1, s, 3), display(test).reshape(-1, s, 3))
+    return float("inf") if v is None else v
 
 
 def metrics(ref: np.ndarray, test: np.ndarray) -> dict[str, float]:

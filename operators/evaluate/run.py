@@ -1,0 +1,226 @@
+"""``run_evaluate``: the whole evaluation of a demo project, resumable (see the package docstring)."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mrgrid.errors import InputError
+from mrgrid.grid import GridSpec
+from mrgrid.metrics import region_metrics
+from mrgrid.progress import Progress
+from mrgrid.project import Project
+from mrgrid.steps import STEPS, run_pipeline, run_step, step
+
+from .grids import format_points, make_subproject, needed_points, study_grid, subproject_name
+from .options import EvaluateOptions
+from .reference import Reference, render_references, truth_blend
+from .renders import render_views
+from .viewpoints import View, make_views
+
+log = logging.getLogger("mrgrid.evaluate")
+
+#: The steps a study grid runs (the project's reconstruction and sky are shared).
+STUDY_STEPS = ("resample", "bake", "simplify", "package")
+REGIONS = ("all", "virtual", "real")
+
+
+@dataclass
+class Evaluation:
+    """Everything the report is written from."""
+
+    project: Project
+    options: EvaluateOptions
+    out: Path
+    views: list[View]
+    references: dict[str, Reference] = field(default_factory=dict)
+    images: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    """``{label: {view: sRGB8}}``; labels ``method``, baselines, ``grid-<spacing>``."""
+    per_view: dict[str, dict[str, dict]] = field(default_factory=dict)
+    """``{label: {view: region metrics}}``."""
+    grids: list[dict[str, Any]] = field(default_factory=list)
+    """One record per study spacing (grid, points, seconds, dataset)."""
+    stage_seconds: dict[str, Any] = field(default_factory=dict)
+    viewer_fps: dict[str, Any] | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def evaluation_folder(project: Project, options: EvaluateOptions) -> Path:
+    out = options.out or project.root / "evaluation"
+    return out if out.is_absolute() else (Path.cwd() / out)
+
+
+def virtual_target(project: Project) -> np.ndarray:
+    """Where the views look: the centre of the virtual model's box (truth/virtual_mesh.ply), else the grid's."""
+    import trimesh
+
+    path = project.path("truth", "virtual_mesh.ply")
+    if path.is_file():
+        try:
+            return np.asarray(trimesh.load(path, process=False).bounds, float).mean(axis=0)
+        except Exception as exc:  # noqa: BLE001 - one line naming the file
+            raise InputError(path, f"cannot read the virtual model's mesh: {type(exc).__name__}: {exc}") from exc
+    lo, hi = project.load().grid.bounds()
+    return (np.asarray(lo) + np.asarray(hi)) / 2
+
+
+def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress) -> Evaluation:
+    """Run the pipeline where needed, then the references, the study, the baselines and the report."""
+    from .report import write_report
+
+    options.validate()
+    truth_blend(project.root)
+    grid = project.load().grid
+    ev = Evaluation(project, options, evaluation_folder(project, options), [])
+    ev.out.mkdir(parents=True, exist_ok=True)
+    ev.views = make_views(grid, virtual_target(project), options)
+    study = [study_grid(grid, s) for s in options.spacings_m]
+    needed = [needed_points(g, np.array([v.position for v in ev.views])) for g in study]
+    progress.set_total(1 + len(ev.views) + sum(len(STUDY_STEPS) for _ in study) + 3)
+
+    t = time.monotonic()
+    run_pipeline(project, progress_mode="none")
+    ev.seconds["pipeline"] = time.monotonic() - t
+    progress.advance(1, "pipeline")
+
+    t = time.monotonic()
+    ev.references = render_references(project.root, ev.views, options, ev.out / "reference", progress)
+    ev.seconds["references"] = time.monotonic() - t
+
+    from online_viewer.headless import create_context
+
+    ctx = create_context()
+    try:
+        t = time.monotonic()
+        for g, pts in zip(study, needed, strict=True):
+            ev.grids.append(_study_one(ev, ctx, g, pts, progress))
+        ev.seconds["grid_study"] = time.monotonic() - t
+        t = time.monotonic()
+        _baselines(ev, ctx, progress)
+        ev.seconds["baselines"] = time.monotonic() - t
+    finally:
+        ctx.release()
+    ev.stage_seconds = stage_seconds(project)
+    if options.viewer_fps:
+        t = time.monotonic()
+        ev.viewer_fps = _viewer_fps(ev)
+        ev.seconds["viewer_fps"] = time.monotonic() - t
+    progress.advance(1, "viewer fps")
+    write_report(ev)
+    progress.advance(1, "report")
+    return ev
+
+
+def _measure(ev: Evaluation, label: str, images: dict[str, np.ndarray]) -> None:
+    ev.images[label] = images
+    ev.per_view[label] = {}
+    for view in ev.views:
+        ref = ev.references[view.name]
+        regions = {"all": None, "virtual": ref.virtual, "real": ~ref.virtual}
+        ev.per_view[label][view.name] = region_metrics(ref.srgb8, images[view.name], regions)
+
+
+def _study_one(ev: Evaluation, ctx, g: GridSpec, pts: list[int], progress: Progress) -> dict[str, Any]:
+    """Resample, bake, simplify and package one study grid (only ``pts``), then render and measure it."""
+    o, parent = ev.options, ev.project
+    folder = ev.out / "grids" / subproject_name(g.spacing[0])
+    steps: dict[str, dict[str, Any]] = {"resample": {"points": pts}, "bake": {"points": format_points(pts)}}
+    if o.face_size:
+        steps["resample"]["face_size"] = o.face_size
+    if o.bake_samples:
+        steps["bake"]["samples"] = o.bake_samples
+    artist = parent.root / "project.blend"
+    if artist.is_file() and "blend" not in parent.load().steps.get("bake", {}):
+        steps["bake"]["blend"] = str(artist)  # the artist's lighting, as the project's bake used it
+    sub = Project(make_subproject(parent.root, folder, g, steps))
+    for name in STUDY_STEPS:
+        progress.check()
+        info = step(name)
+        opts = info.options_for(sub)
+        if not info.load("status")(sub, opts).complete:
+            run_step(info, sub, opts, Progress.silent(name))
+        progress.advance(1, f"{g.spacing[0]:g} m {name}")
+    seconds = {k: v for k, v in stage_seconds(sub).items() if k in STUDY_STEPS}
+    label = f"grid-{g.spacing[0]:g}"
+    _measure(ev, label, render_views(ctx, sub.path("online"), ev.views, o.width, o.height, o.fov_y_deg,
+                                     ["method"])["method"])
+    return {"label": label, "spacing_m": float(g.spacing[0]), "grid": g.to_dict(), "points_in_grid": g.n_points,
+            "points_rendered": len(pts), "folder": str(folder), "seconds": seconds,
+            "dataset": str(sub.path("online"))}
+
+
+def _baselines(ev: Evaluation, ctx, progress: Progress) -> None:
+    """The full method and the baselines on the project's own dataset (its spacing)."""
+    o = ev.options
+    online = ev.project.path("online")
+    configs = ["method", *[b for b in o.baselines if b in ("nearest", "no_visibility")]]
+    for label, images in render_views(ctx, online, ev.views, o.width, o.height, o.fov_y_deg, configs).items():
+        _measure(ev, label, images)
+    progress.advance(1, "baselines")
+    if "textured_mesh" in o.baselines:
+        from .textured import render_textured_baseline
+
+        _measure(ev, "textured_mesh", render_textured_baseline(ctx, ev.project, ev.views, o, ev.out / "textured"))
+    progress.advance(1, "textured mesh")
+
+
+def stage_seconds(project: Project) -> dict[str, Any]:
+    """Seconds of each pipeline step's last run (reports/<step>.json), with per-point figures where reported."""
+    from mrgrid.jsonio import read_json
+
+    out: dict[str, Any] = {}
+    for info in STEPS:
+        path = project.report_path(info.name)
+        if not path.is_file():
+            continue
+        r = read_json(path)
+        row = {"seconds": r.get("seconds")}
+        for key in ("seconds_per_point", "points_baked", "points_resampled"):
+            if r.get(key) is not None:
+                row[key] = r[key]
+        out[info.name] = row
+    return out
+
+
+def _viewer_fps(ev: Evaluation) -> dict[str, Any]:
+    """Table II on this machine: the viewer bench on the project's dataset, shortened."""
+    from online_viewer.bench import bench_viewer
+    from online_viewer.options import ViewerOptions
+
+    full = _full_mesh(ev)
+    n = ev.options.fps_frames
+    r = bench_viewer(ev.project.path("online"), ViewerOptions(), full_mesh=full, frames=n,
+                     full_frames=max(2, n // 4), rounds=1)
+    keep = ("idle_estimate_fps", "width", "height", "frames", "triangles", "load_average_before_after",
+            "cpu_count", "renderer")
+    return {k: v for k, v in r.items() if k.endswith("_fps") or k.startswith("ratio_") or k in keep}
+
+
+def _full_mesh(ev: Evaluation) -> Path | None:
+    """The unsimplified real + virtual mesh (ENU PLY) for the bench's *_full columns, made once."""
+    import trimesh
+
+    from operators.meshes import real_mesh_path
+
+    out = ev.out / "full_mesh.ply"
+    if out.is_file():
+        return out
+    virtual = ev.project.path("truth", "virtual_mesh.ply")
+    try:
+        parts = [trimesh.load(real_mesh_path(ev.project), force="mesh", process=False)]
+        if virtual.is_file():
+            parts.append(trimesh.load(virtual, force="mesh", process=False))
+    except Exception as exc:  # noqa: BLE001 - the fps columns are optional
+        log.warning("no full mesh for the viewer's *_full columns: %s", exc)
+        return None
+    from mrgrid.atomic import atomic_path
+
+    merged = trimesh.util.concatenate(parts)
+    with atomic_path(out) as tmp:
+        merged.export(tmp, file_type="ply")
+    return out

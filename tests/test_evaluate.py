@@ -1,0 +1,239 @@
+"""``mrgrid evaluate``: metrics, viewpoints, study grids, report; and the tiny demo site end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mrgrid import metrics
+from mrgrid.errors import InputError
+from mrgrid.grid import GridSpec
+from operators.evaluate.grids import (
+    format_points,
+    make_subproject,
+    needed_points,
+    study_grid,
+    subproject_name,
+)
+from operators.evaluate.options import EvaluateOptions
+from operators.evaluate.report import _finite, summarise
+from operators.evaluate.viewpoints import horizontal_fov_deg, make_views
+
+GRID = GridSpec(origin=(-40.0, -40.0), spacing=(40.0, 40.0), counts=(3, 3), levels=(50.0,))
+
+
+# ----------------------------------------------------------------------------- metrics
+def _noisy(seed: int = 0, sigma: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    ref = rng.random((48, 64, 3)).astype(np.float32)
+    return ref, np.clip(ref + sigma * rng.standard_normal(ref.shape), 0, 1).astype(np.float32)
+
+
+def test_identical_images_score_perfectly():
+    ref, _ = _noisy()
+    assert metrics.flip_mean(ref, ref) == 0.0
+    assert metrics.psnr_db(ref, ref) is None  # +inf is not strict JSON
+    assert metrics.ssim(ref, ref) == pytest.approx(1.0)
+
+
+def test_more_noise_scores_worse_on_every_metric():
+    ref, a = _noisy(sigma=0.02)
+    _, b = _noisy(sigma=0.10)
+    assert metrics.flip_mean(ref, a) < metrics.flip_mean(ref, b)
+    assert metrics.psnr_db(ref, a) > metrics.psnr_db(ref, b)
+    assert metrics.ssim(ref, a) > metrics.ssim(ref, b)
+
+
+def test_psnr_of_a_known_error():
+    ref = np.full((8, 8, 3), 0.5, np.float32)
+    assert metrics.psnr_db(ref, ref + 0.1) == pytest.approx(20.0, abs=1e-4)
+
+
+def test_masked_metrics_see_only_their_region():
+    ref, test = _noisy(sigma=0.0)
+    test = test.copy()
+    test[:24] = 1.0 - test[:24]  # damage the top half only
+    top = np.zeros(ref.shape[:2], bool)
+    top[:24] = True
+    r = metrics.region_metrics(ref, test, {"all": None, "top": top, "bottom": ~top, "none": np.zeros_like(top)})
+    assert r["bottom"]["psnr_db"] is None  # untouched: identical there
+    assert r["top"]["flip"] > r["all"]["flip"] > r["bottom"]["flip"]
+    assert r["none"] == {"flip": None, "psnr_db": None, "ssim": None, "pixels": 0}
+    assert r["top"]["pixels"] == 24 * 64
+
+
+def test_metrics_accept_8_bit_images_and_refuse_mismatched_shapes():
+    ref, test = _noisy()
+    r8, t8 = (np.round(x * 255).astype(np.uint8) for x in (ref, test))
+    assert metrics.flip_mean(r8, t8) == pytest.approx(metrics.flip_mean(r8 / 255.0, t8 / 255.0), abs=1e-6)
+    with pytest.raises(ValueError, match="must both be"):
+        metrics.flip_mean(ref, test[:10])
+    with pytest.raises(ValueError, match="mask shape"):
+        metrics.psnr_db(ref, test, np.ones((3, 3), bool))
+
+
+# -------------------------------------------------------------------------- viewpoints
+def test_viewpoints_are_seeded_inside_the_grid_and_look_where_asked():
+    o = EvaluateOptions(viewpoints=5, seed=3)
+    views = make_views(GRID, np.array([0.0, 40.0, 10.0]), o)
+    assert views == make_views(GRID, np.array([0.0, 40.0, 10.0]), o)
+    assert views != make_views(GRID, np.array([0.0, 40.0, 10.0]), EvaluateOptions(viewpoints=5, seed=4))
+    assert len(views) == 10 and [v.direction for v in views[:2]] == ["downward", "horizontal"]
+    for v in views:
+        p, f = np.array(v.position), np.array(v.forward)
+        assert -40 <= p[0] <= 40 and -40 <= p[1] <= 40 and p[2] == 50.0
+        assert np.linalg.norm(f) == pytest.approx(1.0)
+        want = o.downward_pitch_deg if v.direction == "downward" else o.horizontal_pitch_deg
+        assert math.degrees(math.asin(f[2])) == pytest.approx(want)
+        to = np.array([0.0, 40.0]) - p[:2]
+        off = math.degrees(math.atan2(to[0], to[1])) - v.heading_deg
+        assert abs((off + 180) % 360 - 180) <= o.heading_jitter_deg + 1e-6
+        r = v.world_from_cam()
+        assert np.allclose(r.T @ r, np.eye(3), atol=1e-12) and np.allclose(-r[:, 2], f)
+        assert r[2, 1] > 0  # image top towards +Z
+
+
+def test_the_viewer_camera_and_the_reference_look_at_share_every_ray():
+    """The viewer's pixel rays equal the reference renderer's pinhole rays (same rotation, FOV convention)."""
+    pytest.importorskip("bpy")
+    from online_viewer.camera import Camera
+    from operators.demo_site.reference import _pinhole_dirs, look_at
+
+    o = EvaluateOptions(viewpoints=1)
+    view = make_views(GRID, np.zeros(3), o)[0]
+    w, h = 64, 36
+    cam = Camera(np.array(view.position), view.world_from_cam(), o.fov_y_deg)
+    assert np.allclose(look_at(view.forward), view.world_from_cam(), atol=1e-12)
+    ref_dirs = _pinhole_dirs(w, h, math.radians(horizontal_fov_deg(o.fov_y_deg, w, h))) @ look_at(view.forward).T
+    ref_dirs /= np.linalg.norm(ref_dirs, axis=-1, keepdims=True)
+    assert np.abs(cam.pixel_dirs(w, h) - ref_dirs).max() < 1e-9
+
+
+# ------------------------------------------------------------------------ study grids
+@pytest.mark.parametrize("spacing", [10.0, 20.0, 40.0, 60.0, 80.0, 100.0, 33.0])
+def test_a_study_grid_covers_the_project_grid_centred(spacing):
+    g = study_grid(GRID, spacing)
+    lo, hi = g.bounds()
+    assert lo[0] <= -40 and hi[0] >= 40 and lo[1] <= -40 and hi[1] >= 40
+    assert (lo[0] + hi[0]) / 2 == pytest.approx(0.0) and (lo[1] + hi[1]) / 2 == pytest.approx(0.0)
+    assert g.spacing == (spacing, spacing) and g.levels == GRID.levels and min(g.counts) >= 2
+    assert hi[0] - lo[0] < 80 + 2 * spacing  # no more points than needed
+
+
+def test_needed_points_are_exactly_the_corners_the_viewer_blends():
+    g = study_grid(GRID, 20.0)
+    rng = np.random.default_rng(1)
+    pos = np.column_stack([rng.uniform(-40, 40, (6, 2)), np.full(6, 50.0)])
+    pts = needed_points(g, pos)
+    for p in pos:
+        blend = [i for i, w in zip(g.cell(p).indices, g.cell(p).weights, strict=True) if w > 0]
+        assert set(blend) <= set(pts)
+    assert pts == sorted(set(pts)) and len(pts) <= 4 * len(pos)
+
+
+def test_point_ranges_round_trip_through_the_bake_parser():
+    from operators.mr_composite import parse_points
+
+    for pts in ([0], [0, 1, 2, 5, 7, 8], [3, 9, 10, 11, 24], list(range(25))):
+        assert parse_points(format_points(pts), 25) == pts
+    assert subproject_name(20.0) == "s020m" and subproject_name(12.5) == "s012_5m"
+
+
+def test_a_subproject_shares_the_inputs_and_has_its_own_grid(tmp_path):
+    from mrgrid.project import Project, ProjectSettings, Site
+
+    parent = tmp_path / "p"
+    Project(parent).create(ProjectSettings(name="x", site=Site(34.0, 135.0), grid=GRID))
+    for name in ("inputs", "reconstruction", "sky", "truth"):
+        (parent / name).mkdir(exist_ok=True)
+        (parent / name / "marker").write_text(name)
+    g = study_grid(GRID, 20.0)
+    sub = make_subproject(parent, tmp_path / "e" / "s020m", g, {"bake": {"points": "0-3"}})
+    p = Project(sub)
+    assert p.load().grid == g and p.load().steps["bake"]["points"] == "0-3"
+    assert (sub / "truth" / "marker").read_text() == "truth" and (sub / "inputs").is_symlink()
+    before = (sub / "project.json").stat().st_mtime_ns
+    make_subproject(parent, sub, g, {"bake": {"points": "0-3"}})  # unchanged: not rewritten
+    assert (sub / "project.json").stat().st_mtime_ns == before
+    (sub / "sky").unlink()
+    (sub / "sky").mkdir()
+    (sub / "sky" / "x").write_text("user data")
+    with pytest.raises(FileExistsError, match="not the link"):
+        make_subproject(parent, sub, g, {})
+
+
+# ------------------------------------------------------------------------- options / report
+@pytest.mark.parametrize(("change", "flag"), [
+    ({"viewpoints": 0}, "--viewpoints"), ({"spacings_m": (20.0, float("nan"))}, "--spacings-m"),
+    ({"spacings_m": ()}, "--spacings-m"), ({"directions": ("sideways",)}, "--directions"),
+    ({"baselines": ("magic",)}, "--baselines"), ({"downward_pitch_deg": -95.0}, "--downward-pitch-deg"),
+    ({"width": 4}, "--width"), ({"reference_samples": 0}, "--reference-samples"),
+])
+def test_bad_options_are_named(change, flag):
+    with pytest.raises(InputError, match=flag):
+        EvaluateOptions(**change).validate()
+
+
+def test_summaries_average_over_the_views_that_have_the_region():
+    row = lambda f, vf: {"all": {"flip": f, "psnr_db": 20.0, "ssim": 0.5},  # noqa: E731
+                         "virtual": {"flip": vf, "psnr_db": None if vf is None else 10.0, "ssim": vf},
+                         "real": {"flip": f, "psnr_db": 20.0, "ssim": 0.5}}
+    s = summarise({"v00-downward": row(0.1, 0.3), "v00-horizontal": row(0.3, None)})
+    assert s["flip_mean"] == pytest.approx(0.2) and s["virtual"]["flip"] == pytest.approx(0.3)
+    assert s["by_direction"]["downward"]["flip"] == pytest.approx(0.1)
+    assert json.dumps(_finite({"a": [float("inf"), np.float32(1.5)], "b": float("nan")}), allow_nan=False)
+
+
+# ------------------------------------------------------------------ the tiny demo, end to end
+def _check_report(report: dict, spacings: list[float], baselines: list[str]) -> None:
+    assert [r["spacing_m"] for r in report["grid_study"]] == spacings
+    for r in report["grid_study"]:
+        assert 0 < r["flip_mean"] < 1 and r["psnr_db"] > 10 and r["bytes_full_grid"] > 0
+        assert r["points_rendered"] <= r["points_in_grid"]
+    flips = [r["flip_mean"] for r in report["grid_study"]]
+    assert flips[0] < flips[-1], f"quality should fall from {spacings[0]} m to {spacings[-1]} m: {flips}"
+    base = report["baselines"]
+    assert set(base) == {"method", *baselines}
+    for name in baselines:
+        assert base[name]["flip_mean"] > base["method"]["flip_mean"], (name, base)
+    assert {"resample", "bake", "simplify", "package"} <= set(report["stage_seconds"])
+    assert report["viewer_fps"]["ibr_simplified_fps"] > 0
+    assert report["data_amounts"]["paper_area_table"][0]["points"] == 1681
+    virtual = [v["metrics"]["method"]["virtual"]["pixels"] for v in report["views"]]
+    assert all(n > 0 for n in virtual), "every view should see the virtual model"
+
+
+@pytest.mark.blender
+def test_evaluate_the_tiny_demo_site_in_one_command(tiny_project, capsys):
+    from mrgrid.cli import main
+
+    args = ["evaluate", str(tiny_project), "--progress", "none", "--viewpoints", "2", "--spacings-m", "20", "80",
+            "--reference-samples", "16", "--fps-frames", "4", "--texture-size", "512"]
+    assert main(args) == 0
+    out = tiny_project / "evaluation"
+    report = json.loads((out / "report.json").read_text())
+    _check_report(report, [20.0, 80.0], ["nearest", "no_visibility", "textured_mesh"])
+    for name in ("report.md", "quality_vs_spacing.png", "data_vs_spacing.png", "views_downward.png",
+                 "views_horizontal.png", "textured/atlas.png"):
+        assert (out / name).stat().st_size > 100, name
+    assert "Grid-size study" in (out / "report.md").read_text()
+    capsys.readouterr()
+    refs = {p: p.stat().st_mtime_ns for p in (out / "reference").glob("*.npz")}
+    assert len(refs) == 4
+    assert main(args) == 0  # resumes: the references and the study's steps are reused
+    assert {p: p.stat().st_mtime_ns for p in (out / "reference").glob("*.npz")} == refs
+    assert json.loads((out / "report.json").read_text())["grid_study"] == report["grid_study"]
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_evaluate_the_tiny_demo_site_with_the_defaults(tiny_project):
+    """The README's evaluation command on tiny: 6 viewpoints × 2 directions, the paper's six spacings."""
+    from mrgrid.cli import main
+
+    assert main(["evaluate", str(tiny_project), "--progress", "none"]) == 0
+    report = json.loads((tiny_project / "evaluation" / "report.json").read_text())
+    _check_report(report, [10.0, 20.0, 40.0, 60.0, 80.0, 100.0], ["nearest", "no_visibility", "textured_mesh"])
