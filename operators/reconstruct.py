@@ -1,8 +1,9 @@
 """Step ``reconstruct`` (paper §4.1): camera poses of the 360° captures in the metric site frame.
 
 Reads ``inputs/captures/*``, ``inputs/mask.png``, ``inputs/gps.csv``, the site origin of
-``project.json`` and, when there is one, the dense mesh ``inputs/real_mesh.*`` (or
-``mesh``); or an existing COLMAP model (``existing_model``) instead of running SfM.
+``project.json``, when there are some, ground control points (``inputs/gcp.csv`` +
+``inputs/gcp_observations.csv``) and, when there is one, the dense mesh ``inputs/real_mesh.*``
+(or ``mesh``); or an existing COLMAP model (``existing_model``) instead of running SfM.
 Writes into ``reconstruction/``::
 
     poses.json            world_from_pano (rotation, centre) of every capture, ENU (mrgrid.poses)
@@ -42,6 +43,7 @@ from mrgrid.steps import StepResult, StepStatus
 
 from .sfm.align import Alignment, Sim3, ransac_sim3
 from .sfm.colmap import MapperKind, MatchMode, PanoPoseSfm, SfmSettings, choose_match_mode
+from .sfm.gcp import GcpFit, GcpSet, Triangulated, fit_with_gcps, load_gcps, triangulate_gcps
 from .sfm.gps import GpsTable, enu_from_wgs84, read_gps_csv
 from .sfm.icp import MeshAlign
 from .sfm.mesh import MeshFrame
@@ -49,6 +51,7 @@ from .sfm.mesh import MeshFrame
 STEP = "reconstruct"
 CAPTURE_SUFFIXES = (".png", ".jpg", ".jpeg")
 MESH_NAMES = ("real_mesh.ply", "real_mesh.obj", "real_mesh.glb", "real_mesh.gltf")
+GCP_FILE, GCP_OBS_FILE = "gcp.csv", "gcp_observations.csv"
 STATE_FILE = "state.json"
 #: Options that change the SfM model (the rest only change alignment, mesh and outputs).
 SFM_FIELDS = ("existing_model", "match_mode", "exhaustive_max_panoramas", "sequential_overlap",
@@ -82,6 +85,22 @@ class ReconstructOptions:
     """SIFT domain-size pooling (DSP-SIFT): more distinctive descriptors, about 3× slower extraction."""
     mask_dilate_px: int = 4
     """Grow the vehicle mask by this many panorama pixels so that no descriptor straddles its edge."""
+    use_gcp: bool = True
+    """Use ground control points when their files are there (--no-use-gcp: GPS only)."""
+    gcp: Path | None = None
+    """Ground control points (name,lat_deg,lon_deg,height_m; WGS84, ellipsoidal height); None = inputs/gcp.csv when present."""
+    gcp_observations: Path | None = None
+    """The GCPs' centres clicked in the captures (image,gcp,x_px,y_px); None = inputs/gcp_observations.csv."""
+    gcp_sigma_m: float = 0.05
+    """Standard deviation of a GCP's surveyed position in the weighted fit, metres (its triangulation's own variance is added)."""
+    gps_sigma_m: float = 2.5
+    """Standard deviation of a GPS fix in the weighted fit with GCPs, metres (isotropic)."""
+    max_gcp_error_m: float = 1.0
+    """A GCP farther than this from its surveyed position after the fit is dropped (named) and the fit redone, metres."""
+    max_gcp_ray_px: float = 5.0
+    """Triangulation: drop an observation whose ray misses the GCP by more than this angle, in capture pixels."""
+    gcp_check: str = ""
+    """Comma-separated GCP names held out of the fit as check points (their residuals are reported)."""
     max_gps_error_m: float = 10.0
     """RANSAC inlier threshold of the GPS alignment, metres: fixes farther than this from their camera are outliers (named in the report)."""
     min_registered: int = 3
@@ -116,6 +135,12 @@ class ReconstructOptions:
             ("min_registered", self.min_registered >= 1, "expected at least 1"),
             ("max_extent_ratio", self.max_extent_ratio > 1, "expected more than 1"),
             ("max_mesh_fit_share", self.max_mesh_fit_share > 0, "expected a positive share"),
+            ("gcp_sigma_m", math.isfinite(self.gcp_sigma_m) and self.gcp_sigma_m > 0, "expected a positive σ in metres"),
+            ("gps_sigma_m", math.isfinite(self.gps_sigma_m) and self.gps_sigma_m > 0, "expected a positive σ in metres"),
+            ("max_gcp_error_m", math.isfinite(self.max_gcp_error_m) and self.max_gcp_error_m > 0,
+             "expected a positive distance in metres"),
+            ("max_gcp_ray_px", math.isfinite(self.max_gcp_ray_px) and self.max_gcp_ray_px > 0,
+             "expected a positive angle in pixels"),
         ]
         for name, ok, what in checks:
             if not ok:
@@ -149,6 +174,8 @@ class Inputs:
     """The mesh to import, or None."""
     model_path: Path | None
     """The existing COLMAP model (absolute), or None to run SfM."""
+    gcps: GcpSet | None = None
+    """Ground control points and their observations (validated, ENU), or None."""
     files: list[Path] = field(default_factory=list)
     """Every input file, for the fingerprints."""
 
@@ -165,12 +192,47 @@ def load_inputs(project: Project, options: ReconstructOptions) -> Inputs:
         raise InputError(mask, "vehicle mask not found (white = vehicle; all black when nothing is occluded)")
     mesh = _mesh_path(project, options)
     model = _project_path(project, options.existing_model)
+    gcps = _load_gcps(project, options, captures, (site.lat_deg, site.lon_deg, site.height_m))
     files = [project.settings_file, gps.path, mask, *(project.root / c for c in captures)]
     if mesh is not None:
         files.append(mesh)
+    if gcps is not None:
+        files += [gcps.path, gcps.obs_path]
     if model is not None:
         files += sorted(p for p in model.glob("*") if p.is_file())
-    return Inputs(captures, gps, gps_enu, mask, mesh, model, files)
+    return Inputs(captures, gps, gps_enu, mask, mesh, model, gcps, files)
+
+
+def _load_gcps(project: Project, options: ReconstructOptions, captures: list[str],
+               origin: tuple[float, float, float]) -> GcpSet | None:
+    """The GCP files (both or neither; a path given as an option must exist), validated, or None."""
+    if not options.use_gcp:
+        return None
+    gcp = _project_path(project, options.gcp) or project.path("inputs", GCP_FILE)
+    obs = _project_path(project, options.gcp_observations) or project.path("inputs", GCP_OBS_FILE)
+    for path, opt in ((gcp, options.gcp), (obs, options.gcp_observations)):
+        if opt is not None and not path.is_file():
+            raise InputError(path, "GCP file not found", f"{STEP} option {'gcp' if path == gcp else 'gcp_observations'}")
+    if not gcp.is_file() and not obs.is_file():
+        return None
+    if not obs.is_file():
+        raise InputError(obs, f"GCP observations not found (image,gcp,x_px,y_px) but {gcp.name} is there; "
+                              "give both or neither (--no-use-gcp ignores them)")
+    if not gcp.is_file():
+        raise InputError(gcp, f"GCP file not found (name,lat_deg,lon_deg,height_m) but {obs.name} is there; "
+                              "give both or neither (--no-use-gcp ignores them)")
+    from mrgrid.images import image_size
+
+    gcps = load_gcps(gcp, obs, captures, image_size(project.root / captures[0]), origin)
+    unknown = [n for n in _check_names(options) if n not in gcps.names]
+    if unknown:
+        raise InputError(None, f"unknown GCP(s) {', '.join(unknown)}; {gcp.name} has {', '.join(gcps.names)}",
+                         f"{STEP} option gcp_check")
+    return gcps
+
+
+def _check_names(options: ReconstructOptions) -> list[str]:
+    return [n.strip() for n in options.gcp_check.split(",") if n.strip()]
 
 
 def _project_path(project: Project, path: Path | None) -> Path | None:
@@ -333,6 +395,23 @@ class Aligned:
     """(N, 3) their GPS fixes in ENU."""
     refinement: dict[str, Any] = field(default_factory=dict)
     """The mesh refinement's figures, when tried."""
+    gcp_tri: list[Triangulated] = field(default_factory=list)
+    """The GCPs triangulated in the SfM frame (empty without GCPs)."""
+    gcp_fit: GcpFit | None = None
+    """The weighted GCP + GPS fit, when GCPs were given."""
+    gps_sigma_m: float = 2.5
+    """σ of a GPS fix in the weighted fits with GCPs (ReconstructOptions.gps_sigma_m)."""
+
+    @property
+    def gcp_used(self) -> int:
+        return len(self.gcp_fit.used) if self.gcp_fit is not None and self.gcp_fit.sim3 is not None else 0
+
+    def gcp_rmse_m(self, sim3: Sim3 | None = None) -> float | None:
+        """RMS distance of the used GCPs from their survey under ``sim3`` (default: the final one)."""
+        if not self.gcp_used:
+            return None
+        d = np.linalg.norm((sim3 or self.sim3).apply(self.gcp_fit.src) - self.gcp_fit.dst, axis=1)
+        return float(np.sqrt(np.mean(d**2)))
 
     def world_pose(self, pose: PanoPoseSfm) -> tuple[np.ndarray, np.ndarray]:
         """(world_from_pano in our convention, centre ENU) of a pose in the SfM frame."""
@@ -353,7 +432,22 @@ def _align(inputs: Inputs, poses: dict[str, PanoPoseSfm], options: ReconstructOp
         fit = ransac_sim3(src, dst, options.max_gps_error_m, seed=options.seed)
     except ValueError as exc:
         raise MrgridError(f"GPS alignment failed: {exc} ({inputs.gps.path})") from None
-    return Aligned(fit.sim3, fit, images, src, dst)
+    aligned = Aligned(fit.sim3, fit, images, src, dst)
+    if inputs.gcps is not None:
+        _align_gcps(inputs, poses, options, aligned)
+    return aligned
+
+
+def _align_gcps(inputs: Inputs, poses: dict[str, PanoPoseSfm], options: ReconstructOptions, aligned: Aligned) -> None:
+    """Triangulate the GCPs in the SfM frame and refit ENU ← SfM to them and the GPS inliers (sfm/gcp.py)."""
+    aligned.gps_sigma_m = options.gps_sigma_m
+    aligned.gcp_tri = triangulate_gcps(inputs.gcps, poses, inputs.gcps.size, options.max_gcp_ray_px)
+    inl = aligned.gps.inliers
+    aligned.gcp_fit = fit_with_gcps(aligned.gcp_tri, inputs.gcps.enu, aligned.src[inl], aligned.dst[inl],
+                                    aligned.gps.sim3, options.gcp_sigma_m, options.gps_sigma_m,
+                                    options.max_gcp_error_m, set(_check_names(options)))
+    if aligned.gcp_fit.sim3 is not None:
+        aligned.sim3 = aligned.gcp_fit.sim3
 
 
 def _import_mesh(inputs: Inputs, options: ReconstructOptions, model: Model, aligned: Aligned) -> Any | None:
@@ -370,7 +464,8 @@ def _import_mesh(inputs: Inputs, options: ReconstructOptions, model: Model, alig
         from .sfm.icp import refine_on_mesh
 
         aligned.refinement = {"mode": options.mesh_align.value, **refine_on_mesh(
-            imp.mesh, points_sfm, aligned, options.mesh_align, options.max_gps_error_m)}
+            imp.mesh, points_sfm, aligned, options.mesh_align, options.max_gps_error_m,
+            max_gcp_error_m=options.max_gcp_error_m)}
     return imp
 
 
@@ -405,7 +500,8 @@ def _write_poses(path: Path, inputs: Inputs, model: Model, aligned: Aligned) -> 
         else:
             panos.append(PanoPose(image, None, None, time_utc))
     extra = {"enu_from_sfm": aligned.sim3.to_dict(), "model": model.source,
-             "gps_outliers": [img for img, ok in zip(aligned.images, aligned.gps.inliers, strict=True) if not ok]}
+             "gps_outliers": [img for img, ok in zip(aligned.images, aligned.gps.inliers, strict=True) if not ok],
+             "gcp_used": aligned.gcp_fit.used if aligned.gcp_used else []}
     return PoseSet(panos, source=_source_label(model), extra=extra).write(path)
 
 

@@ -302,3 +302,49 @@ def test_an_existing_project_is_not_replaced_without_overwrite(tmp_path):
     with pytest.raises(InputError, match="already exists"):
         run_demo_site(tmp_path, PRESETS[Size.TINY])
     assert (tmp_path / "project.json").read_text() == "{}"
+
+
+# ------------------------------------------------------------------ ground control points
+def test_gcps_are_spread_on_free_ground_and_seeded(layout):
+    from operators.demo_site import flight as fl
+    from operators.demo_site import gcp
+    from operators.sfm.align import collinearity
+
+    o = PRESETS[Size.TINY]
+    centres = fl.make_flight(o, datetime(2025, 4, 30, 20, 51, tzinfo=UTC)).centres
+    g = gcp.plan_gcps(o, layout, centres)
+    assert g.names == ("GCP1", "GCP2", "GCP3", "GCP4", "GCP5")
+    xy = g.true_enu[:, :2]
+    assert collinearity(g.true_enu) > 0.5  # spread in 2-D, not on a line
+    assert np.abs(xy).max() < np.abs(centres[:, :2]).max()  # inside the flight footprint
+    assert np.allclose(g.true_enu[:, 2], layout.height(xy[:, 0], xy[:, 1]) + gcp.TARGET_LIFT_M)
+    t = layout.trees
+    d = np.hypot(t[:, 0][None] - xy[:, :1], t[:, 1][None] - xy[:, 1:2])
+    assert (d > t[:, 3][None]).all() and not layout.in_pond(xy[:, 0], xy[:, 1], grow=2.0).any()
+    err = g.survey_enu - g.true_enu
+    assert 0 < np.abs(err).max() < 5 * o.gcp_sigma_m
+    assert np.array_equal(gcp.plan_gcps(o, layout, centres).survey_wgs84, g.survey_wgs84)
+    v, f, white = gcp.marker_mesh(layout, g, o.gcp_marker_m)
+    assert len(f) == 8 * 5 and white.sum() == 4 * 5 and np.ptp(v[:9, 0]) == pytest.approx(o.gcp_marker_m)
+
+
+def test_gcp_clicks_are_the_projection_plus_noise_unless_hidden(layout):
+    from operators.demo_site import flight as fl
+    from operators.demo_site import gcp
+
+    o = dataclasses.replace(PRESETS[Size.TINY], n_captures=4)
+    f = fl.make_flight(o, datetime(2025, 4, 30, 20, 51, tzinfo=UTC))
+    g = gcp.plan_gcps(o, layout, f.centres)
+    images = [f"c{i}.png" for i in range(4)]
+    ground = terrain.terrain_mesh(layout, 8.0)[:2]
+    mask = fl.vehicle_mask(o.width, o.height, o.mask_elevation_deg)
+    rows, dropped = gcp.observations(g, f.world_from_pano, f.centres, images, ground, mask, 0.5, 0)
+    assert len(rows) == 20 and dropped == {"vehicle_mask": 0, "occluded": 0}
+    for image, name, x, y in rows:
+        i, j = images.index(image), g.names.index(name)
+        true = equirect_px_from_dirs(f.world_from_pano[i].T @ (g.true_enu[j] - f.centres[i]), o.width, o.height)
+        assert 0 < np.hypot(x - true[0], y - true[1]) < 3.0
+    wall = np.array([[-500.0, -500, -10], [500, 500, -10], [0, 0, 200]])  # a sheet through everything
+    hidden, d2 = gcp.observations(g, f.world_from_pano, f.centres, images, (wall, np.array([[0, 1, 2]])), mask, 0.5, 0)
+    assert len(hidden) < 20 and d2["occluded"] == 20 - len(hidden)
+    assert gcp.observations(g, f.world_from_pano, f.centres, images, ground, mask, 0.5, 0)[0] == rows

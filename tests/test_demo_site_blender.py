@@ -38,7 +38,7 @@ def test_project_folder_is_complete(tiny_site):
     settings = Project(root).load()
     site = json.loads((root / "truth" / "site.json").read_text())
     assert settings.grid.counts == (3, 3) and settings.site.capture_time_utc == site["site"]["capture_time_utc"]
-    for rel in ("inputs/gps.csv", "inputs/mask.png", "inputs/real_mesh.ply", "inputs/virtual/palace.blend",
+    for rel in ("inputs/gps.csv", "inputs/gcp.csv", "inputs/gcp_observations.csv", "inputs/mask.png", "inputs/real_mesh.ply", "inputs/virtual/palace.blend",
                 "inputs/virtual/palace.glb", "truth/poses.json", "truth/real_mesh.ply", "truth/virtual_mesh.ply",
                 "truth/sky.exr", "truth/site.blend", "truth/terrain_albedo.png", "truth/figures/contact_sheet.png",
                 "truth/figures/top_view.png"):
@@ -153,3 +153,28 @@ def test_palace_asset_round_trips_through_gltf(tiny_site):
     # glTF is Y-up: ENU (x, y, z) is stored as (x, z, −y)
     assert np.allclose([lo[0], -hi[2], lo[1]], truth.bounds[0], atol=1e-3)
     assert np.allclose([hi[0], -lo[2], hi[1]], truth.bounds[1], atol=1e-3)
+
+
+def test_gcp_targets_are_surveyed_and_clicked_where_they_show(tiny_site):
+    """The 5 targets lie in the scene (bright and dark quarters around each click) and in the files."""
+    from operators.demo_site.flight import enu_from_wgs84
+
+    root = tiny_site.root
+    s = Project(root).load().site
+    site = json.loads((root / "truth" / "site.json").read_text())
+    true = {t["name"]: np.array(t["true_enu"]) for t in site["gcp"]["targets"]}
+    rows = list(csv.DictReader((root / "inputs" / "gcp.csv").open()))
+    assert [r["name"] for r in rows] == list(true) == [f"GCP{i}" for i in range(1, 6)]
+    llh = np.array([[float(r["lat_deg"]), float(r["lon_deg"]), float(r["height_m"])] for r in rows])
+    err = enu_from_wgs84(llh, s.lat_deg, s.lon_deg, s.height_m) - np.array(list(true.values()))
+    assert 0 < np.abs(err).max() < 0.1
+    obs = list(csv.DictReader((root / "inputs" / "gcp_observations.csv").open()))
+    assert len(obs) == site["gcp"]["observations"] >= 30
+    contrast = []
+    for r in obs:
+        img = decode_srgb8(_png(root / r["image"])).mean(-1)
+        x, y = int(float(r["x_px"])), int(float(r["y_px"]))
+        patch = img[max(y - 2, 0):y + 3, x - 2:x + 3]
+        ring = np.concatenate([img[max(y - 6, 0):y + 7, x - 6], img[max(y - 6, 0):y + 7, (x + 6) % img.shape[1]]])
+        contrast.append(patch.max() - np.median(ring))
+    assert np.median(contrast) > 0.1  # the white quarters stand out of the ground

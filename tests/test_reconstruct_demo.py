@@ -5,9 +5,10 @@ the session's tiny demo site (generated once per session by ``tests/conftest.py`
 
 What is asserted: every panorama registers; the SfM alone is accurate (after the best
 similarity onto the truth centres: < 0.25 m, < 0.5°, which also proves the pano-frame
-convention); and the metric frame is as good as 8 GPS fixes with σ = 2 m / 3 m allow
-(< 3 m, < 2.5°; measured 1.9 m, 1.2°: the true centres themselves fitted to these fixes
-are 2.2 m, 2.0° off, see docs/reconstruct.md).
+convention); with the site's 5 ground control points the metric frame meets the issue #4
+gate (centre RMSE ≤ 1.0 m, rotation ≤ 0.5°; measured 0.26 m, 0.10°), where the 8 GPS fixes
+alone (σ = 2 m / 3 m) cannot (< 3 m, < 2.5°; measured 1.9 m, 1.2°: the true centres
+themselves fitted to these fixes are 2.2 m, 2.0° off, see docs/reconstruct.md).
 """
 
 from __future__ import annotations
@@ -43,8 +44,10 @@ def test_reconstruct_the_tiny_demo_site(tiny_site, capsys):
     assert r["reprojection_error_px"] < 1.0
     sfm_alone = r["truth"]["after_best_fit_to_truth"]
     assert sfm_alone["centre_rmse_m"] < 0.25 and sfm_alone["rotation_err_max_deg"] < 0.5
-    assert r["centre_rmse_m"] < 3.0 and r["rotation_err_deg"] < 2.5
+    assert r["centre_rmse_m"] <= 1.0 and r["rotation_err_deg"] <= 0.5  # the gate of issue #4
     assert r["gps"]["outliers"] == []
+    g = r["gcp"]
+    assert g["used"] == 5 and g["rmse_m"] < 1.0 and set(g["residuals_m"]) == {f"GCP{i}" for i in range(1, 6)}
     poses = PoseSet.read(tiny_site / "reconstruction" / "poses.json")
     assert len(poses.registered()) == 8
     cams = json.loads((tiny_site / "reconstruction" / "cameras.json").read_text())
@@ -53,6 +56,11 @@ def test_reconstruct_the_tiny_demo_site(tiny_site, capsys):
     assert main(["reconstruct", str(tiny_site), "--progress", "none", "--max-gps-error-m", "8"]) == 0
     r2 = json.loads((tiny_site / "reports" / "reconstruct.json").read_text())
     assert r2["model"]["source"] == "sfm (reused)" and r2["seconds"] < 30
+    # GPS alone (GCPs ignored) is what 8 fixes allow
+    assert main(["reconstruct", str(tiny_site), "--progress", "none", "--no-use-gcp"]) == 0
+    r3 = json.loads((tiny_site / "reports" / "reconstruct.json").read_text())
+    assert r3["gcp"] is None and r3["centre_rmse_m"] < 3.0 and r3["rotation_err_deg"] < 2.5
+    assert main(["reconstruct", str(tiny_site), "--progress", "none"]) == 0  # back to the GCP result
 
 
 def test_an_existing_model_gives_the_same_poses(tiny_site, tmp_path):

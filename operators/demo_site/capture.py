@@ -11,7 +11,7 @@ import numpy as np
 from mrgrid.conventions import encode_srgb8, equirect_world_from_cam
 from mrgrid.project import Project
 
-from . import figures, flight, scene
+from . import figures, flight, gcp, scene
 
 PALACE_COLLECTION = "palace"
 
@@ -40,6 +40,8 @@ def build_site(project: Project, plan) -> tuple[dict, list[Path]]:
     scene.world_from_sky(truth / "sky.exr")
     meshes = scene.build_real(plan.layout, o.terrain_cell_m, truth / "terrain_albedo.png", gate_detail=0.5,
                                eye_z=o.altitude_m)
+    if o.n_gcps:
+        meshes["markers"] = scene.build_markers(*gcp.marker_mesh(plan.layout, plan.gcps, o.gcp_marker_m))
     virtual = scene.append_collection(project.path("virtual", "palace.blend"), PALACE_COLLECTION, scene.VIRTUAL)
     virtual.hide_render = True
     cam = scene.camera()

@@ -58,6 +58,14 @@ class DemoSiteOptions:
     """Standard deviation of the GPS error in east and north, metres."""
     gps_sigma_v_m: float = 3.0
     """Standard deviation of the GPS error in height, metres."""
+    n_gcps: int = 5
+    """Ground control points: flat survey targets on the ground (centre and corners of the flight footprint, then a ring), surveyed to ``gcp_sigma_m`` and clicked in the captures (inputs/gcp.csv, inputs/gcp_observations.csv); 0 = none."""
+    gcp_marker_m: float = 2.5
+    """Side of each square ground-control target (a 2 x 2 black-and-white checker) in metres."""
+    gcp_sigma_m: float = 0.02
+    """Standard deviation of the GCP survey (RTK GNSS) per axis, metres."""
+    gcp_click_sigma_px: float = 0.5
+    """Standard deviation of the operator's click on a target's centre, capture pixels per axis."""
     mask_elevation_deg: float = 60.0
     """The vehicle hides everything above this elevation in the capture's frame (plus 4 struts)."""
     terrain_size_m: float = 700.0
@@ -147,9 +155,10 @@ class DemoSiteOptions:
 
 
 _POSITIVE = ("samples", "area_m", "grid_spacing_m", "altitude_m", "speed_m_s", "terrain_size_m", "terrain_cell_m",
-             "texture_size_m", "texture_px", "palace_detail", "threads", "view_face_size", "bake_samples")
+             "texture_size_m", "texture_px", "palace_detail", "threads", "view_face_size", "bake_samples",
+             "gcp_marker_m")
 _NON_NEGATIVE = ("altitude_variation_m", "flight_margin_m", "attitude_sigma_deg", "gps_sigma_h_m", "gps_sigma_v_m",
-                 "survey_noise_m", "n_trees")
+                 "survey_noise_m", "n_trees", "n_gcps", "gcp_sigma_m", "gcp_click_sigma_px")
 
 
 #: The three named sizes (override any field with ``dataclasses.replace``).

@@ -33,7 +33,7 @@ from mrgrid.poses import PanoPose, PoseSet
 from mrgrid.progress import Progress
 from mrgrid.project import Project, ProjectSettings, Site
 
-from . import figures, flight, palace, sun, survey, terrain
+from . import figures, flight, gcp, palace, sun, survey, terrain
 from .geometry import concat
 from .options import PRESETS, DemoSiteOptions, Size
 
@@ -65,6 +65,7 @@ class Plan:
     alignment: sun.SunAlignment
     flight: flight.Flight
     grid: GridSpec
+    gcps: gcp.Gcps
 
     @property
     def images(self) -> list[str]:
@@ -81,7 +82,8 @@ def make_plan(options: DemoSiteOptions) -> Plan:
                                    o.afternoon)
     fl = flight.make_flight(o, alignment.time_utc)
     grid = GridSpec.centred((o.area_m, o.area_m), o.grid_spacing_m, o.altitude_m)
-    return Plan(o, layout, sky, alignment, fl, grid)
+    gcps = gcp.plan_gcps(o, layout, fl.centres)
+    return Plan(o, layout, sky, alignment, fl, grid, gcps)
 
 
 def _prepare_folder(out_dir: str | Path, overwrite: bool) -> Project:
@@ -134,6 +136,9 @@ def run_demo_site(out_dir: str | Path, options: DemoSiteOptions | None = None, p
     with _timed(timings, "meshes_s"):
         mesh_report, mesh_files = _write_meshes(project, plan, meshes)
         outputs += mesh_files
+    with _timed(timings, "gcp_s"):
+        gcp_report, gcp_files = _write_gcp_observations(project, plan, meshes)
+        outputs += gcp_files
     progress.advance(note="site")
     with _timed(timings, "captures_s"):
         for i, image in enumerate(plan.images):
@@ -144,6 +149,7 @@ def run_demo_site(out_dir: str | Path, options: DemoSiteOptions | None = None, p
     progress.advance(note="figures")
     timings["total_s"] = round(time.perf_counter() - t0, 2)
     report = _report(project, plan, mesh_report, timings, scene.blender_version())
+    report["gcp"] = gcp_report
     outputs.append(write_json(project.path("truth", "site.json"), report))
     return DemoSiteResult(project.root, outputs, report, timings["total_s"])
 
@@ -170,6 +176,8 @@ def _write_pure_outputs(project: Project, plan: Plan) -> list[Path]:
     mask = flight.vehicle_mask(o.width, o.height, o.mask_elevation_deg)
     out.append(figures.write_png(project.path("inputs", "mask.png"), (mask * 255).astype(np.uint8)))
     out.append(_write_gps(project.path("inputs", "gps.csv"), plan))
+    if o.n_gcps:
+        out.append(write_text(project.path("inputs", "gcp.csv"), gcp.gcp_csv(plan.gcps)))
     poses = PoseSet(
         [PanoPose(img, r, c, sun.iso_utc(t)) for img, r, c, t in
          zip(plan.images, plan.flight.world_from_pano, plan.flight.centres, plan.flight.times, strict=True)],
@@ -189,6 +197,38 @@ def _write_gps(path: Path, plan: Plan) -> Path:
     return write_text(path, buf.getvalue())
 
 
+def _write_gcp_observations(project: Project, plan: Plan, meshes: dict) -> tuple[dict | None, list[Path]]:
+    """``inputs/gcp_observations.csv`` (the clicks, visibility tested against the truth mesh) and the report."""
+    o = plan.options
+    if not o.n_gcps:
+        return None, []
+    real = _real_mesh(meshes)
+    mask = flight.vehicle_mask(o.width, o.height, o.mask_elevation_deg)
+    rows, dropped = gcp.observations(plan.gcps, plan.flight.world_from_pano, plan.flight.centres, plan.images,
+                                     real, mask, o.gcp_click_sigma_px, o.seed)
+    path = write_text(project.path("inputs", "gcp_observations.csv"), gcp.observations_csv(rows))
+    err = plan.gcps.survey_enu - plan.gcps.true_enu
+    report = {
+        "n": o.n_gcps, "marker_m": o.gcp_marker_m, "survey_sigma_m": o.gcp_sigma_m,
+        "click_sigma_px": o.gcp_click_sigma_px,
+        "survey_error_rms_m": float(np.sqrt(np.mean((err ** 2).sum(1)))),
+        "observations": len(rows), "dropped": dropped,
+        "targets": [{"name": n, "true_enu": [float(v) for v in p],
+                     "observed_in": sum(1 for r in rows if r[1] == n)}
+                    for n, p in zip(plan.gcps.names, plan.gcps.true_enu, strict=True)],
+        "how": "operators/demo_site/gcp.py: true projection through the truth pose + N(0, click_sigma_px), "
+               "kept where not under the vehicle mask and not occluded (segment test on the truth mesh)",
+    }
+    return report, [path]
+
+
+def _real_mesh(meshes: dict) -> tuple[np.ndarray, np.ndarray]:
+    parts = [meshes["terrain"], meshes["mountains"], meshes["water"], meshes["structures"]]
+    if "markers" in meshes:
+        parts.append(meshes["markers"])
+    return concat(parts)
+
+
 def _write_ply(path: Path, v: np.ndarray, f: np.ndarray) -> Path:
     import trimesh
 
@@ -200,7 +240,7 @@ def _write_ply(path: Path, v: np.ndarray, f: np.ndarray) -> Path:
 
 def _write_meshes(project: Project, plan: Plan, meshes: dict) -> tuple[dict, list[Path]]:
     o = plan.options
-    real = concat([meshes["terrain"], meshes["mountains"], meshes["water"], meshes["structures"]])
+    real = _real_mesh(meshes)
     virtual = concat([(m.vertices @ flight.rot_z(rot).T + [x, y, 0.0], m.faces)
                       for _, m, rot, (x, y) in palace.buildings(o.palace_detail)])
     files = [_write_ply(project.path("truth", "real_mesh.ply"), *real),

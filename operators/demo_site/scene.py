@@ -297,6 +297,16 @@ def build_real(layout: terrain.SiteLayout, cell: float, texture_png: Path, gate_
     return {"terrain": (v, f), "mountains": (mv, mf), "water": (wv, wf), "structures": (st.vertices, st.faces)}
 
 
+def build_markers(verts: np.ndarray, faces: np.ndarray, white: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ground-control targets (``gcp.marker_mesh``) as one object in collection ``real``: matte
+    white and black quarters; returns (verts, faces) for the truth mesh."""
+    mats = [_principled("real_target_white", (0.80, 0.80, 0.78), 0.6)[0],
+            _principled("real_target_black", (0.02, 0.02, 0.02), 0.6)[0]]
+    mesh_object("real_gcp_targets", verts, faces, collection(REAL), materials=mats,
+                material_index=np.where(white, 0, 1))
+    return verts, faces
+
+
 def append_collection(blend: Path, name: str, rename: str) -> bpy.types.Collection:
     """Append collection ``name`` from ``blend`` (as a user would) and link it to the scene as ``rename``."""
     with bpy.data.libraries.load(str(blend), link=False) as (src, dst):

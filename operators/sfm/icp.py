@@ -19,9 +19,14 @@ determines (``MeshAlign``):
   there follows noise (it made the centres worse than GPS alone);
 * ``full``: all 7 parameters from the mesh with the GPS as a prior (sites with walls and roofs).
 
-The result is kept only if every GPS inlier stays within ``max_gps_error_m`` of its camera
-and the points sit closer to the mesh than before; otherwise the GPS similarity stays
-and the report says why. Pure numpy/scipy/trimesh.
+With ground control points in the fit (``operators/sfm/gcp.py``), ``vertical`` refits heading
+and horizontal position to the GCPs *and* the GPS inliers, weighted by their σ (so the GCPs
+decide), instead of the GPS alone: the mesh gives tilt and height, the GCPs the rest.
+
+The result is kept only if every GPS inlier stays within ``max_gps_error_m`` of its camera,
+every GCP in the fit within ``max_gcp_error_m`` of its survey, and the points sit closer to
+the mesh than before; otherwise the previous similarity stays and the report says why.
+Pure numpy/scipy/trimesh.
 """
 
 from __future__ import annotations
@@ -62,17 +67,24 @@ TRIM_DECAY = 0.7
 
 
 def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: MeshAlign,
-                   max_gps_error_m: float, iterations: int = 40) -> dict[str, Any]:
+                   max_gps_error_m: float, iterations: int = 40, max_gcp_error_m: float = np.inf) -> dict[str, Any]:
     """Refine ``aligned.sim3`` in place when the refinement is kept; return what happened."""
     sel = aligned.gps.inliers
     cams_sfm, fixes = aligned.src[sel], aligned.dst[sel]
+    ctrl_sfm, ctrl_enu, weights = cams_sfm, fixes, None
+    fit = aligned.gcp_fit if aligned.gcp_used else None
+    if fit is not None:  # the control points of the horizontal fit: GCPs + GPS inliers, weighted by 1/σ²
+        ctrl_sfm, ctrl_enu = np.concatenate([fit.src, cams_sfm]), np.concatenate([fit.dst, fixes])
+        weights = np.concatenate([[fit.sigmas_m[n] ** -2 for n in fit.used],
+                                  np.full(len(cams_sfm), aligned.gps_sigma_m ** -2)])
     pts0 = aligned.sim3.apply(points_sfm)
     samples = SurfaceSamples.of(mesh, pts0)
     if samples is None:
         return {"kept": False, "why": "no mesh surface near the sparse points"}
     before = samples.median_distance(pts0)
     if mode == MeshAlign.VERTICAL:
-        refined, info = refine_vertical(samples, points_sfm, aligned.sim3, cams_sfm, fixes, iterations)
+        refined, info = refine_vertical(samples, points_sfm, aligned.sim3, ctrl_sfm, ctrl_enu, iterations,
+                                        weights=weights)
     else:
         delta, info = icp_sim3(samples, pts0, aligned.sim3.apply(cams_sfm), fixes, mode, iterations)
         refined = delta.compose(aligned.sim3)
@@ -83,6 +95,13 @@ def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: Me
            "gps_rmse_after_m": gps_rms, "gps_max_after_m": gps_max, "sigma_mesh_m": SIGMA_MESH_M,
            "sigma_gps_m": SIGMA_GPS_M, **info}
     why = _reject_reason(info, before, after, gps_max, max_gps_error_m)
+    if fit is not None:
+        gcp_res = np.linalg.norm(refined.apply(fit.src) - fit.dst, axis=1)
+        out["gcp_rmse_after_m"] = float(np.sqrt(np.mean(gcp_res**2)))
+        out["gcp_rmse_before_m"] = aligned.gcp_rmse_m()
+        if not why and gcp_res.max() > max_gcp_error_m:
+            why = (f"moves GCP {fit.used[int(np.argmax(gcp_res))]} {gcp_res.max():.2f} m from its survey "
+                   f"(> max_gcp_error_m {max_gcp_error_m:g} m)")
     if why:
         return {"kept": False, "why": why, **out}
     aligned.sim3 = refined
@@ -90,24 +109,30 @@ def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: Me
 
 
 def refine_vertical(samples: SurfaceSamples, points_sfm: np.ndarray, sim3: Sim3, cams_sfm: np.ndarray,
-                    fixes: np.ndarray, iterations: int = 40, rounds: int = 3) -> tuple[Sim3, dict[str, Any]]:
-    """Alternate tilt/height on the mesh with heading/position on the GPS, ``rounds`` times
-    (a horizontal offset biases the tilt through points on walls until the GPS has removed it)."""
+                    fixes: np.ndarray, iterations: int = 40, rounds: int = 3,
+                    weights: np.ndarray | None = None) -> tuple[Sim3, dict[str, Any]]:
+    """Alternate tilt/height on the mesh with heading/position on the control points (GPS fixes, or
+    GCPs + fixes with ``weights``), ``rounds`` times (a horizontal offset biases the tilt through
+    points on walls until the control points have removed it)."""
     info: dict[str, Any] = {}
     for _ in range(rounds):
         delta, info = icp_sim3(samples, sim3.apply(points_sfm), sim3.apply(cams_sfm), fixes, MeshAlign.VERTICAL,
                                iterations)
-        sim3 = gps_heading_and_position(delta.compose(sim3), cams_sfm, fixes)
+        sim3 = gps_heading_and_position(delta.compose(sim3), cams_sfm, fixes, weights)
     return sim3, {**info, "rounds": rounds}
 
 
-def gps_heading_and_position(sim3: Sim3, cams_sfm: np.ndarray, fixes: np.ndarray) -> Sim3:
+def gps_heading_and_position(sim3: Sim3, cams_sfm: np.ndarray, fixes: np.ndarray,
+                             weights: np.ndarray | None = None) -> Sim3:
     """``sim3`` followed by the rotation about the vertical and the horizontal shift that best fit
-    the cameras' east/north to the fixes' (2-D rigid least squares): tilt, height and scale stay."""
+    the points' east/north to the fixes' (2-D rigid least squares, optionally weighted): tilt, height
+    and scale stay."""
     c = sim3.apply(cams_sfm)[:, :2]
     g = np.asarray(fixes, float)[:, :2]
-    mc, mg = c.mean(0), g.mean(0)
-    m = (g - mg).T @ (c - mc)
+    w = np.ones(len(c)) if weights is None else np.asarray(weights, float).reshape(-1)
+    w = w / w.sum()
+    mc, mg = w @ c, w @ g
+    m = ((g - mg) * w[:, None]).T @ (c - mc)
     yaw = np.arctan2(m[1, 0] - m[0, 1], m[0, 0] + m[1, 1])
     rz = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
     t = np.zeros(3)

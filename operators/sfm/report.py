@@ -2,7 +2,9 @@
 
 Keys (at least): ``registered``, ``total``, ``reprojection_error_px``, ``centre_rmse_m``,
 ``rotation_err_deg``, ``seconds``; the last three truth keys are null without the demo
-site's ``truth/poses.json`` (which the pipeline never reads for anything else).
+site's ``truth/poses.json`` (which the pipeline never reads for anything else). ``gcp``
+(null without GCP files): ``used``, ``residuals_m``, ``rmse_m``, check points, skipped
+GCPs and the triangulation of each.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ def build_report(project: Project, inputs: Inputs, options: ReconstructOptions, 
                     "paper_minutes": 118, "panoramas": len(inputs.captures), "paper_panoramas": 174},
         "model": {"source": model.source, "points3D": int(model.equirect.num_points3D()), **model.stats},
         "gps": gps_section(inputs, aligned, options),
+        "gcp": gcp_section(inputs, aligned, options),
         "mesh": mesh.report if mesh is not None else None,
         "truth": truth,
         "options": options_to_dict(options),
@@ -73,7 +76,54 @@ def gps_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -
         "sim3_enu_from_sfm": aligned.sim3.to_dict(),
         "mesh_refinement": aligned.refinement or None,
         "method": "RANSAC over triples of centre↔fix pairs (metric threshold), Umeyama least squares on the inliers; "
-                  "WGS84 → ENU with pyproj",
+                  "WGS84 → ENU with pyproj" + ("; the final similarity is the weighted fit over GCPs and these inliers "
+                                               "(see gcp)" if aligned.gcp_used else ""),
+    }
+
+
+def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -> dict[str, Any] | None:
+    """Ground control points: which took part, their residuals after the final fit, check points, skips."""
+    g = inputs.gcps
+    if g is None:
+        return None
+    fit = aligned.gcp_fit
+    final = {}
+    for t in aligned.gcp_tri:
+        if t.point is not None:
+            final[t.name] = float(np.linalg.norm(aligned.sim3.apply(t.point) - g.enu[t.name]))
+    used = fit.used if aligned.gcp_used else []
+    checks = [t.name for t in aligned.gcp_tri if t.point is not None and fit is not None and t.name in fit.check_residuals_m]
+    scale = aligned.sim3.scale
+    tri = {t.name: {"observations": len([o for o in g.observations if o.gcp == t.name]),
+                    "used": len(t.images), "unregistered": t.unregistered, "dropped": t.dropped,
+                    "ray_rmse_m": float(np.sqrt(np.mean((t.ray_residuals * scale) ** 2))) if t.point is not None else None,
+                    "ray_rmse_px": float(np.sqrt(np.mean(t.ray_angles_px ** 2))) if t.point is not None else None,
+                    "sigma_m": (fit.sigmas_m.get(t.name) if fit is not None else None),
+                    "skipped": t.why or None}
+           for t in aligned.gcp_tri}
+
+    def rms(names: list[str]) -> float | None:
+        return float(np.sqrt(np.mean([final[n] ** 2 for n in names]))) if names else None
+
+    return {
+        "file": str(g.path), "observations_file": str(g.obs_path),
+        "gcps": len(g.names), "observations": len(g.observations),
+        "used": len(used), "used_names": used,
+        "residuals_m": {n: final[n] for n in used},
+        "rmse_m": rms(used),
+        "check_points": checks,
+        "check_residuals_m": {n: final[n] for n in checks},
+        "check_rmse_m": rms(checks),
+        "rejected": fit.rejected if fit is not None else {},
+        "skipped": {t.name: t.why for t in aligned.gcp_tri if t.why},
+        "residuals_all_m": final,
+        "triangulation": tri,
+        "sigma_gcp_m": options.gcp_sigma_m, "sigma_gps_m": options.gps_sigma_m,
+        "max_gcp_error_m": options.max_gcp_error_m,
+        "gps_inliers_in_fit": int(aligned.gps.inliers.sum()) if aligned.gcp_used else 0,
+        "method": "GCPs triangulated in the SfM frame (least-squares point nearest the rays through the clicked "
+                  "pixels); ENU ← SfM = weighted Umeyama over GCPs (σ² = σ_gcp² + triangulation variance) and "
+                  "GPS inliers (σ_gps); GCP residuals are after the final similarity",
     }
 
 
@@ -149,6 +199,18 @@ def render_text(r: dict[str, Any]) -> str:
         lines.append(f"  GPS outliers (not used): {', '.join(Path(x).name for x in r['gps']['outliers'])}")
     if r["gps"]["rejected"]:
         lines.append("  GPS fixes rejected: " + "; ".join(f"{Path(k).name}: {v}" for k, v in r["gps"]["rejected"].items()))
+    g = r.get("gcp")
+    if g:
+        res = ", ".join(f"{k} {v:.2f}" for k, v in g["residuals_m"].items())
+        lines.append(f"  GCP: {g['used']} of {g['gcps']} used ({g['observations']} observations), residual RMS "
+                     f"{f(g['rmse_m'], '.3f')} m" + (f" ({res} m)" if res else ""))
+        if g["check_points"]:
+            lines.append(f"  GCP check points: RMS {f(g['check_rmse_m'], '.3f')} m (" + ", ".join(
+                f"{k} {v:.2f}" for k, v in g["check_residuals_m"].items()) + " m)")
+        for name, why in {**g["skipped"], **g["rejected"]}.items():
+            lines.append(f"  GCP {name} not used: {why}")
+    if r["gps"].get("mesh_refinement") and not r["gps"]["mesh_refinement"].get("kept"):
+        lines.append(f"  mesh refinement not kept: {r['gps']['mesh_refinement'].get('why')}")
     if r["unregistered"]:
         lines.append(f"  not registered: {', '.join(Path(x).name for x in r['unregistered'])}")
     if r["truth"] and "centre_rmse_m" in r["truth"]:
