@@ -19,7 +19,7 @@ from operators.evaluate.grids import (
     subproject_name,
 )
 from operators.evaluate.options import EvaluateOptions
-from operators.evaluate.report import _finite, summarise
+from operators.evaluate.report import _finite, findings, summarise
 from operators.evaluate.viewpoints import horizontal_fov_deg, make_views
 
 GRID = GridSpec(origin=(-40.0, -40.0), spacing=(40.0, 40.0), counts=(3, 3), levels=(50.0,))
@@ -187,9 +187,21 @@ def test_summaries_average_over_the_views_that_have_the_region():
     assert json.dumps(_finite({"a": [float("inf"), np.float32(1.5)], "b": float("nan")}), allow_nan=False)
 
 
+def test_findings_name_the_spacings_and_baselines_that_break_the_expected_order():
+    study = [{"spacing_m": s, "flip_mean": f} for s, f in ((20, 0.20), (40, 0.19), (80, 0.30))]
+    base = {"method": {"flip_mean": 0.2}, "nearest": {"flip_mean": 0.3, "beats_method_on_flip": False},
+            "no_visibility": {"flip_mean": 0.1, "beats_method_on_flip": True}}
+    f = findings(study, base)
+    assert f["flip_rises_with_spacing"] is False and f["spacings_better_than_the_next_smaller"] == [40]
+    assert f["method_beats_every_baseline_on_flip"] is False
+    assert f["baselines_beating_the_method_on_flip"] == ["no_visibility"]
+    assert findings(study[::2], {"method": {"flip_mean": 0.2}})["flip_rises_with_spacing"] is True
+
+
 # ------------------------------------------------------------------ the tiny demo, end to end
 def _check_report(report: dict, spacings: list[float], baselines: list[str]) -> None:
     assert [r["spacing_m"] for r in report["grid_study"]] == spacings
+    assert report["findings"]["method_beats_every_baseline_on_flip"], report["findings"]
     for r in report["grid_study"]:
         assert 0 < r["flip_mean"] < 1 and r["psnr_db"] > 10 and r["bytes_full_grid"] > 0
         assert r["points_rendered"] <= r["points_in_grid"]

@@ -20,6 +20,7 @@ Means are over views; a region's mean is over the views where that region has pi
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -89,7 +90,7 @@ def write_report(ev: Evaluation) -> Path:
                        face_size=PAPER_FACE)
     report = {
         "format": "mrgrid-evaluation", "version": "1.0", "project": str(ev.project.root),
-        "grid_study": study, "baselines": base, "stage_seconds": ev.stage_seconds, "viewer_fps": ev.viewer_fps,
+        "findings": findings(study, base), "grid_study": study, "baselines": base, "stage_seconds": ev.stage_seconds, "viewer_fps": ev.viewer_fps,
         "data_amounts": {"dataset": {k: own[k] for k in ("points", "face_size", "bytes", "bytes_per_point",
                                                            "raw_bytes_per_point", "ratio_vs_raw")},
                          "paper_area_m": list(PAPER_AREA_M), "paper_face_size": PAPER_FACE,
@@ -104,6 +105,17 @@ def write_report(ev: Evaluation) -> Path:
     strips = _strips(ev)
     write_text(ev.out / "report.md", markdown(report, plots, strips))
     return ev.out / "report.json"
+
+
+def findings(study: list[dict[str, Any]], base: dict[str, Any]) -> dict[str, Any]:
+    """The two questions of the evaluation, answered: does quality fall with spacing, does the method win."""
+    rows = sorted((r for r in study if r["flip_mean"] is not None), key=lambda r: r["spacing_m"])
+    better = [b["spacing_m"] for a, b in itertools.pairwise(rows) if b["flip_mean"] < a["flip_mean"]]
+    losers = [k for k, v in base.items() if k != "method" and v.get("beats_method_on_flip")]
+    return {"flip_rises_with_spacing": not better and len(rows) > 1,
+            "spacings_better_than_the_next_smaller": better,
+            "method_beats_every_baseline_on_flip": bool(base) and "method" in base and not losers,
+            "baselines_beating_the_method_on_flip": losers}
 
 
 def _finite(obj: Any) -> Any:
@@ -203,7 +215,15 @@ def _f(v: Any, digits: int = 4) -> str:
 def markdown(r: dict[str, Any], plots: list[str], strips: list[str]) -> str:
     """The report as Markdown (the same numbers as report.json)."""
     o = r["options"]
-    lines = ["# mrgrid evaluation", "",
+    f = r["findings"]
+    verdict = [
+        "- FLIP " + ("rises with every spacing step." if f["flip_rises_with_spacing"] else
+                     "does not rise at every step: better than the next smaller spacing at "
+                     + ", ".join(f"{s:g} m" for s in f["spacings_better_than_the_next_smaller"]) + "."),
+        "- The method " + ("beats every baseline on FLIP." if f["method_beats_every_baseline_on_flip"] else
+                           "is beaten on FLIP by " + ", ".join(f["baselines_beating_the_method_on_flip"]) + "."),
+    ]
+    lines = ["# mrgrid evaluation", "", *verdict, "",
              f"Project `{r['project']}`: {len(r['views'])} views ({o['viewpoints']} viewpoints × "
              f"{', '.join(o['directions'])}), {o['width']}×{o['height']}, vertical FOV {o['fov_y_deg']}°, references "
              f"at {o['reference_samples']} spp (Cycles, truth scene). FLIP: lower is better; PSNR, SSIM: higher.", "",
