@@ -7,7 +7,14 @@ simplified mesh and on the full mesh (``--full-mesh``; the format has no field f
 Frames are rendered into an offscreen framebuffer and each is waited for (``finish``).
 The configurations are interleaved in rounds so that a change in the machine's load
 (other processes) hits all of them alike; wall-clock fps and CPU milliseconds per
-frame (all threads, llvmpipe's included) are both reported, with the load average.
+frame (all threads, llvmpipe's included) are both reported, with the load average, and
+the ratios ``ibr_to_simple_simplified`` (IBR + simplified / simple + simplified) and
+``ibr_to_simple_full`` (IBR + simplified / simple + full, the paper's comparison). Every configuration pays the
+same per-frame overheads: camera sampling, one ``render`` call, ``finish``; views that
+the IBR frames upload to the GPU during the timed frames (``gpu_uploads_timed``; the
+streaming, not the drawing) are counted in its time; by default the bench gives the GPU
+one view slot per grid point, up to ``BENCH_MAX_SLOTS`` (``--gpu-slots`` overrides), so a
+small grid uploads its views once, before the timed frames.
 
 Also measured: ``open_s`` (dataset opened, mesh uploaded and first frame finished, in
 a process that has not read the dataset before), the decode cache and
@@ -17,6 +24,7 @@ a process that has not read the dataset before), the decode cache and
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import resource
@@ -29,6 +37,9 @@ import numpy as np
 from mrgrid.options import add_options_arguments, options_from_args
 
 from .options import ViewerOptions
+
+#: GPU view slots of the bench unless ``--gpu-slots`` is given: up to one per grid point.
+BENCH_MAX_SLOTS = 32
 
 CONFIGS = (("ibr", "simplified"), ("ibr", "full"), ("simple", "simplified"), ("simple", "full"))
 
@@ -82,6 +93,9 @@ def bench_viewer(dataset_path: str | Path, options: ViewerOptions | None = None,
     t0 = time.perf_counter()
     ds = ViewerDataset.open(dataset_path)
     manifest_s = time.perf_counter() - t0
+    if options.gpu_slots == 0:  # every view of a small grid stays resident: time drawing, not uploads
+        default = 32 if ds.grid.is_3d else 16
+        options = dataclasses.replace(options, gpu_slots=max(default, min(len(ds.manifest.points), BENCH_MAX_SLOTS)))
     ctx = create_context()
     renderer = Renderer(ctx, ds, options)
     target = offscreen_target(ctx, (options.width, options.height))
@@ -98,6 +112,7 @@ def bench_viewer(dataset_path: str | Path, options: ViewerOptions | None = None,
     for t in times[("ibr", "simplified")]:  # decode and upload the views once, untimed
         renderer.render(cam_path.sample(float(t)), target)
     ctx.finish()
+    uploads_before = renderer.slots.uploads
     runs = {cfg: [0, 0.0, 0.0] for cfg in CONFIGS if cfg[1] in renderer.meshes}
     for r in range(rounds):
         for cfg in runs:
@@ -107,6 +122,7 @@ def bench_viewer(dataset_path: str | Path, options: ViewerOptions | None = None,
             runs[cfg][1] += wall
             runs[cfg][2] += cpu
     result = _result(ds, renderer, options, runs, manifest_s, open_s, load_before, ctx)
+    result["gpu_uploads_timed"] = renderer.slots.uploads - uploads_before
     renderer.release()
     target.release()
     ctx.release()
@@ -141,8 +157,10 @@ def _result(ds, renderer, options, runs, manifest_s, open_s, load_before, ctx) -
 
     stats = renderer.cache.stats
     out.update({
-        "ratio_ibr_to_simple_simplified": ratio("ibr_simplified_fps", "simple_simplified_fps"),
-        "ratio_ibr_simplified_to_simple_full": ratio("ibr_simplified_fps", "simple_full_fps"),
+        # Table II's comparisons, both of IBR on the simplified mesh (the viewer's mode):
+        # to simple rendering of the same mesh (target >= 0.5) and of the full mesh.
+        "ibr_to_simple_simplified": ratio("ibr_simplified_fps", "simple_simplified_fps"),
+        "ibr_to_simple_full": ratio("ibr_simplified_fps", "simple_full_fps"),
         "cpu_ms_per_frame": cpu_ms,
         # If the machine were idle: every thread's CPU time spread over the cores (llvmpipe
         # rasterises on one thread per core); an estimate, not a measurement.
@@ -177,8 +195,8 @@ def format_table(r: dict[str, Any]) -> str:
         f"{'simple':8s} {f(r['simple_simplified_fps']):>12s} {f(r['simple_full_fps']):>12s}",
         f"triangles: simplified {tri.get('simplified', '—')}, full {tri.get('full', '—')}; "
         f"CPU ms/frame {r['cpu_ms_per_frame']}; idle-machine estimate (fps) {r['idle_estimate_fps']}",
-        f"IBR+simplified / simple+simplified = {r['ratio_ibr_to_simple_simplified']}; "
-        f"/ simple+full = {r['ratio_ibr_simplified_to_simple_full']}",
+        f"IBR+simplified / simple+simplified = {r['ibr_to_simple_simplified']}; "
+        f"/ simple+full = {r['ibr_to_simple_full']}",
         f"grid {r['grid_counts']} ({r['points']} points, {r['face_size']}² faces): open {r['open_s']} s "
         f"(manifest {r['manifest_s']} s); peak RSS {r['peak_rss_mb']} MB",
     ]

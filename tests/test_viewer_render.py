@@ -286,3 +286,8 @@ def test_render_and_bench_commands(ctx, ds2, tmp_path, capsys):
     for key in ("ibr_simplified_fps", "ibr_full_fps", "simple_simplified_fps", "simple_full_fps"):
         assert result[key] > 0
     assert result["triangles"] == {"simplified": 14, "full": 14} and result["open_s"] > 0
+    assert result["ibr_to_simple_simplified"] == pytest.approx(
+        result["ibr_simplified_fps"] / result["simple_simplified_fps"], rel=0.01)
+    assert result["ibr_to_simple_full"] == pytest.approx(
+        result["ibr_simplified_fps"] / result["simple_full_fps"], rel=0.01)
+    assert result["gpu_slots"] == 16 and result["gpu_uploads_timed"] >= 0  # 9 points: one slot each

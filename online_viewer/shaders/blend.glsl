@@ -16,6 +16,7 @@ uniform float u_weight[N_VIEWS];     // bilinear / trilinear weights, summing to
 uniform float u_layer[N_VIEWS];      // first layer (6 * slot) of view k
 
 // Face layer (0..5) and (s, t) in [0, 1] of direction d; ties go to x, then y (as numpy).
+// One reciprocal for both coordinates (within an ulp of sc / ma and tc / ma).
 vec3 cube_face_st(vec3 d) {
     vec3 a = abs(d);
     bool bx = a.x >= a.y && a.x >= a.z;
@@ -26,7 +27,8 @@ vec3 cube_face_st(vec3 d) {
     float sc = bx ? -sg * d.z : (by ? d.x : sg * d.x);
     float tc = bx ? -d.y : (by ? sg * d.z : -d.y);
     float face = (bx ? 0.0 : (by ? 2.0 : 4.0)) + (major < 0.0 ? 1.0 : 0.0);
-    return vec3(0.5 * (sc / ma + 1.0), 0.5 * (tc / ma + 1.0), face);
+    float h = 0.5 / ma;
+    return vec3(sc * h + 0.5, tc * h + 0.5, face);
 }
 
 vec4 view_texel(int k, vec3 st) {

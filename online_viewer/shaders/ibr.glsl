@@ -39,9 +39,11 @@ void main() {
         vec4 t = view_texel(k, cube_face_st(d));
         vec3 c = u_weight[k] * decode_colour(t.rgb);
         // Codes >= 253.5 / 255 lie beyond the log depth's far end, or are sky: nothing in front.
+        // Compared squared (no sqrt): |d|^2 <= limit^2 with limit > 0.
         float code = t.a * 255.0;
-        float depth = code >= 253.5 ? 3.0e38 : exp2(u_log_near + code * u_log_scale);
-        bool vis = !u_visibility || length(d) <= depth * (1.0 + u_rel_tol) + u_abs_tol;
+        float limit = code >= 253.5 ? 1.0e18
+                    : exp2(u_log_near + code * u_log_scale) * (1.0 + u_rel_tol) + u_abs_tol;
+        bool vis = !u_visibility || dot(d, d) <= limit * limit;
         all_c += c;
         seen_c += vis ? c : vec3(0.0);
         seen_w += vis ? u_weight[k] : 0.0;

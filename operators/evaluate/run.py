@@ -198,7 +198,7 @@ def _viewer_fps(ev: Evaluation) -> dict[str, Any]:
                      full_frames=max(2, n // 4), rounds=1)
     keep = ("idle_estimate_fps", "width", "height", "frames", "triangles", "load_average_before_after",
             "cpu_count", "renderer")
-    return {k: v for k, v in r.items() if k.endswith("_fps") or k.startswith("ratio_") or k in keep}
+    return {k: v for k, v in r.items() if k.endswith("_fps") or k.startswith("ibr_to_") or k in keep}
 
 
 def _full_mesh(ev: Evaluation) -> Path | None:
