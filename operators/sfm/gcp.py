@@ -25,7 +25,6 @@ named, and the fit redone. Pure numpy (+ pyproj through ``gps.enu_from_wgs84``).
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,7 +36,7 @@ from mrgrid.conventions import dirs_from_equirect_px
 from mrgrid.errors import InputError
 
 from .align import Sim3, collinearity
-from .gps import _name_index, _resolve_image, enu_from_wgs84
+from .gps import _name_index, _resolve_image, enu_from_wgs84, read_csv_rows
 
 GCP_COLUMNS = ("name", "lat_deg", "lon_deg", "height_m")
 OBS_COLUMNS = ("image", "gcp", "x_px", "y_px")
@@ -86,29 +85,6 @@ class GcpSet:
 # ----------------------------------------------------------------------------- reading
 
 
-def _read_rows(path: Path, columns: tuple[str, ...], what: str) -> list[tuple[int, dict[str, str]]]:
-    if not path.is_file():
-        raise InputError(path, f"{what} file not found (columns: {','.join(columns)})")
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            reader = csv.DictReader(fh)
-            header = [h.strip() for h in (reader.fieldnames or [])]
-            missing = [c for c in columns if c not in header]
-            if missing:
-                raise InputError(path, f"missing column(s) {', '.join(missing)}; the header must name "
-                                       f"{','.join(columns)}", "header")
-            reader.fieldnames = header
-            rows = [(reader.line_num, {k: (v or "").strip() for k, v in r.items() if k is not None})
-                    for r in reader if any((v or "").strip() for v in r.values() if isinstance(v, str))]
-    except UnicodeDecodeError:
-        raise InputError(path, "not UTF-8 text") from None
-    except csv.Error as exc:
-        raise InputError(path, f"not valid CSV: {exc}") from None
-    if not rows:
-        raise InputError(path, f"no {what} rows after the header")
-    return rows
-
-
 def _number(path: Path, line: int, row: dict[str, str], key: str) -> float:
     text = row.get(key, "")
     if text == "":
@@ -126,7 +102,7 @@ def read_gcp_csv(path: str | Path) -> tuple[list[str], np.ndarray]:
     """(names, (n, 3) lat/lon/height) of a GCP file; InputError naming the line for any bad row."""
     path = Path(path)
     names, lla, seen = [], [], {}
-    for line, row in _read_rows(path, GCP_COLUMNS, "GCP"):
+    for line, row in read_csv_rows(path, GCP_COLUMNS, "GCP"):
         name = row.get("name", "")
         if not name:
             raise InputError(path, f"line {line}: empty GCP name", "name")
@@ -152,7 +128,7 @@ def read_observations(path: str | Path, captures: list[str], gcp_names: list[str
     known = set(gcp_names)
     w, h = size
     out, seen = [], {}
-    for line, row in _read_rows(path, OBS_COLUMNS, "GCP observation"):
+    for line, row in read_csv_rows(path, OBS_COLUMNS, "GCP observation"):
         image = _resolve_image(path, line, row.get("image") or "", names)
         gcp = row.get("gcp", "")
         if gcp not in known:

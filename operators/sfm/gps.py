@@ -82,7 +82,7 @@ def read_gps_csv(path: str | Path, captures: list[str] | None = None, min_fixes:
     """Read and validate a GPS file (module docstring); ``captures`` are the project-relative
     capture paths the rows must refer to (None: not checked)."""
     path = Path(path)
-    rows = _read_rows(path)
+    rows = read_csv_rows(path, REQUIRED_COLUMNS, "GPS", OPTIONAL_COLUMNS)
     names = _name_index(captures)
     fixes, rejected, times, seen = [], {}, {}, {}
     for line, row in rows:
@@ -105,17 +105,21 @@ def read_gps_csv(path: str | Path, captures: list[str] | None = None, min_fixes:
     return GpsTable(path, fixes, rejected, times)
 
 
-def _read_rows(path: Path) -> list[tuple[int, dict[str, str]]]:
+def read_csv_rows(path: Path, columns: tuple[str, ...], what: str,
+                  optional: tuple[str, ...] = ()) -> list[tuple[int, dict[str, str]]]:
+    """(line number, {column: stripped text}) of every non-blank row of a CSV with a header naming
+    ``columns`` (UTF-8, BOM allowed); InputError naming the file for a missing file, column or row."""
+    named = ",".join(columns + optional)
     if not path.is_file():
-        raise InputError(path, "GPS file not found (columns: image,lat_deg,lon_deg,height_m,time_utc)")
+        raise InputError(path, f"{what} file not found (columns: {named})")
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
             reader = csv.DictReader(fh)
             header = [h.strip() for h in (reader.fieldnames or [])]
-            missing = [c for c in REQUIRED_COLUMNS if c not in header]
+            missing = [c for c in columns if c not in header]
             if missing:
-                raise InputError(path, f"missing column(s) {', '.join(missing)}; the header must name "
-                                       f"{','.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}", "header")
+                raise InputError(path, f"missing column(s) {', '.join(missing)}; the header must name {named}",
+                                 "header")
             reader.fieldnames = header
             rows = [(reader.line_num, {k: (v or "").strip() for k, v in r.items() if k is not None})
                     for r in reader if any((v or "").strip() for v in r.values() if isinstance(v, str))]
@@ -124,7 +128,7 @@ def _read_rows(path: Path) -> list[tuple[int, dict[str, str]]]:
     except csv.Error as exc:
         raise InputError(path, f"not valid CSV: {exc}") from None
     if not rows:
-        raise InputError(path, "no GPS rows after the header")
+        raise InputError(path, f"no {what} rows after the header")
     return rows
 
 
