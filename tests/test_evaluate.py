@@ -249,3 +249,17 @@ def test_evaluate_the_tiny_demo_site_with_the_defaults(tiny_project):
     assert main(["evaluate", str(tiny_project), "--progress", "none"]) == 0
     report = json.loads((tiny_project / "evaluation" / "report.json").read_text())
     _check_report(report, [10.0, 20.0, 40.0, 60.0, 80.0, 100.0], ["nearest", "no_visibility", "textured_mesh"])
+
+
+def test_the_study_bakes_with_the_projects_blend_made_absolute(tmp_path):
+    from mrgrid.project import Project, ProjectSettings, Site
+    from operators.evaluate.run import artist_blend
+
+    root = tmp_path / "p"
+    project = Project(root).create(ProjectSettings(name="x", site=Site(34.0, 135.0), grid=GRID))
+    assert artist_blend(project) is None  # the template
+    (root / "project.blend").write_bytes(b"BLENDER")
+    assert artist_blend(project) == root / "project.blend"
+    project.save(ProjectSettings(name="x", site=Site(34.0, 135.0), grid=GRID,
+                                 steps={"bake": {"blend": "scenes/artist.blend"}}), overwrite=True)
+    assert artist_blend(Project(root)) == root / "scenes" / "artist.blend"

@@ -134,9 +134,9 @@ def _study_one(ev: Evaluation, ctx, g: GridSpec, pts: list[int], progress: Progr
         steps["resample"]["face_size"] = o.face_size
     if o.bake_samples:
         steps["bake"]["samples"] = o.bake_samples
-    artist = parent.root / "project.blend"
-    if artist.is_file() and "blend" not in parent.load().steps.get("bake", {}):
-        steps["bake"]["blend"] = str(artist)  # the artist's lighting, as the project's bake used it
+    blend = artist_blend(parent)
+    if blend is not None:
+        steps["bake"]["blend"] = str(blend)  # the artist's lighting, as the project's bake used it
     sub = Project(make_subproject(parent.root, folder, g, steps))
     for name in STUDY_STEPS:
         progress.check()
@@ -152,6 +152,19 @@ def _study_one(ev: Evaluation, ctx, g: GridSpec, pts: list[int], progress: Progr
     return {"label": label, "spacing_m": float(g.spacing[0]), "grid": g.to_dict(), "points_in_grid": g.n_points,
             "points_rendered": len(pts), "folder": str(folder), "seconds": seconds,
             "dataset": str(sub.path("online"))}
+
+
+def artist_blend(project: Project) -> Path | None:
+    """The .blend the project's bake uses (absolute), or None for the template.
+
+    ``steps.bake.blend`` when set (relative paths are the project's, so they are made absolute
+    for the sub-projects), else PROJECT/project.blend when there is one."""
+    given = project.load().steps.get("bake", {}).get("blend")
+    if given:
+        p = Path(given)
+        return p if p.is_absolute() else project.root / p
+    own = project.root / "project.blend"
+    return own if own.is_file() else None
 
 
 def _baselines(ev: Evaluation, ctx, progress: Progress) -> None:
