@@ -162,9 +162,14 @@ def main(argv: list[str] | None = None) -> int:
     return script_main(run, argv, "; finished points are kept, re-run to resume")
 
 
-if __name__ == "__main__":
-    code = main()
+def exit_script(code: int) -> None:
+    """End a ``blender -b --python`` script: flush, and exit only on failure (a plain return lets
+    Blender finish its own shutdown)."""
     sys.stdout.flush()
     sys.stderr.flush()
     if code:
         sys.exit(code)
+
+
+if __name__ == "__main__":
+    exit_script(main())

@@ -73,8 +73,6 @@ def main(argv: list[str] | None = None) -> int:
     return script_main(run, argv)
 
 if __name__ == "__main__":
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    if code:
-        sys.exit(code)
+    from operators.batch import exit_script
+
+    exit_script(main())
