@@ -142,9 +142,10 @@ def load_mr_views(project: Project) -> list[tuple[np.ndarray, np.ndarray, np.nda
     return out
 
 
-def build_texture(ctx, project: Project, size: int, out_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                                          np.ndarray]:
-    """(verts, faces, uv, texture sRGB8 (size, size, 3)) of the project's simplified mesh; the atlas is saved."""
+def build_texture(ctx, project: Project, views: list[tuple[np.ndarray, np.ndarray, np.ndarray]], size: int,
+                  out_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(verts, faces, uv, texture sRGB8 (size, size, 3)) of the project's simplified mesh coloured from
+    ``views`` (``load_mr_views``); the atlas is saved as ``out_dir/atlas.png``."""
     from PIL import Image
 
     from online_viewer.dataset import ViewerDataset
@@ -155,7 +156,6 @@ def build_texture(ctx, project: Project, size: int, out_dir: Path) -> tuple[np.n
     verts, faces, uv = atlas(mesh.positions, mesh.faces)
     texels = texel_positions(ctx, verts, faces, uv, size)
     covered = texels[..., 3] > 0.5
-    views = load_mr_views(project)
     o = viewer_options(16, 16, 60.0)
     lin = np.zeros((size, size, 3), np.float32)
     lin[covered] = colour_texels(texels[covered][:, :3].astype(np.float64), views, o.rel_tol, o.abs_tol)
@@ -173,9 +173,9 @@ def render_textured_baseline(ctx, project: Project, views: list[View], options: 
     """``{view name: sRGB8}`` of the textured simplified mesh seen from each view."""
     from online_viewer.renderer import offscreen_target, read_rgb
 
-    verts, faces, uv, tex = build_texture(ctx, project, options.texture_size, out_dir)
-    sky_views = load_mr_views(project)
-    centres = np.array([c for c, _, _ in sky_views])
+    mr_views = load_mr_views(project)
+    verts, faces, uv, tex = build_texture(ctx, project, mr_views, options.texture_size, out_dir)
+    centres = np.array([c for c, _, _ in mr_views])
     prog = ctx.program(vertex_shader=_DRAW_VS, fragment_shader=_DRAW_FS)
     vbo = ctx.buffer(np.hstack([verts, uv]).astype(np.float32).tobytes())
     ibo = ctx.buffer(faces.astype(np.uint32).tobytes())
@@ -203,7 +203,7 @@ def render_textured_baseline(ctx, project: Project, views: list[View], options: 
             alpha = np.frombuffer(target.read(components=4, alignment=1), np.uint8).reshape(h, w, 4)[::-1, :, 3]
             miss = alpha == 0
             if miss.any():
-                _, rgb, _ = sky_views[int(np.argmin(np.linalg.norm(centres - np.asarray(view.position), axis=1)))]
+                _, rgb, _ = mr_views[int(np.argmin(np.linalg.norm(centres - np.asarray(view.position), axis=1)))]
                 dirs = cam.pixel_dirs(w, h)[miss]
                 img[miss] = encode_srgb8(np.clip(sample_cube(rgb, dirs, "bilinear"), 0.0, 1.0))
             out[view.name] = img
