@@ -30,6 +30,7 @@ from mrgrid.errors import InputError
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult
+from operators.blender_quiet import quiet
 
 from . import bake_import, bake_scene, exr_io
 from .bake import BakeOptions, BakePlan, blend_path, plan_bake, record_point, report_dict
@@ -152,7 +153,8 @@ class FaceRenderer:
         self.camera.matrix_world = Matrix(m.tolist())
         path = Path(self._tmp.name) / f"face{face}.exr"
         self.scene.render.filepath = str(path)
-        bpy.ops.render.render(write_still=True, scene=self.scene.name)
+        with quiet():
+            bpy.ops.render.render(write_still=True, scene=self.scene.name)
         p = self.io.read_passes(path)
         if face == 0:
             self._faces = []

@@ -8,10 +8,8 @@ Principled BSDFs so that its glTF export carries them.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
-import sys
 from pathlib import Path
 
 import bpy
@@ -19,6 +17,7 @@ import numpy as np
 from mathutils import Matrix
 
 from mrgrid.atomic import atomic_path
+from operators.blender_quiet import quiet
 
 from . import palace, terrain
 from .geometry import PartMesh
@@ -26,29 +25,6 @@ from .geometry import PartMesh
 CAPTURE_CAMERA = "capture_camera"
 REAL = "real"
 VIRTUAL = "virtual"
-
-
-@contextlib.contextmanager
-def quiet():
-    """Silence Blender's own prints on stdout (render "Saved:", "Info: Saved copy").
-
-    Set ``MRGRID_BLENDER_VERBOSE=1`` to see them.
-    """
-    if os.environ.get("MRGRID_BLENDER_VERBOSE"):
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            try:
-                yield
-            finally:
-                sys.stdout.flush()
-                os.dup2(saved, 1)
-    finally:
-        os.close(saved)
 
 
 def reset() -> None:
