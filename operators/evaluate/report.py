@@ -59,11 +59,12 @@ def summarise(per_view: dict[str, dict], views: list | None = None) -> dict[str,
     return out
 
 
-def data_amounts(dataset: Path) -> dict[str, Any]:
+def data_amounts(dataset: Path, **table: Any) -> dict[str, Any]:
+    """``mrgrid info``'s amounts of a dataset folder; ``table`` (area, face_size) sets its spacing table."""
     from mrgrid.commands.info import info
     from mrgrid.dataset import read_manifest
 
-    return info(read_manifest(dataset / "manifest.json"))
+    return info(read_manifest(dataset / "manifest.json"), **table)
 
 
 def write_report(ev: Evaluation) -> Path:
@@ -82,19 +83,15 @@ def write_report(ev: Evaluation) -> Path:
     for label, row in base.items():
         if label != "method" and method_flip is not None and row["flip_mean"] is not None:
             row["beats_method_on_flip"] = bool(row["flip_mean"] < method_flip)
-    own = data_amounts(ev.project.path("online"))
-    from mrgrid.commands.info import info as info_table
-    from mrgrid.dataset import read_manifest
-
-    paper = info_table(read_manifest(ev.project.path("online", "manifest.json")), area=PAPER_AREA_M,
-                       face_size=PAPER_FACE)
+    # the dataset's own amounts (unscaled) and the paper area's table (scaled to 512² faces), in one read
+    own = data_amounts(ev.project.path("online"), area=PAPER_AREA_M, face_size=PAPER_FACE)
     report = {
         "format": "mrgrid-evaluation", "version": "1.0", "project": str(ev.project.root),
         "findings": findings(study, base), "grid_study": study, "baselines": base, "stage_seconds": ev.stage_seconds, "viewer_fps": ev.viewer_fps,
         "data_amounts": {"dataset": {k: own[k] for k in ("points", "face_size", "bytes", "bytes_per_point",
                                                            "raw_bytes_per_point", "ratio_vs_raw")},
                          "paper_area_m": list(PAPER_AREA_M), "paper_face_size": PAPER_FACE,
-                         "paper_area_table": paper["table"]},
+                         "paper_area_table": own["table"]},
         "views": [{**v.to_dict(), "metrics": {label: ev.per_view[label][v.name] for label in ev.per_view}}
                   for v in ev.views],
         "options": options_to_dict(ev.options), "seconds": ev.seconds,

@@ -36,13 +36,12 @@ from mrgrid.conventions import dirs_from_equirect_px
 from mrgrid.errors import InputError
 
 from .align import Sim3, collinearity
-from .gps import _name_index, _resolve_image, enu_from_wgs84, read_csv_rows
+from .gps import WGS84_LIMITS, _name_index, _resolve_image, enu_from_wgs84, read_csv_rows
 
 GCP_COLUMNS = ("name", "lat_deg", "lon_deg", "height_m")
 OBS_COLUMNS = ("image", "gcp", "x_px", "y_px")
 #: A GCP whose rays all lie within this angle of each other has no usable depth.
 MIN_RAY_ANGLE_DEG = 2.0
-_LIMITS = {"lat_deg": 90.0, "lon_deg": 180.0, "height_m": 1e5}
 
 
 @dataclass(frozen=True)
@@ -112,8 +111,8 @@ def read_gcp_csv(path: str | Path) -> tuple[list[str], np.ndarray]:
         vals = []
         for key in ("lat_deg", "lon_deg", "height_m"):
             v = _number(path, line, row, key)
-            if abs(v) > _LIMITS[key]:
-                raise InputError(path, f"line {line}: {key} = {v:g} is beyond ±{_LIMITS[key]:g}", key)
+            if abs(v) > WGS84_LIMITS[key]:
+                raise InputError(path, f"line {line}: {key} = {v:g} is beyond ±{WGS84_LIMITS[key]:g}", key)
             vals.append(v)
         names.append(name)
         lla.append(vals)

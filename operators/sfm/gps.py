@@ -36,7 +36,8 @@ REQUIRED_COLUMNS = ("image", "lat_deg", "lon_deg", "height_m")
 OPTIONAL_COLUMNS = ("time_utc",)
 #: Fewest usable fixes that fix a similarity transform (7 unknowns, 3 per fix).
 MIN_FIXES = 3
-_LIMITS = {"lat_deg": 90.0, "lon_deg": 180.0, "height_m": 1e5}
+#: Largest |value| of a WGS84 coordinate (latitude, longitude, ellipsoidal height) that is not a typo.
+WGS84_LIMITS = {"lat_deg": 90.0, "lon_deg": 180.0, "height_m": 1e5}
 
 
 @dataclass(frozen=True)
@@ -166,8 +167,8 @@ def _parse_values(path: Path, line: int, row: dict[str, str]) -> tuple[tuple[flo
             raise InputError(path, f"line {line}: expected a number, got {text!r}", key) from None
         if not math.isfinite(v):
             return (), f"line {line}: {key} is {text}"
-        if abs(v) > _LIMITS[key]:
-            return (), f"line {line}: {key} = {v:g} is beyond ±{_LIMITS[key]:g}"
+        if abs(v) > WGS84_LIMITS[key]:
+            return (), f"line {line}: {key} = {v:g} is beyond ±{WGS84_LIMITS[key]:g}"
         out.append(v)
     return (out[0], out[1], out[2]), ""
 
