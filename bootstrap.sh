@@ -25,17 +25,34 @@ fi
 .venv/bin/python -m pip install --quiet --upgrade "pip>=24"
 .venv/bin/python -m pip install --quiet -c constraints.txt -e ".[all]"
 
-# The viewer's window test needs a virtual X display; as root on Debian/Ubuntu, install it.
-if [ "$verb" = test ] && ! command -v Xvfb >/dev/null 2>&1; then
+# System libraries: EGL + Mesa (llvmpipe) for the offline VDTM and the viewer, the X client
+# libraries the bpy module loads, and Xvfb + xdotool for the viewer's window test. On a
+# bare Debian/Ubuntu (as root) the missing ones are installed; elsewhere this says what to
+# install, and the tests that need them fail rather than skip.
+SYSTEM_PACKAGES="libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libglx-mesa0 libx11-6 libxext6 libxrender1
+  libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 xvfb xdotool"
+missing=""
+if command -v dpkg-query >/dev/null 2>&1; then
+  for pkg in $SYSTEM_PACKAGES; do
+    dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing="$missing $pkg"
+  done
+fi
+if [ -n "$missing" ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-    (apt-get update -qq && apt-get install -y -qq xvfb xdotool >/dev/null) \
-      || echo "bootstrap: could not install xvfb/xdotool; the window test will be skipped" >&2
+    echo "bootstrap: installing system packages:$missing" >&2
+    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null) \
+      || { echo "bootstrap: could not install:$missing" >&2; exit 1; }
   else
-    echo "bootstrap: Xvfb not found (apt-get install xvfb xdotool); the window test will be skipped" >&2
+    echo "bootstrap: missing system packages:$missing" >&2
+    echo "bootstrap: install them (Debian/Ubuntu: sudo apt-get install$missing; elsewhere: EGL with Mesa," >&2
+    echo "bootstrap: the X11 client libraries, Xvfb and xdotool), then run this again" >&2
+    [ "$verb" = test ] && exit 1
   fi
+elif ! command -v dpkg-query >/dev/null 2>&1; then
+  echo "bootstrap: not Debian/Ubuntu: make sure EGL with Mesa, the X11 client libraries, Xvfb and xdotool are installed" >&2
 fi
 
 case "$verb" in
   demo) exec .venv/bin/mrgrid demo "$@" ;;
-  test) exec .venv/bin/python -m pytest -m "not slow" "$@" ;;
+  test) exec .venv/bin/python -m pytest "$@" ;;  # the default suite: pyproject.toml deselects slow tests
 esac

@@ -5,7 +5,7 @@ Run with the bpy module or a Blender binary (4.2+)::
     .venv/bin/python blend_templates/make_template.py
     blender -b --factory-startup --python blend_templates/make_template.py
 
-The content is ``operators.bake_scene.build_template``: collections Real (shadow
+The content is ``operators.bake.blender.scene.build_template``: collections Real (shadow
 catchers), Virtual, Lighting (the artist's), Grid (bake camera, grid markers) and Captures;
 the world ``mrgrid_world`` (Texture Coordinate → Mapping → Environment Texture
 ``mrgrid_env`` → Background, strength 1); Cycles CPU, transparent film, persistent data,
@@ -21,13 +21,13 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from operators.batch import _bootstrap_paths  # noqa: E402
+from operators.bake.blender.batch import _bootstrap_paths  # noqa: E402
 
 _bootstrap_paths()
 
 import bpy  # noqa: E402
 
-from operators import bake_scene  # noqa: E402
+from operators.bake.blender import scene as bake_scene  # noqa: E402
 
 
 def main(out: Path = HERE / "mrgrid_template.blend") -> Path:

@@ -1,18 +1,27 @@
 """Package the extension with the wheels it needs: ``python -m blender_addon.build [--out DIR]``.
 
-Steps: copy this package's add-on files into a staging folder; put there the wheels the
-add-on imports at run time — ``mrgrid`` itself (built from this repository: the
-``mrgrid`` and ``operators`` packages, pure Python), ``OpenEXR`` (the EXR files; binary,
-one wheel per platform) and ``tqdm`` (progress bars; pure) — numpy ships with Blender;
-write the manifest with ``wheels = [...]`` and ``platforms = [...]``; then build the zip
-with Blender's own extension tool (``blender --command extension build``, or the same
-tool run from the bpy module). Wheels come from ``--wheels-from DIR`` when given, else
-``pip download`` from the package index (``pip wheel`` for mrgrid).
+Steps: copy this package's add-on files into a staging folder; vendor the repository's
+``mrgrid`` and ``operators`` packages (pure Python, with their shaders, schema and the
+scene template) under the add-on's own namespace, ``<add-on>/_vendor/``, with every
+import of them rewritten to a relative one (``vendor_source``); put there the third-party
+wheels the add-on imports at run time — ``OpenEXR`` (the EXR files; binary, one wheel
+per platform) and ``tqdm`` (progress bars; pure) — numpy ships with Blender; write the
+manifest with ``wheels = [...]`` and ``platforms = [...]``; then build the zip with
+Blender's own extension tool (``blender --command extension build``, or the same tool
+run from the bpy module). Wheels come from ``--wheels-from DIR`` when given, else
+``pip download`` from the package index.
+
+Why vendored and not a wheel: Blender installs every extension's wheels into one shared
+``site-packages``, where a top-level package named ``operators`` (ours) would clash with
+any other add-on's. Vendored, the packaged extension adds no top-level module at all
+(``bl_ext.<repo>.mrgrid._vendor.operators``); ``mrgrid.paths`` gives the code that
+imports modules by name (the step registry) the namespace it runs under.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import re
 import shutil
 import subprocess
@@ -23,6 +32,12 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 ADDON_FILES = ("__init__.py", "props.py", "operators.py", "ui.py", "README.md")
+#: The repository's packages vendored under the add-on, and their data files.
+VENDORED = ("mrgrid", "operators")
+VENDOR_DIR = "_vendor"
+VENDOR_DATA = ("*.glsl", "*.json")
+#: Files outside the packages the vendored code reads (``mrgrid.paths``).
+VENDOR_EXTRA = ("blend_templates/mrgrid_template.blend",)
 #: Third-party wheels bundled (numpy comes with Blender).
 THIRD_PARTY = ("openexr", "tqdm")
 #: Blender platform name → pip platform tag of the binary wheels.
@@ -37,11 +52,83 @@ def _pinned(name: str) -> str:
     return f"{name}=={m.group(1)}" if m else name
 
 
+def vendor_source(text: str, levels: int, filename: str = "<source>") -> str:
+    """``text`` with its absolute imports of the vendored packages made relative.
+
+    ``levels`` is how many dots reach, from the file's package, the folder holding the
+    vendored packages: the number of parts of the file's path below that folder
+    (``mrgrid/dataset/io.py`` → 3). ``from mrgrid.x import y``
+    → ``from ...mrgrid.x import y``; ``import mrgrid.x as z`` → ``from ...mrgrid import x as z``;
+    a bare ``import mrgrid`` cannot be made relative and is an error.
+    """
+    lines = text.splitlines(keepends=True)
+    edits = []
+    for node in ast.walk(ast.parse(text, filename)):
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module.split(".")[0] in VENDORED:
+            edits.append((node.lineno, re.compile(rf"\bfrom\s+{re.escape(node.module)}\b"),
+                          f"from {'.' * levels}{node.module}"))
+        elif isinstance(node, ast.Import) and any(a.name.split(".")[0] in VENDORED for a in node.names):
+            a = node.names[0]
+            if len(node.names) > 1 or not a.asname or "." not in a.name:
+                raise ValueError(f"{filename}:{node.lineno}: write 'from {a.name.rpartition('.')[0] or a.name} import …' "
+                                 "(a bare import of a vendored package cannot be made relative)")
+            parent, _, leaf = a.name.rpartition(".")
+            edits.append((node.lineno, re.compile(rf"\bimport\s+{re.escape(a.name)}\s+as\s+{a.asname}\b"),
+                          f"from {'.' * levels}{parent} import {leaf} as {a.asname}"))
+    for lineno, pattern, repl in edits:
+        new, n = pattern.subn(repl, lines[lineno - 1], count=1)
+        if n != 1:
+            raise ValueError(f"{filename}:{lineno}: cannot rewrite the import on this line")
+        lines[lineno - 1] = new
+    return "".join(lines)
+
+
+def vendor(dest: Path) -> list[Path]:
+    """Copy ``VENDORED`` (sources rewritten, data files as they are) and ``VENDOR_EXTRA`` into ``dest``."""
+    written = []
+    for pkg in VENDORED:
+        for src in sorted((REPO / pkg).rglob("*")):
+            rel = src.relative_to(REPO)
+            if "__pycache__" in rel.parts or not src.is_file():
+                continue
+            out = dest / rel
+            if src.suffix == ".py":
+                out.parent.mkdir(parents=True, exist_ok=True)
+                out.write_text(vendor_source(src.read_text(encoding="utf-8"), len(rel.parts), str(rel)),
+                               encoding="utf-8")
+            elif any(src.match(p) for p in VENDOR_DATA):
+                out.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src, out)
+            else:
+                continue
+            written.append(out)
+    for rel in VENDOR_EXTRA:
+        (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+        written.append(Path(shutil.copy2(REPO / rel, dest / rel)))
+    return written
+
+
+def stage_addon(stage: Path) -> Path:
+    """The add-on's files and the vendored packages in ``stage`` (the extension's source folder)."""
+    stage.mkdir(parents=True, exist_ok=True)
+    for f in ADDON_FILES:
+        if f.endswith(".py"):
+            text = vendor_source((HERE / f).read_text(encoding="utf-8"), 1, f)
+            (stage / f).write_text(text.replace("from .mrgrid", f"from .{VENDOR_DIR}.mrgrid")
+                                   .replace("from .operators", f"from .{VENDOR_DIR}.operators"), encoding="utf-8")
+        else:
+            shutil.copy2(HERE / f, stage / f)
+    (stage / VENDOR_DIR).mkdir(exist_ok=True)
+    (stage / VENDOR_DIR / "__init__.py").write_text(
+        '"""mrgrid\'s own packages, vendored under the add-on (blender_addon/build.py)."""\n', encoding="utf-8")
+    vendor(stage / VENDOR_DIR)
+    return stage
+
+
 def collect_wheels(dest: Path, platforms: list[str], wheels_from: Path | None) -> list[Path]:
-    """The wheels into ``dest``: mrgrid (built here) and the third-party ones for ``platforms``."""
+    """The third-party wheels for ``platforms`` into ``dest``."""
     dest.mkdir(parents=True, exist_ok=True)
     pip = [sys.executable, "-m", "pip"]
-    subprocess.run([*pip, "wheel", "--no-deps", "-q", "-w", str(dest), str(REPO)], check=True)
     for name in THIRD_PARTY:
         if wheels_from is not None:
             for w in wheels_from.glob(f"{name.replace('-', '_')}-*.whl"):
@@ -83,10 +170,7 @@ def extension_tool() -> list[str]:
 def build(out_dir: Path, platforms: list[str], wheels_from: Path | None = None) -> Path:
     """Build ``mrgrid-<version>.zip`` into ``out_dir``; returns its path."""
     with tempfile.TemporaryDirectory(prefix="mrgrid-ext-") as tmp:
-        stage = Path(tmp) / "mrgrid"
-        stage.mkdir()
-        for f in ADDON_FILES:
-            shutil.copy2(HERE / f, stage / f)
+        stage = stage_addon(Path(tmp) / "mrgrid")
         wheels = collect_wheels(stage / "wheels", platforms, wheels_from)
         write_manifest(HERE / "blender_manifest.toml", stage / "blender_manifest.toml", wheels, platforms)
         out_dir.mkdir(parents=True, exist_ok=True)

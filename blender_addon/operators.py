@@ -1,4 +1,4 @@
-"""The add-on's operators: thin wrappers over ``operators.bake_scene`` / ``operators.bake_render``.
+"""The add-on's operators: thin wrappers over ``operators.bake.blender.scene`` / ``operators.bake.blender.render``.
 
 Every operator reports bad input (``MrgridError``: a missing collection, a model without
 geometry, a grid of 0 points, an unwritable folder …) with ``self.report({'ERROR'}, …)``
@@ -29,7 +29,7 @@ def settings(context) -> bpy.types.PropertyGroup:
 
 def project_from(context) -> Project:
     """The panel's project folder, else the one recorded in the scene, else the .blend's folder."""
-    from operators import bake_scene
+    from operators.bake.blender import scene as bake_scene
 
     folder = settings(context).project_dir
     if folder:
@@ -68,7 +68,8 @@ class MRGRID_OT_setup_project(_Reporting, bpy.types.Operator):
     bl_label = "Set Up Project"
 
     def run(self, context):
-        from operators import bake_import, bake_scene
+        from operators.bake.blender import importer as bake_import
+        from operators.bake.blender import scene as bake_scene
 
         s = settings(context)
         project = project_from(context)
@@ -109,7 +110,7 @@ class MRGRID_OT_import_real(_FileOperator, bpy.types.Operator):
     bl_label = "Import Real Mesh"
 
     def run(self, context):
-        from operators import bake_import
+        from operators.bake.blender import importer as bake_import
 
         project = project_from(context)
         path = Path(bpy.path.abspath(self.filepath)) if self.filepath else bake_import.real_mesh_source(project)
@@ -127,7 +128,7 @@ class MRGRID_OT_import_virtual(_FileOperator, bpy.types.Operator):
     bl_label = "Import Virtual Model"
 
     def run(self, context):
-        from operators import bake_import
+        from operators.bake.blender import importer as bake_import
 
         project = project_from(context)
         paths = [Path(bpy.path.abspath(self.filepath))] if self.filepath else bake_import.virtual_sources(project)
@@ -145,7 +146,7 @@ class MRGRID_OT_import_poses(_FileOperator, bpy.types.Operator):
     bl_label = "Import Poses"
 
     def run(self, context):
-        from operators import bake_import
+        from operators.bake.blender import importer as bake_import
 
         project = project_from(context)
         path = Path(bpy.path.abspath(self.filepath)) if self.filepath else project.path("reconstruction", "poses.json")
@@ -161,7 +162,7 @@ class MRGRID_OT_setup_lighting(_Reporting, bpy.types.Operator):
     bl_label = "Set Up Lighting"
 
     def run(self, context):
-        from operators import bake_scene
+        from operators.bake.blender import scene as bake_scene
 
         project = project_from(context)
         r = bake_scene.setup_lighting(context.scene, project, settings(context).sun_strength)
@@ -177,7 +178,7 @@ class MRGRID_OT_show_grid(_Reporting, bpy.types.Operator):
     bl_label = "Show Grid Points"
 
     def run(self, context):
-        from operators import bake_import
+        from operators.bake.blender import importer as bake_import
 
         grid = project_from(context).load().grid
         obs = bake_import.show_grid(context.scene, grid)
@@ -192,7 +193,7 @@ class MRGRID_OT_preview_point(_Reporting, bpy.types.Operator):
     bl_label = "Preview Grid Point"
 
     def run(self, context):
-        from operators import bake_preview
+        from operators.bake.blender import preview as bake_preview
 
         s = settings(context)
         img = bake_preview.preview_point(context.scene, project_from(context), s.bake.to_options(),
@@ -216,7 +217,7 @@ class MRGRID_OT_bake(_Reporting, bpy.types.Operator):
     _progress: Progress | None = None
 
     def run(self, context):
-        from operators import bake_render
+        from operators.bake.blender import render as bake_render
 
         progress = Progress("bake", 0, mode="none")
         res = bake_render.run_bake_in_scene(context.scene, project_from(context), settings(context).bake.to_options(),
@@ -230,8 +231,8 @@ class MRGRID_OT_bake(_Reporting, bpy.types.Operator):
         if bpy.app.background or context.window is None:
             return self.execute(context)
         try:
-            from operators import bake_render
-            from operators.bake import plan_bake
+            from operators.bake.blender import render as bake_render
+            from operators.bake.plan import plan_bake
 
             project = project_from(context)
             options = settings(context).bake.to_options()

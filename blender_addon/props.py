@@ -84,7 +84,7 @@ def options_property_group(cls: type, name: str) -> type:
 
 
 def _bake_options_class() -> type:
-    from operators.bake import BakeOptions
+    from operators.bake.options import BakeOptions
 
     return BakeOptions
 

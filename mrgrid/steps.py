@@ -23,6 +23,7 @@ from typing import Any
 
 from .errors import MrgridError
 from .options import options_from_dict
+from .paths import module
 from .progress import Progress
 from .project import Project
 
@@ -69,12 +70,12 @@ class StepInfo:
     """Python modules the step needs (``bpy``, ``pycolmap``); without them it is unavailable."""
 
     def load(self, attr: str) -> Any:
-        module, _, name = getattr(self, attr).partition(":")
-        return getattr(importlib.import_module(module), name)
+        mod, _, name = getattr(self, attr).partition(":")
+        return getattr(importlib.import_module(module(mod)), name)
 
     def available(self) -> bool:
         """True when the step's own module and every module it needs can be imported."""
-        mods = (*self.needs, self.run.partition(":")[0])
+        mods = (*self.needs, module(self.run.partition(":")[0]))
         return all(importlib.util.find_spec(m) is not None for m in mods)
 
     def options_for(self, project: Project, **overrides: Any) -> Any:
@@ -86,7 +87,7 @@ class StepInfo:
 
 
 def _step(name: str, summary: str, needs: tuple[str, ...] = ()) -> StepInfo:
-    """A step following the naming convention: module ``operators.<name_>`` with
+    """A step following the naming convention: package ``operators.<name_>`` exporting
     ``run_<name_>``, ``<name_>_status`` and ``<Name>Options`` (``complete-sky`` →
     ``operators.complete_sky:run_complete_sky``, ``CompleteSkyOptions``)."""
     mod = name.replace("-", "_")
@@ -95,7 +96,7 @@ def _step(name: str, summary: str, needs: tuple[str, ...] = ()) -> StepInfo:
                     options=f"operators.{mod}:{cls}", needs=needs)
 
 
-#: The steps in pipeline order (DESIGN.md §1).
+#: The steps in pipeline order (docs/conventions.md §1).
 STEPS: list[StepInfo] = [
     _step(
         "reconstruct",

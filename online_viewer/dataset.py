@@ -107,8 +107,8 @@ class ViewerDataset:
         validate on a thread, warn once on problems), ``auto`` (sync for small manifests),
         or ``none``.
         """
-        from mrgrid.dataset_io import load_json, manifest_from_dict
-        from mrgrid.dataset_validation import validate_manifest
+        from mrgrid.dataset.io import load_json, manifest_from_dict
+        from mrgrid.dataset.validation import validate_manifest
 
         mpath = manifest_path(path)
         obj = load_json(mpath)
@@ -204,7 +204,7 @@ class ViewerDataset:
 
 def _validate_quietly(obj: object, source: str, opened: threading.Event, wait_s: float = 10.0) -> None:
     """Validate after the viewer's first frame (pure Python: it would hold the GIL meanwhile)."""
-    from mrgrid.dataset_validation import validate_manifest
+    from mrgrid.dataset.validation import validate_manifest
 
     opened.wait(wait_s)
     try:

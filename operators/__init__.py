@@ -1,5 +1,9 @@
-"""Pipeline step implementations (``run_<step>``, ``<step>_status``, options), one module per step.
+"""The pipeline steps, one package each: ``reconstruct``, ``complete_sky``, ``resample``, ``bake``,
+``simplify``, ``package``; and ``evaluate`` and ``demo_site``.
 
-Modules here that drive Blender import bpy inside the functions that need it; the
-rest (sky model, VDTM weights, grid maths) import without bpy or pycolmap.
+Each step package exports its options dataclass, ``run_<step>`` and ``<step>_status``
+(the names ``mrgrid.steps`` looks up) and holds its internals and its benchmark. Modules
+that drive Blender live in a ``blender/`` sub-package and import bpy at the top; nothing
+else here imports bpy or pycolmap at import time, so the pure parts (sky model, VDTM
+weights, composite maths) import and are tested without them.
 """

@@ -62,7 +62,7 @@ def test_register_and_unregister_twice_in_one_process():
 def test_panel_properties_adapt_the_bake_options(bpy):
     from blender_addon.props import MRGRID_PG_bake as pg
     from mrgrid.options import field_docs
-    from operators.bake import BakeOptions
+    from operators.bake.options import BakeOptions
 
     docs = field_docs(BakeOptions)
     props = pg.bl_rna.properties
@@ -79,7 +79,7 @@ def test_panel_properties_adapt_the_bake_options(bpy):
 
 
 def test_every_operator_runs_in_background_mode(bpy, project):
-    from operators import bake_scene
+    from operators.bake.blender import scene as bake_scene
 
     scene = _fresh(bpy, project)
     assert bpy.ops.mrgrid.setup_project() == {"FINISHED"}
@@ -158,7 +158,7 @@ def test_template_is_reproducible(bpy, tmp_path):
     sys.path.insert(0, str(ROOT / "blend_templates"))
     import make_template
 
-    from operators import bake_scene
+    from operators.bake.blender import scene as bake_scene
 
     made = make_template.main(tmp_path / "t.blend")
     committed = ROOT / "blend_templates" / "mrgrid_template.blend"
@@ -186,16 +186,62 @@ def test_packaged_extension_installs_and_registers(tmp_path):
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     zip_path = next((tmp_path / "dist").glob("mrgrid-*.zip"))
     wheels = [n for n in zipfile.ZipFile(zip_path).namelist() if n.endswith(".whl")]
-    assert {w.split("/")[1].split("-")[0].lower() for w in wheels} == {"mrgrid", "openexr", "tqdm"}
+    assert {w.split("/")[1].split("-")[0].lower() for w in wheels} == {"openexr", "tqdm"}
     script = (
         "import sys, bpy\n"
         "bpy.ops.extensions.package_install_files(filepath=sys.argv[1], repo='user_default', enable_on_install=True)\n"
-        "import mrgrid\n"
+        "import importlib; paths = importlib.import_module('bl_ext.user_default.mrgrid._vendor.mrgrid.paths')\n"
         "print('ENABLED', [m for m in bpy.context.preferences.addons.keys() if 'mrgrid' in m], "
-        "'MRGRID_OT_bake' in dir(bpy.types), mrgrid.__file__)\n")
+        "'MRGRID_OT_bake' in dir(bpy.types), paths.__file__)\n")
     env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"}
     env["BLENDER_USER_RESOURCES"] = str(tmp_path / "user")
     out = subprocess.run([sys.executable, "-c", script, str(zip_path)], cwd=tmp_path, env=env, capture_output=True,
                          text=True, timeout=300)
     line = next(x for x in out.stdout.splitlines() if x.startswith("ENABLED"))
     assert "bl_ext.user_default.mrgrid" in line and " True " in line and str(tmp_path / "user") in line
+
+
+VENDOR_PROBE = r"""
+import json, sys
+sys.path[:0] = [sys.argv[1], sys.argv[2]]       # a foreign add-on's `operators`, then the staged extension
+import operators                                  # another add-on's top-level package, loaded first
+import bpy
+import fake_ext.mrgrid as addon
+addon.register()
+from fake_ext.mrgrid._vendor.mrgrid import steps, paths
+opts = steps.step("bake").load("options")
+status = steps.step("simplify").load("status")
+loaded = {n: getattr(m, "__file__", None) for n, m in list(sys.modules.items())
+          if n.split(".")[0] in ("mrgrid", "operators") or ".mrgrid._vendor." in n}
+print(json.dumps({"foreign": getattr(operators, "FOREIGN", False), "options": opts.__module__,
+                  "status": status.__module__, "prefix": paths.PREFIX, "template": paths.BLEND_TEMPLATE.is_file(),
+                  "operator": "MRGRID_OT_bake" in dir(bpy.types), "loaded": loaded}))
+addon.unregister()
+"""
+
+
+def test_packaged_addon_vendors_its_packages_under_its_own_namespace(tmp_path):
+    """The extension's code cannot clash with another add-on's ``operators``: built, then imported
+    with a foreign ``operators`` package first on ``sys.path`` (no wheels, no zip: the staging step)."""
+    pytest.importorskip("bpy")
+    from blender_addon.build import stage_addon
+
+    (tmp_path / "ext" / "fake_ext").mkdir(parents=True)
+    (tmp_path / "ext" / "fake_ext" / "__init__.py").write_text("")
+    stage = stage_addon(tmp_path / "ext" / "fake_ext" / "mrgrid")
+    assert (stage / "_vendor" / "operators" / "resample" / "shaders" / "common.glsl").is_file()
+    assert (stage / "_vendor" / "mrgrid" / "schema").is_dir()
+    (tmp_path / "foreign" / "operators").mkdir(parents=True)
+    (tmp_path / "foreign" / "operators" / "__init__.py").write_text("FOREIGN = True\n")
+    r = subprocess.run([sys.executable, "-c", VENDOR_PROBE, str(tmp_path / "foreign"), str(tmp_path / "ext")],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["foreign"] is True and out["operator"] and out["template"]
+    assert out["prefix"] == "fake_ext.mrgrid._vendor."
+    assert out["options"] == "fake_ext.mrgrid._vendor.operators.bake.options"
+    assert out["status"] == "fake_ext.mrgrid._vendor.operators.simplify.step"
+    ours = {n: f for n, f in out["loaded"].items() if n.split(".")[0] in ("mrgrid", "operators")}
+    assert ours == {"operators": str(tmp_path / "foreign" / "operators" / "__init__.py")}, ours
+    vendored = [f for n, f in out["loaded"].items() if ".mrgrid._vendor." in n and f]
+    assert len(vendored) > 10 and all(f.startswith(str(stage)) for f in vendored)

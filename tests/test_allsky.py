@@ -1,4 +1,4 @@
-"""All Sky Model and CIE sky against DESIGN.md §3.2's reference values; solar position; EXR helper."""
+"""All Sky Model and CIE sky against docs/conventions.md §3.2's reference values; solar position; EXR helper."""
 
 import math
 
@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 
 from mrgrid.errors import InputError
 from mrgrid.exr import exr_size, read_exr, read_exr_rgb, write_exr
-from operators.sky.allsky import (
+from mrgrid.solar import parse_time, solar_position
+from operators.complete_sky.allsky import (
     CIE_TYPES,
     allsky_coefficients,
     allsky_relative_luminance,
@@ -18,9 +19,8 @@ from operators.sky.allsky import (
     relative_luminance,
     sky_index_grid,
 )
-from operators.sky.solar import parse_time, solar_position
 
-#: DESIGN.md §3.2: a, b, c, d, e at Si = 0, 1, 2 (three significant decimals).
+#: docs/conventions.md §3.2: a, b, c, d, e at Si = 0, 1, 2 (three significant decimals).
 REFERENCE = {
     0.0: (2.873, -0.905, 0.0, -0.263, 0.002),
     1.0: (-0.221, -0.666, 4.736, -2.253, 0.097),

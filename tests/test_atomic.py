@@ -2,7 +2,14 @@
 
 import pytest
 
-from mrgrid.atomic import TEMP_MARK, atomic_path, clean_stale_temps, sha256_file, write_json, write_text
+from mrgrid.atomic import (
+    TEMP_MARK,
+    atomic_path,
+    clean_stale_temps,
+    sha256_file,
+    write_json,
+    write_text,
+)
 
 
 def test_failed_write_leaves_target_untouched(tmp_path):

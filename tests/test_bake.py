@@ -11,10 +11,13 @@ from hypothesis import strategies as st
 
 from mrgrid.errors import InputError
 from mrgrid.options import field_docs
+from mrgrid.point_ranges import format_points, parse_points
 from mrgrid.project import Project
 from mrgrid.views import read_view, write_view
-from operators import mr_composite as mc
-from operators.bake import BakeOptions, bake_status, plan_bake
+from operators.bake import composite as mc
+from operators.bake.options import BakeOptions
+from operators.bake.plan import plan_bake
+from operators.bake.step import bake_status
 
 S = 8
 
@@ -82,18 +85,18 @@ def test_shapes_are_checked():
 
 # ----------------------------------------------------------------- point ranges
 def test_parse_points():
-    assert mc.parse_points("0-3,7, 5", 10) == [0, 1, 2, 3, 5, 7]
-    assert mc.parse_points(None, 3) == [0, 1, 2] == mc.parse_points("all", 3) == mc.parse_points("", 3)
+    assert parse_points("0-3,7, 5", 10) == [0, 1, 2, 3, 5, 7]
+    assert parse_points(None, 3) == [0, 1, 2] == parse_points("all", 3) == parse_points("", 3)
     for bad, msg in (("3-1", "reversed"), ("0-10", "outside"), ("a", "bad point range"), ("-1", "bad")):
         with pytest.raises(ValueError, match=msg):
-            mc.parse_points(bad, 10)
+            parse_points(bad, 10)
     with pytest.raises(ValueError, match="0 points"):
-        mc.parse_points(None, 0)
+        parse_points(None, 0)
 
 
 @given(st.sets(st.integers(0, 60), min_size=1))
 def test_format_points_round_trips(points):
-    assert mc.parse_points(mc.format_points(sorted(points)), 61) == sorted(points)
+    assert parse_points(format_points(sorted(points)), 61) == sorted(points)
 
 
 # ----------------------------------------------------------------- options and registry
@@ -125,7 +128,7 @@ def test_cli_has_the_bake_command_with_points(capsys):
 
 
 def test_batch_script_reads_only_after_double_dash():
-    from operators import batch
+    from operators.bake.blender import batch
 
     assert batch._script_argv(["blender", "-b", "x.blend", "--python", "batch.py", "--", "bake", "--points", "0-2"]) \
         == ["bake", "--points", "0-2"]
@@ -201,7 +204,7 @@ def test_a_grid_of_zero_points_is_an_input_error(synth):
 
 
 def test_concurrent_workers_keep_each_others_records(synth):
-    from operators.bake import record_point
+    from operators.bake.plan import record_point
 
     a = plan_bake(synth, BakeOptions(points="0"))  # two workers open the index before either writes
     b = plan_bake(synth, BakeOptions(points="1"))
@@ -215,7 +218,7 @@ def test_concurrent_workers_keep_each_others_records(synth):
 def test_exr_helper_process_round_trips_views_and_errors(synth, tmp_path):
     import sys
 
-    from operators.exr_io import InProcess, Worker
+    from operators.bake.exr_io import InProcess, Worker
 
     real = synth.path("real_views", "p00000.exr")
     worker = Worker(sys.executable)

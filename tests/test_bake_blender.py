@@ -4,7 +4,7 @@ A ground plane and a real wall (the shadow catcher), one virtual box, a sky with
 bright sun disc; 24² faces, 8 spp. Checks the differential rendering texel by texel,
 resumability, persistent data (a point baked after another equals the point baked
 alone), that the artist's lighting edits survive set-up and bake, and the headless
-entries (``mrgrid bake`` in a subprocess, ``operators/batch.py`` in a Blender binary).
+entries (``mrgrid bake`` in a subprocess, ``operators/bake/blender/batch.py`` in a Blender binary).
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ def baked(tmp_path_factory):
     pytest.importorskip("bpy")
     from helpers.bake_synth import make_project
 
-    from operators.bake import BakeOptions
-    from operators.bake_render import run_bake_headless
+    from operators.bake.blender.render import run_bake_headless
+    from operators.bake.options import BakeOptions
 
     project = make_project(tmp_path_factory.mktemp("bake") / "synth", size=S)
     result = run_bake_headless(project, BakeOptions(**OPTS), Progress.silent("bake"))
@@ -63,7 +63,7 @@ def _interior(mask):
 def test_differential_rendering_texel_by_texel(baked, record_property):
     from helpers.bake_synth import GRID, point_truth
 
-    from operators.mr_composite import dilate
+    from operators.bake.composite import dilate
 
     project, _ = baked
     lines = []
@@ -105,8 +105,9 @@ def test_differential_rendering_texel_by_texel(baked, record_property):
 
 
 def test_resume_and_persistent_data(baked):
-    from operators.bake import BakeOptions, plan_bake
-    from operators.bake_render import run_bake_headless
+    from operators.bake.blender.render import run_bake_headless
+    from operators.bake.options import BakeOptions
+    from operators.bake.plan import plan_bake
 
     project, first = baked
     assert first.report["points_baked"] == "0-1"
@@ -132,9 +133,10 @@ def test_lighting_edits_survive_setup_and_bake(tmp_path):
     import bpy
     from helpers.bake_synth import make_project
 
-    from operators import bake_import, bake_scene
-    from operators.bake import BakeOptions
-    from operators.bake_render import run_bake_headless
+    from operators.bake.blender import importer as bake_import
+    from operators.bake.blender import scene as bake_scene
+    from operators.bake.blender.render import run_bake_headless
+    from operators.bake.options import BakeOptions
 
     project = make_project(tmp_path / "artist", size=16)
     blend = project.root / "project.blend"
@@ -199,7 +201,7 @@ def test_batch_script_in_a_blender_binary(baked, tmp_path):
     blender = _blender_binary()
     version = subprocess.run([blender, "--version"], capture_output=True, text=True).stdout.splitlines()[0]
     denoise = [] if " 3." not in version else ["--no-denoise"]  # Debian's 3.4 has no OpenImageDenoise
-    base = [blender, "-b", "--factory-startup", "--python-exit-code", "2", "--python", str(ROOT / "operators/batch.py"),
+    base = [blender, "-b", "--factory-startup", "--python-exit-code", "2", "--python", str(ROOT / "operators/bake/blender/batch.py"),
             "--"]
     r = subprocess.run(base + ["bake", "--project", str(work), "--points", "0-1", "--samples", "4", *denoise],
                        capture_output=True, text=True, timeout=600)
@@ -221,8 +223,8 @@ def test_batch_script_in_a_blender_binary(baked, tmp_path):
 def test_options_reach_cycles(baked):
     import bpy
 
-    from operators.bake import BakeOptions
-    from operators.bake_render import configure_render
+    from operators.bake.blender.render import configure_render
+    from operators.bake.options import BakeOptions
 
     opts = dataclasses.replace(BakeOptions(), samples=5, adaptive=True, adaptive_threshold=0.05, denoise=False,
                                threads=1)

@@ -34,10 +34,10 @@ def demo(tmp_path_factory, request):
     root = tmp_path_factory.mktemp("bake_demo") / "site"
     run_demo_site(root, preset("tiny", n_captures=3, width=64, height=32, samples=1, texture_px=256))
     from mrgrid.project import Project
-    from operators.bake import BakeOptions
-    from operators.bake_bench import reference_real_views
-    from operators.bake_render import run_bake_headless
-    from operators.demo_site.reference import render_reference
+    from operators.bake.bench import reference_real_views
+    from operators.bake.blender.render import run_bake_headless
+    from operators.bake.options import BakeOptions
+    from operators.demo_site.blender.reference import render_reference
 
     project = Project(root)
     reference_real_views(project, S, samples=32, points=[POINT])
@@ -45,7 +45,7 @@ def demo(tmp_path_factory, request):
     # 16² and beyond half-float range), so the IBL alone is far too dark; add the sun the truth had.
     import bpy
 
-    from operators.bake_bench import artist_blend
+    from operators.bake.bench import artist_blend
 
     artist_blend(project)
     pos = project.load().grid.position(POINT)
@@ -58,7 +58,7 @@ def demo(tmp_path_factory, request):
 
 
 def test_palace_differential_rendering_on_the_demo_site(demo, record_property):
-    from operators.mr_composite import dilate
+    from operators.bake.composite import dilate
 
     project, (truth_rgb, _), (_, virt_d) = demo
     mr, mr_d, ex = read_view(project.path("mr_views", f"p{POINT:05d}.exr"))

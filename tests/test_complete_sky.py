@@ -16,9 +16,10 @@ from mrgrid.exr import read_exr, read_exr_rgb
 from mrgrid.poses import PoseSet
 from mrgrid.progress import Progress
 from mrgrid.steps import run_step, step
-from operators.complete_sky import CompleteSkyOptions, complete_sky_status, run_complete_sky
-from operators.sky.allsky import allsky_relative_luminance
-from operators.sky.complete import LUMA, ColourMode, SkyGrid, UnifiedSky, complete_sky
+from operators.complete_sky.allsky import allsky_relative_luminance
+from operators.complete_sky.complete import LUMA, ColourMode, SkyGrid, UnifiedSky, complete_sky
+from operators.complete_sky.options import CompleteSkyOptions
+from operators.complete_sky.step import complete_sky_status, run_complete_sky
 from tests.helpers.synth_sky import SKY_CHROMA, SynthSky, make_project, zenith_cap_mask
 
 SIZE = 256  # sky image side in these tests: half the 512-pixel capture width, the default
@@ -213,7 +214,7 @@ def test_bad_options_name_the_option(fresh):
 def test_bench_against_a_truth_sky(fresh):
     # The demo-site comparison: sky/completed.exr vs truth/sky.exr (an equirect in radiance units).
     from mrgrid.exr import write_exr
-    from operators.sky.bench import bench_project
+    from operators.complete_sky.bench import bench_project
 
     project, sky = fresh
     dirs = equirect_dirs(512, 256)

@@ -15,15 +15,16 @@ from mrgrid import __version__
 from mrgrid.dataset import (
     FORMAT_VERSION,
     FileRef,
-    Manifest,
     ManifestError,
     check_dataset,
+    manifest_to_dict,
+    parse_manifest,
     read_manifest,
     validate_manifest,
     verify_files,
     write_manifest,
 )
-from mrgrid.dataset_schema import load_schema, path_problem
+from mrgrid.dataset.schema import load_schema, path_problem
 from mrgrid.encodings import COLOUR_CODECS, DEPTH_CODECS
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
@@ -85,7 +86,7 @@ def test_real_variant_has_own_depth_without_the_box(dataset):
 def test_round_trip_and_deterministic(dataset, tmp_path):
     m = read_manifest(dataset / "manifest.json")
     assert m.version == FORMAT_VERSION and m.provenance.tool_version == __version__
-    assert Manifest.from_dict(m.to_dict()) == m
+    assert parse_manifest(manifest_to_dict(m)) == m
     assert m.missing_points == (3,) and m.point(3) is None and [p.index for p in m.points] == [0, 1, 2]
     again = make_dataset(tmp_path / "again", GRID, face_size=8, missing=(3,))
     assert again.read_bytes() == (dataset / "manifest.json").read_bytes()
@@ -102,10 +103,10 @@ def test_3d_grid_dataset(tmp_path):
 def test_write_manifest_refuses_invalid_and_writes_nothing(copy_ds):
     m = read_manifest(copy_ds)
     (copy_ds / "manifest.json").unlink()
-    broken = copy.deepcopy(m.to_dict())
+    broken = copy.deepcopy(manifest_to_dict(m))
     broken["mesh"]["file"]["path"] = "../mesh.glb"
     with pytest.raises(ManifestError, match=r"mesh\.file\.path: '\.\.'"):
-        Manifest.from_dict(broken)
+        parse_manifest(broken)
     with pytest.raises(ManifestError, match="neither in points nor in missing_points"):
         write_manifest(dataclasses.replace(m, missing_points=()), copy_ds)
     (copy_ds / "mesh.glb").unlink()

@@ -134,7 +134,7 @@ def test_sun_direction_of_a_synthetic_sky():
 
 
 def test_time_for_elevation_matches_pvlib_and_rejects_the_unreachable():
-    from operators.sky.solar import solar_position
+    from mrgrid.solar import solar_position
 
     target = np.radians(30.0)
     for afternoon in (False, True):
@@ -308,7 +308,7 @@ def test_an_existing_project_is_not_replaced_without_overwrite(tmp_path):
 def test_gcps_are_spread_on_free_ground_and_seeded(layout):
     from operators.demo_site import flight as fl
     from operators.demo_site import gcp
-    from operators.sfm.align import collinearity
+    from operators.reconstruct.align import collinearity
 
     o = PRESETS[Size.TINY]
     centres = fl.make_flight(o, datetime(2025, 4, 30, 20, 51, tzinfo=UTC)).centres

@@ -81,8 +81,8 @@ def test_gps_is_noisy_wgs84_of_the_true_centres(tiny_site):
 
 
 def test_truth_sky_sun_agrees_with_the_capture_time(tiny_site):
+    from mrgrid.solar import parse_time, solar_position
     from operators.demo_site import sun
-    from operators.sky.solar import parse_time, solar_position
 
     root = tiny_site.root
     s = Project(root).load().site
@@ -94,7 +94,7 @@ def test_truth_sky_sun_agrees_with_the_capture_time(tiny_site):
 
 
 def test_same_scene_renders_the_same_capture(tiny_site):
-    from operators.demo_site.reference import render_capture_again
+    from operators.demo_site.blender.reference import render_capture_again
 
     root = tiny_site.root
     poses = PoseSet.read(root / "truth" / "poses.json").panoramas
@@ -105,7 +105,7 @@ def test_same_scene_renders_the_same_capture(tiny_site):
 
 def test_truth_poses_mean_what_poses_py_says(tiny_site):
     """A capture equals the world-aligned reference equirect seen through world_from_pano."""
-    from operators.demo_site.reference import render_reference
+    from operators.demo_site.blender.reference import render_reference
 
     root = tiny_site.root
     pose = PoseSet.read(root / "truth" / "poses.json").panoramas[3]
@@ -127,7 +127,7 @@ def test_truth_poses_mean_what_poses_py_says(tiny_site):
 
 
 def test_reference_cube_and_pinhole(tiny_site):
-    from operators.demo_site.reference import render_reference
+    from operators.demo_site.blender.reference import render_reference
 
     root = tiny_site.root
     pos = (0.0, -20.0, 40.0)

@@ -15,14 +15,8 @@ from mrgrid.encodings import (
     depth_param_problems,
 )
 from mrgrid.errors import InputError
-from mrgrid.pointfiles import (
-    image_size,
-    read_colour,
-    read_depth,
-    read_depth_codes,
-    write_colour,
-    write_depth,
-)
+from mrgrid.images import image_size
+from mrgrid.pointfiles import read_colour, read_depth, read_depth_codes, write_colour, write_depth
 
 RNG = np.random.default_rng(7)
 QUANTIZED = ("png16-inverse", "png16-linear", "png8-linear")

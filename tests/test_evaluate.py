@@ -11,13 +11,8 @@ import pytest
 from mrgrid import metrics
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
-from operators.evaluate.grids import (
-    format_points,
-    make_subproject,
-    needed_points,
-    study_grid,
-    subproject_name,
-)
+from mrgrid.point_ranges import format_points
+from operators.evaluate.grids import make_subproject, needed_points, study_grid, subproject_name
 from operators.evaluate.options import EvaluateOptions
 from operators.evaluate.report import _finite, findings, summarise
 from operators.evaluate.viewpoints import horizontal_fov_deg, make_views
@@ -100,7 +95,7 @@ def test_the_viewer_camera_and_the_reference_look_at_share_every_ray():
     """The viewer's pixel rays equal the reference renderer's pinhole rays (same rotation, FOV convention)."""
     pytest.importorskip("bpy")
     from online_viewer.camera import Camera
-    from operators.demo_site.reference import _pinhole_dirs, look_at
+    from operators.demo_site.blender.reference import _pinhole_dirs, look_at
 
     o = EvaluateOptions(viewpoints=1)
     view = make_views(GRID, np.zeros(3), o)[0]
@@ -135,7 +130,7 @@ def test_needed_points_are_exactly_the_corners_the_viewer_blends():
 
 
 def test_point_ranges_round_trip_through_the_bake_parser():
-    from operators.mr_composite import parse_points
+    from mrgrid.point_ranges import parse_points
 
     for pts in ([0], [0, 1, 2, 5, 7, 8], [3, 9, 10, 11, 24], list(range(25))):
         assert parse_points(format_points(pts), 25) == pts

@@ -54,8 +54,9 @@ def _check_complete(project) -> dict[int, str]:
 
 # ----------------------------------------------------------------- without bpy or dask
 def test_promote_records_once_and_rejects_bad_files(tmp_path, monkeypatch):
-    from operators.bake import BakeOptions, plan_bake
-    from operators.farm import promote_point
+    from operators.bake.farm import promote_point
+    from operators.bake.options import BakeOptions
+    from operators.bake.plan import plan_bake
 
     project = _make(tmp_path / "p", monkeypatch)
     plan = plan_bake(project, BakeOptions())
@@ -79,10 +80,10 @@ def test_promote_records_once_and_rejects_bad_files(tmp_path, monkeypatch):
 
 
 def test_cli_options_and_worker_flags():
-    from mrgrid.cli import build_parser
-    from operators.bake import BakeOptions
-    from operators.farm import FarmOptions, bake_args, chunks
-    from operators.farm_worker import build_parser as worker_parser
+    from mrgrid.cli.main import build_parser
+    from operators.bake.blender.farm_worker import build_parser as worker_parser
+    from operators.bake.farm import FarmOptions, bake_args, chunks
+    from operators.bake.options import BakeOptions
 
     args = build_parser().parse_args(["farm", "bake", "P", "--local", "3", "--chunk", "2", "--samples", "4"])
     assert (args.opt_local, args.opt_chunk, args.opt_samples) == (3, 2, 4)
@@ -111,7 +112,7 @@ def _env():
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The single-process bake's checksums (operators/batch.py with the bpy module)."""
+    """The single-process bake's checksums (operators/bake/blender/batch.py with the bpy module)."""
     pytest.importorskip("bpy")
     pytest.importorskip("distributed")
     mp = pytest.MonkeyPatch()
@@ -120,7 +121,7 @@ def reference(tmp_path_factory):
     finally:
         mp.undo()
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, str(ROOT / "operators/batch.py"), "--", "bake", "--project", str(project.root),
+    r = subprocess.run([sys.executable, str(ROOT / "operators/bake/blender/batch.py"), "--", "bake", "--project", str(project.root),
                         *BAKE, "--threads", "1"], capture_output=True, text=True, env=_env(), timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     print(f"single-process bake: {time.perf_counter() - t0:.1f} s")
@@ -193,7 +194,7 @@ def test_kill_the_coordinator_and_resume(reference, tmp_path, monkeypatch):
     r = subprocess.run(_farm_cmd(project, "--local", "2"), capture_output=True, text=True, env=_env(), timeout=300)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     report = json.loads(project.report_path("farm-bake").read_text())
-    from operators.mr_composite import parse_points
+    from mrgrid.point_ranges import parse_points
 
     assert parse_points(report["points_already_done"], 6) == before
     assert sorted(parse_points(report["points_baked"], 6) + before) == list(range(6))  # only what was missing

@@ -1,8 +1,8 @@
 """Every module outside the Blender side imports with bpy and pycolmap unimportable.
 
-Pure maths and formats never import bpy (STYLE.md). A module under ``operators/`` that
-drives Blender declares it by importing ``bpy`` at its top level; such a module may
-fail to import here, but only because of bpy. Everything in ``mrgrid/`` and
+Pure maths and formats never import bpy. A module that drives Blender lives in a
+``blender/`` package and declares it by importing ``bpy`` at its top level; such a module
+may fail to import here, but only because of bpy. Everything in ``mrgrid/`` and
 ``online_viewer/`` must import, so the viewer installs and runs without either.
 """
 
@@ -38,6 +38,8 @@ def _modules():
     for pkg in PACKAGES:
         for f in sorted((ROOT / pkg).rglob("*.py")):
             rel = f.relative_to(ROOT).with_suffix("")
+            if rel.name == "__main__":
+                continue  # runs the command line when imported
             parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
             mods[".".join(parts)] = f
     return mods
@@ -66,7 +68,7 @@ def test_every_non_blender_module_imports_without_bpy_and_pycolmap():
     for mod, status in result.items():
         if status == "ok":
             continue
-        bpy_driver = mod.startswith("operators.") and _imports_bpy_at_top(mods[mod])
+        bpy_driver = ".blender." in mod and _imports_bpy_at_top(mods[mod])
         if not (bpy_driver and "blocked by test" in status):
             bad.append(f"{mod}: {status}")
     assert not bad, "modules that must import without bpy/pycolmap failed:\n" + "\n".join(bad)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mrgrid.cli import main as cli
-from mrgrid.commands.info import info, spacing_table
+from mrgrid.cli.info import info, spacing_table
 from mrgrid.dataset import check_dataset, read_manifest
 from mrgrid.encodings import DEPTH_CODECS
 from mrgrid.errors import InputError
@@ -15,9 +15,12 @@ from mrgrid.grid import GridSpec
 from mrgrid.pointfiles import read_colour, read_depth
 from mrgrid.progress import Progress
 from mrgrid.views import ViewIndex, read_view, write_view
-from operators import package_bench, visibility
-from operators.package import MissingPolicy, PackageOptions, package_status, run_package
-from operators.simplify import SimplifyOptions, run_simplify
+from operators.package import bench as package_bench
+from operators.package import visibility
+from operators.package.options import MissingPolicy, PackageOptions
+from operators.package.step import package_status, run_package
+from operators.simplify.options import SimplifyOptions
+from operators.simplify.step import run_simplify
 from tests.helpers.synth_views import GRID, make_project, view_arrays
 
 S = 16
@@ -212,7 +215,7 @@ def test_bench_cli_prints_json(capsys, monkeypatch):
 
 # ---------------------------------------------------------------- visibility
 def test_depth_encodings_change_no_visibility_decision_of_the_synthetic_scene(base):
-    from operators.meshes import load_mesh
+    from mrgrid.meshes import load_mesh
 
     grid = GridSpec((0.0, 0.0), (20.0, 20.0), (2, 2), (30.0,))
     views = {n: view_arrays(grid, n, 32, "mr") for n in range(4)}

@@ -151,7 +151,7 @@ def test_init_refuses_to_overwrite(tmp_path, capsys):
 
 
 def test_every_command_has_help(capsys):
-    from mrgrid.cli import build_parser
+    from mrgrid.cli.main import build_parser
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")

@@ -19,10 +19,11 @@ from mrgrid.grid import GridSpec
 from mrgrid.poses import PanoPose, PoseSet
 from mrgrid.progress import Progress
 from mrgrid.project import Project, ProjectSettings, Site
-from operators.reconstruct import ReconstructOptions, reconstruct_status, run_reconstruct
-from operators.sfm.align import Sim3
-from operators.sfm.frames import colmap_pano_from_world
-from operators.sfm.icp import MeshAlign
+from operators.reconstruct.align import Sim3
+from operators.reconstruct.frames import colmap_pano_from_world
+from operators.reconstruct.icp import MeshAlign
+from operators.reconstruct.options import ReconstructOptions
+from operators.reconstruct.step import reconstruct_status, run_reconstruct
 
 pycolmap = pytest.importorskip("pycolmap")
 trimesh = pytest.importorskip("trimesh")
@@ -233,7 +234,7 @@ def test_cameras_json_describes_the_panorama_camera(project):
 
 def test_an_unreadable_capture_is_named(project, tmp_path):
     pytest.importorskip("cv2")
-    from operators.sfm.rig import cube_rig, make_processor
+    from operators.reconstruct.rig import cube_rig, make_processor
 
     p, _, _ = project
     bad = p.path("captures", "c003.png")

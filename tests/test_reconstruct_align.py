@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from operators.sfm.align import Sim3, collinearity, ransac_sim3, umeyama
+from operators.reconstruct.align import Sim3, collinearity, ransac_sim3, umeyama
 
 
 def _random_rotation(rng) -> np.ndarray:

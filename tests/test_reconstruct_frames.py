@@ -13,7 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from mrgrid.conventions import equirect_px_from_dirs
-from operators.sfm.frames import (
+from operators.reconstruct.frames import (
     COLMAP_PANO_FROM_PANO,
     cam_from_pano,
     centre_from_pose,
@@ -110,7 +110,7 @@ def test_against_pycolmaps_equirectangular_camera_model():
 
 def test_cube_rig_has_a_nadir_and_a_zenith():
     pytest.importorskip("pycolmap")
-    from operators.sfm.rig import cube_rig
+    from operators.reconstruct.rig import cube_rig
 
     rig = cube_rig(256)
     assert sorted(rig.labels()) == sorted(["+X", "-Y", "-X", "+Y", "+Z", "-Z"])

@@ -1,4 +1,4 @@
-"""Ground control points in ``mrgrid reconstruct`` (operators/sfm/gcp.py): triangulation, the weighted
+"""Ground control points in ``mrgrid reconstruct`` (operators/reconstruct/gcp.py): triangulation, the weighted
 fit, bad input, and the step on the synthetic project of ``test_reconstruct.py`` with noisy GPS.
 
 Pure numpy parts run in milliseconds; the step tests use an existing EQUIRECTANGULAR model (seconds).
@@ -14,10 +14,10 @@ import pytest
 
 from mrgrid.conventions import equirect_px_from_dirs
 from mrgrid.errors import InputError
-from operators.sfm.align import Sim3, umeyama
-from operators.sfm.colmap import PanoPoseSfm
-from operators.sfm.frames import colmap_pano_from_world
-from operators.sfm.gcp import (
+from operators.reconstruct.align import Sim3, umeyama
+from operators.reconstruct.colmap import PanoPoseSfm
+from operators.reconstruct.frames import colmap_pano_from_world
+from operators.reconstruct.gcp import (
     GcpSet,
     fit_with_gcps,
     load_gcps,
@@ -63,7 +63,7 @@ def _clicks(cams, points, sigma_px: float = 0.0, seed: int = 0) -> list[tuple[st
 
 
 def _gcpset(points_enu, rows) -> GcpSet:
-    from operators.sfm.gcp import GcpObservation
+    from operators.reconstruct.gcp import GcpObservation
 
     names = [f"GCP{j + 1}" for j in range(len(points_enu))]
     g = GcpSet(None, None, names, np.zeros((len(names), 3)), size=(W, H))
@@ -151,7 +151,7 @@ def test_exact_gcps_beat_noisy_gps_by_far():
     err_gcp = np.sqrt(np.mean(np.sum((fit.sim3.apply(src) - centres) ** 2, 1)))
     assert err_gps > 0.5 and err_gcp < 0.05 * err_gps, (err_gps, err_gcp)
     assert fit.used == [f"GCP{j + 1}" for j in range(5)] and max(fit.residuals_m.values()) < 0.05
-    from operators.sfm.frames import rotation_angle_deg
+    from operators.reconstruct.frames import rotation_angle_deg
 
     assert rotation_angle_deg(fit.sim3.rotation, SFM_FROM_ENU.inverse().rotation) < 0.02
 
@@ -272,7 +272,8 @@ def step_project(tmp_path):
 
 def _run(p, model, **kw):
     from mrgrid.progress import Progress
-    from operators.reconstruct import ReconstructOptions, run_reconstruct
+    from operators.reconstruct.options import ReconstructOptions
+    from operators.reconstruct.step import run_reconstruct
 
     return run_reconstruct(p, ReconstructOptions(existing_model=model, **kw), Progress.silent()).report
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mrgrid.errors import InputError
-from operators.sfm.gps import enu_from_wgs84, read_gps_csv
+from operators.reconstruct.gps import enu_from_wgs84, read_gps_csv
 
 HEADER = "image,lat_deg,lon_deg,height_m,time_utc\n"
 CAPS = [f"inputs/captures/c{i:03d}.png" for i in range(4)]

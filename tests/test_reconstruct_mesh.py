@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 
 from mrgrid.errors import InputError
-from operators.sfm.align import Sim3
-from operators.sfm.icp import (
+from operators.reconstruct.align import Sim3
+from operators.reconstruct.icp import (
     MeshAlign,
     SurfaceSamples,
     gps_heading_and_position,
     icp_sim3,
     refine_vertical,
 )
-from operators.sfm.mesh import MeshFrame, import_mesh
+from operators.reconstruct.mesh import MeshFrame, import_mesh
 
 trimesh = pytest.importorskip("trimesh")
 
@@ -119,7 +119,7 @@ def test_empty_nan_and_degenerate_meshes(tmp_path, scene):
 
 
 def test_gltf_is_read_as_y_up(tmp_path, scene):
-    from operators.meshes import write_glb
+    from mrgrid.meshes import write_glb
 
     mesh, pts = scene
     imp = _import(write_glb(tmp_path / "m.glb", mesh), pts)
@@ -152,7 +152,7 @@ def test_full_icp_recovers_all_seven_parameters_on_walls(scene):
 
 
 def test_vertical_icp_takes_tilt_and_height_from_the_mesh_and_the_rest_from_gps(scene):
-    from operators.sfm.align import umeyama
+    from operators.reconstruct.align import umeyama
 
     mesh, pts = scene
     off = _tilted(1.5, 0.02, 1.01, [3.0, -2.0, 1.5])  # ENU from "SfM" (here: the true points)

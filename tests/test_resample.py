@@ -15,10 +15,11 @@ from mrgrid.conventions import cube_dirs
 from mrgrid.errors import InputError
 from mrgrid.progress import Cancelled, Progress
 from mrgrid.views import read_view
-from operators.resample import ResampleOptions, resample_status, run_resample
-from operators.vdtm.captures import CaptureSource
-from operators.vdtm.evaluate import display, evaluate, synthetic_truth
-from operators.vdtm.session import Resampler, SessionSettings
+from operators.resample.accuracy import display, evaluate, synthetic_truth
+from operators.resample.captures import CaptureSource
+from operators.resample.options import ResampleOptions
+from operators.resample.session import Resampler, SessionSettings
+from operators.resample.step import resample_status, run_resample
 from tests.helpers.synth_scene import GRID, Box, SynthSite, make_project, truth_view
 
 pytestmark = pytest.mark.gl
@@ -31,7 +32,7 @@ OPTS = ResampleOptions(face_size=S, k_best=8, depth_size=64)
 @pytest.fixture(scope="module")
 def gl_ok():
     pytest.importorskip("moderngl")
-    from operators.vdtm.gl import create_context
+    from operators.resample.gl import create_context
 
     try:
         create_context().release()

@@ -9,17 +9,13 @@ from hypothesis import strategies as st
 
 from mrgrid.conventions import cube_dirs
 from mrgrid.errors import InputError
+from mrgrid.meshes import gltf_from_enu, real_mesh_path
 from mrgrid.project import Project
-from operators.meshes import gltf_from_enu, real_mesh_path
-from operators.resample import ResampleOptions, load_inputs
-from operators.vdtm.captures import CaptureSource, load_capture, load_width, resolve_captures
-from operators.vdtm.geometry import (
-    face_clip_from_world,
-    load_mesh,
-    penalty,
-    select_cameras,
-)
-from operators.vdtm.renderer import SlotCache
+from operators.resample.captures import CaptureSource, load_capture, load_width, resolve_captures
+from operators.resample.geometry import face_clip_from_world, load_mesh, penalty, select_cameras
+from operators.resample.options import ResampleOptions
+from operators.resample.renderer import SlotCache
+from operators.resample.step import load_inputs
 from tests.helpers.synth_scene import make_project
 
 

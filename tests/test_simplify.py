@@ -1,22 +1,17 @@
-"""Step simplify and operators.meshes: loading, glTF axes, merge + quadric decimation, error, bad input."""
+"""Step simplify and mrgrid.meshes: loading, glTF axes, merge + quadric decimation, error, bad input."""
 
 import numpy as np
 import pytest
 import trimesh
 
+from mrgrid import meshes
 from mrgrid.errors import InputError
 from mrgrid.progress import Progress
 from mrgrid.project import Project, ProjectSettings, Site
 from mrgrid.steps import step
-from operators import meshes
-from operators.simplify import (
-    BorderMode,
-    SimplifyOptions,
-    find_inputs,
-    run_simplify,
-    simplify_meshes,
-    simplify_status,
-)
+from operators.simplify.decimate import simplify_meshes
+from operators.simplify.options import BorderMode, SimplifyOptions
+from operators.simplify.step import find_inputs, run_simplify, simplify_status
 from tests.helpers.synth_views import GRID, terrain_mesh, write_meshes
 
 FAST = {"error_samples": 300}

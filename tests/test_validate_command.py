@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from mrgrid.commands import validate as validate_command
+from mrgrid.cli import validate as validate_command
 from mrgrid.dataset import read_manifest
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec

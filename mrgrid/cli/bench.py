@@ -20,13 +20,13 @@ import importlib
 #: Bench targets: name → "module:register" or (help, "module:add_arguments", "module:main").
 BENCH_TARGETS: dict[str, str | tuple[str, str, str]] = {
     "sky": ("sky completion on the eight HDR skies bundled in bpy vs mean fill and Telea inpainting",
-            "operators.sky.bench:add_arguments", "operators.sky.bench:main"),
+            "operators.complete_sky.bench:add_arguments", "operators.complete_sky.bench:main"),
     "viewer": "online_viewer.bench:register",
-    "package": "operators.package_bench:register",
+    "package": "operators.package.bench:register",
     "resample": ("offline VDTM: seconds per grid point (6 × 512², k = 16) and FLIP/PSNR vs the nearest capture",
-                 "operators.vdtm.bench:add_arguments", "operators.vdtm.bench:main"),
+                 "operators.resample.bench:add_arguments", "operators.resample.bench:main"),
     "bake": ("Cycles bake: seconds per grid point at the default quality, and the time-vs-FLIP table "
-             "(vs 1024 spp) that chose the defaults", "operators.bake_bench:add_arguments", "operators.bake_bench:main"),
+             "(vs 1024 spp) that chose the defaults", "operators.bake.bench:add_arguments", "operators.bake.bench:main"),
 }
 
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..jsonio import read_json
+from mrgrid.errors import InputError
+from mrgrid.jsonio import read_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _existing_site(out: Path, options) -> bool:
     """True when ``out`` holds a finished demo site made with exactly ``options``."""
-    from ..options import options_to_dict
+    from mrgrid.options import options_to_dict
 
     site = out / "truth" / "site.json"
     if not (out / "project.json").is_file() or not site.is_file():
@@ -48,11 +48,10 @@ def _existing_site(out: Path, options) -> bool:
 
 
 def _demo(args: argparse.Namespace) -> int:
+    from mrgrid.progress import Progress
+    from mrgrid.project import Project
+    from mrgrid.steps import run_pipeline
     from operators.demo_site import preset, run_demo_site
-
-    from ..progress import Progress
-    from ..project import Project
-    from ..steps import run_pipeline
 
     out: Path = args.out or Path("demo") / args.size
     options = preset(args.size, seed=args.seed)
@@ -76,10 +75,9 @@ def _demo(args: argparse.Namespace) -> int:
 
 def render_flythrough(project, seconds: float, progress_mode: str = "auto") -> Path:
     """Render an orbit over the grid from the online dataset to ``reports/flythrough.mp4``."""
+    from mrgrid.progress import Progress
     from online_viewer.camera import orbit_path
     from online_viewer.headless import render_path
-
-    from ..progress import Progress
 
     grid = project.load().grid
     lo, hi = grid.bounds()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..options import add_options_arguments, options_from_args
+from mrgrid.options import add_options_arguments, options_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,10 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _demo_site(args: argparse.Namespace) -> int:
+    from mrgrid.progress import Progress
     from operators.demo_site import preset, run_demo_site
     from operators.demo_site.options import DemoSiteOptions
-
-    from ..progress import Progress
 
     base = preset(args.size)
     w, h = getattr(args, "opt_width", None), getattr(args, "opt_height", None)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..options import add_options_arguments, options_from_args
+from mrgrid.options import add_options_arguments, options_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,11 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    from mrgrid.progress import Progress
+    from mrgrid.project import Project
     from operators.evaluate.options import EvaluateOptions
     from operators.evaluate.run import run_evaluate
-
-    from ..progress import Progress
-    from ..project import Project
 
     options = options_from_args(EvaluateOptions, args)
     project = Project(args.project)

@@ -1,6 +1,6 @@
 """``mrgrid farm bake PROJECT --scheduler tcp://HOST:PORT`` or ``--local N``: the bake on Dask.
 
-See ``operators.farm`` and docs/farm.md. Dask is imported inside the handler (the viewer
+See ``operators.bake.farm`` and docs/farm.md. Dask is imported inside the handler (the viewer
 installs without it); the flags are the bake's options plus the farm's.
 """
 
@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import argparse
 
-from ..options import add_options_arguments, options_from_args
-from ..progress import Progress
-from ..project import Project
+from mrgrid.options import add_options_arguments, options_from_args
+from mrgrid.progress import Progress
+from mrgrid.project import Project
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from operators.bake import BakeOptions
-    from operators.farm import FarmOptions
+    from operators.bake.farm import FarmOptions
+    from operators.bake.options import BakeOptions
 
     p = sub.add_parser("farm", help="run a step on a Dask distributed cluster (bake)",
                        description="Run the bake sharded over a Dask cluster (docs/farm.md).")
@@ -34,8 +34,8 @@ def _farm_bake(args: argparse.Namespace) -> int:
     import logging
 
     from mrgrid.steps import step
-    from operators.bake import BakeOptions
-    from operators.farm import FarmOptions, run_farm_bake
+    from operators.bake.farm import FarmOptions, run_farm_bake
+    from operators.bake.options import BakeOptions
 
     if not logging.getLogger().isEnabledFor(logging.DEBUG):
         logging.getLogger("distributed").setLevel(logging.WARNING)

@@ -16,6 +16,8 @@ import json
 import math
 from typing import Any
 
+from mrgrid.dataset import manifest_file_refs, manifest_summary
+
 #: The paper's Table III spacings (metres).
 PAPER_SPACINGS = (10.0, 20.0, 40.0, 80.0, 100.0, 200.0)
 MIB = 1 << 20
@@ -43,7 +45,7 @@ def dataset_amounts(manifest: Any) -> dict[str, Any]:
     """Bytes of the manifest's files by kind and per point (each file counted once)."""
     seen: dict[str, int] = {}
     by_kind = {"colour": 0, "depth": 0, "mesh": 0}
-    for _, role, ref in manifest.file_refs():
+    for _, role, ref in manifest_file_refs(manifest):
         if ref.path not in seen:
             seen[ref.path] = ref.bytes
             by_kind[role] += ref.bytes
@@ -82,7 +84,7 @@ def info(manifest: Any, spacings: list[float] | None = None, area: tuple[float, 
     table = spacing_table(area, nz, list(spacings or (*PAPER_SPACINGS, *own)),
                           amounts["bytes_per_point"] * scale, amounts["raw_bytes_per_point"] * scale,
                           amounts["bytes"]["mesh"], amounts["raw_bytes_per_variant"] * scale)
-    return {"summary": manifest.summary(), **amounts, "grid_extent_m": list(extent), "table_area_m": list(area),
+    return {"summary": manifest_summary(manifest), **amounts, "grid_extent_m": list(extent), "table_area_m": list(area),
             "table_face_size": face_size or manifest.face_size, "levels": nz, "table": table}
 
 
@@ -107,7 +109,7 @@ def format_info(r: dict[str, Any]) -> str:
 def _info(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..dataset import read_manifest
+    from mrgrid.dataset import read_manifest
 
     if not Path(args.dataset).exists():
         args.parser.error(f"{args.dataset}: no such file or folder")

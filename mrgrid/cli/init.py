@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..grid import GridSpec
-from ..project import Project, ProjectSettings, Site
+from mrgrid.grid import GridSpec
+from mrgrid.project import Project, ProjectSettings, Site
 
 
 def register(sub: argparse._SubParsersAction) -> None:

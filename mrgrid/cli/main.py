@@ -14,12 +14,26 @@ import importlib
 import logging
 import sys
 
-from . import __version__
-from .commands import COMMAND_MODULES
-from .errors import MrgridError
-from .progress import Cancelled
+from mrgrid import __version__
+from mrgrid.errors import MrgridError
+from mrgrid.progress import Cancelled
 
 log = logging.getLogger("mrgrid")
+
+#: The command modules, in the order ``mrgrid --help`` lists them.
+COMMAND_MODULES: tuple[str, ...] = (
+    "mrgrid.cli.demo",
+    "mrgrid.cli.init",
+    "mrgrid.cli.run",
+    "mrgrid.cli.steps",
+    "mrgrid.cli.validate",
+    "mrgrid.cli.info",
+    "mrgrid.cli.demo_site",
+    "mrgrid.cli.render",
+    "mrgrid.cli.bench",
+    "mrgrid.cli.farm",
+    "mrgrid.cli.evaluate",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

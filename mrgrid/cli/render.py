@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..options import add_options_arguments, options_from_args
-from ..progress import Progress
+from mrgrid.options import add_options_arguments, options_from_args
+from mrgrid.progress import Progress
 
 
 def _viewer_options_class():

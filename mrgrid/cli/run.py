@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from .. import steps
-from ..project import Project
-from ..steps import run_pipeline
+from mrgrid import steps
+from mrgrid.project import Project
+from mrgrid.steps import run_pipeline
 
 
 def register(sub: argparse._SubParsersAction) -> None:

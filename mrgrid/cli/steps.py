@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import argparse
 
-from .. import steps
-from ..errors import MrgridError
-from ..options import add_options_arguments, options_from_args
-from ..progress import Progress
-from ..project import Project
-from ..steps import StepInfo, run_step
+from mrgrid import steps
+from mrgrid.errors import MrgridError
+from mrgrid.options import add_options_arguments, options_from_args
+from mrgrid.progress import Progress
+from mrgrid.project import Project
+from mrgrid.steps import StepInfo, run_step
 
 
 def register(sub: argparse._SubParsersAction) -> None:

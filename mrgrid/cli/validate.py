@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from ..dataset import check_dataset
+    from mrgrid.dataset import check_dataset, manifest_summary
 
     if not Path(args.path).exists():
         args.parser.error(f"{args.path}: no such file or folder")
@@ -42,7 +42,7 @@ def _validate(args: argparse.Namespace) -> int:
         print(json.dumps(result.to_dict(), indent=2, ensure_ascii=False))
     elif result.ok:
         how = "sizes" if args.no_checksums else "sizes and SHA-256"
-        print(f"OK {result.manifest_path}: {result.manifest.summary()}; "
+        print(f"OK {result.manifest_path}: {manifest_summary(result.manifest)}; "
               f"{result.files_checked} files checked ({how})")
     else:
         for issue in result.issues[:MAX_LINES]:

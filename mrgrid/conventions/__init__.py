@@ -1,4 +1,4 @@
-"""mrgrid conventions (DESIGN.md section 2): frames, projections, cube layout, depth, colour.
+"""mrgrid conventions (docs/conventions.md section 2): frames, projections, cube layout, depth, colour.
 
 World frame: site ENU in metres, +X east, +Y north, +Z up (= Blender's world frame).
 Every function is pure numpy (no bpy), vectorised over leading dimensions, and names

@@ -1,4 +1,5 @@
-"""JSON form of a dataset manifest: strict loading and the dict ↔ dataclass conversion.
+"""Reading and writing a dataset manifest: strict loading, the dict ↔ dataclass conversion,
+``read_manifest`` / ``write_manifest`` and ``verify_files`` (the files it names, on disk).
 
 ``load_json`` reads strictly through ``mrgrid.jsonio``: the literals ``NaN``/``Infinity``
 become ``NonFinite`` markers that validation reports by field, and a key repeated in
@@ -10,7 +11,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .dataset import (
+from mrgrid.atomic import sha256_file, write_json
+from mrgrid.dataset.model import (
+    MANIFEST_FILE,
     ColourEncoding,
     DepthEncoding,
     FileRef,
@@ -24,11 +27,13 @@ from .dataset import (
     VariantFiles,
     Views,
     ViewVariant,
+    manifest_path,
 )
-from .dataset_schema import NonFinite
-from .dataset_validation import FORMAT_NAME, FORMAT_VERSION
-from .grid import GridSpec
-from .jsonio import read_json
+from mrgrid.dataset.schema import Issue, ManifestError, NonFinite
+from mrgrid.dataset.validation import FORMAT_NAME, FORMAT_VERSION, file_refs, validate_manifest
+from mrgrid.errors import InputError
+from mrgrid.grid import GridSpec
+from mrgrid.jsonio import read_json
 
 
 def load_json(path: str | Path) -> Any:
@@ -124,3 +129,79 @@ def manifest_from_dict(d: dict[str, Any]) -> Manifest:
         cube_layout=d["cube_layout"],
         version=d["version"],
     )
+
+
+def parse_manifest(obj: Any, source: str = "<manifest>") -> Manifest:
+    """Validate ``obj`` and build the manifest; raises ``ManifestError`` listing every issue."""
+    if issues := validate_manifest(obj, source):
+        raise ManifestError(issues)
+    return manifest_from_dict(obj)
+
+
+def manifest_file_refs(m: Manifest) -> list[tuple[str, str, FileRef]]:
+    """(field, role, FileRef) of every file ``m`` names; role ∈ colour, depth, mesh."""
+    return [(f, r, FileRef.from_dict(d)) for f, r, d in file_refs(manifest_to_dict(m))]
+
+
+def read_manifest(path: str | Path) -> Manifest:
+    """Read and validate a manifest (file or dataset folder); raises ``InputError``."""
+    p = manifest_path(path)
+    return parse_manifest(load_json(p), source=str(p))
+
+
+def write_manifest(manifest: Manifest, dataset_dir: str | Path, verify: bool = True) -> Path:
+    """Validate, then write ``dataset_dir/manifest.json`` atomically (nothing on error).
+
+    ``verify`` also checks that every named file exists with its recorded size."""
+    target = Path(dataset_dir) / MANIFEST_FILE
+    obj = manifest_to_dict(manifest)
+    issues = validate_manifest(obj, str(target))
+    if not issues and verify:
+        issues = verify_files(manifest, dataset_dir, checksums=False)
+    if issues:
+        raise ManifestError(issues)
+    return write_json(target, obj)
+
+
+def verify_files(manifest: Manifest, dataset_dir: str | Path, checksums: bool = True,
+                 images: bool = True) -> list[Issue]:
+    """Every problem with the files ``manifest`` names under ``dataset_dir``; [] when all fine.
+
+    Checks existence, staying inside the folder (symbolic links), size, the SHA-256 when
+    ``checksums``, and when ``images`` that point images are S × 6S (S = face_size).
+    """
+    root = Path(dataset_dir)
+    source = str(root / "manifest.json")
+    want = (manifest.face_size, 6 * manifest.face_size)
+    seen: dict[str, str | None] = {}
+    issues = []
+    for where, role, ref in manifest_file_refs(manifest):
+        if ref.path not in seen:
+            seen[ref.path] = _file_problem(root, ref, checksums, want if images and role != "mesh" else None)
+        if seen[ref.path]:
+            issues.append(Issue(source, where, f"{ref.path}: {seen[ref.path]}"))
+    return issues
+
+
+def _file_problem(root: Path, ref: FileRef, checksums: bool, size_px: tuple[int, int] | None) -> str | None:
+    from mrgrid.images import image_size
+
+    p = root / ref.path
+    if not p.exists():
+        return "file missing"
+    if not p.is_file():
+        return "not a regular file"
+    if not p.resolve().is_relative_to(root.resolve()):
+        return "resolves outside the dataset folder (symbolic link)"
+    if (n := p.stat().st_size) != ref.bytes:
+        return f"size {n} bytes but the manifest says {ref.bytes} (truncated or replaced)"
+    if checksums and sha256_file(p) != ref.sha256:
+        return "SHA-256 differs from the manifest's (file corrupt or replaced)"
+    if size_px is not None:
+        try:
+            got = image_size(p)
+        except InputError as exc:
+            return exc.message
+        if got != size_px:
+            return f"image is {got[0]}×{got[1]}, expected {size_px[0]}×{size_px[1]} (face_size {size_px[0]})"
+    return None

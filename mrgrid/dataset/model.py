@@ -4,8 +4,9 @@ A dataset is a folder holding ``manifest.json`` and the files it names by paths 
 to that folder, never leaving it: per point and view variant a colour cube strip (6S ×
 S), a radial depth strip shared by the variants or per variant, and ``mesh.glb``; plus
 the site origin (WGS84), grid, encodings (``mrgrid.encodings``), missing points and
-provenance. ``read_manifest`` validates (``mrgrid.dataset_validation``),
-``write_manifest`` validates then writes atomically, ``verify_files`` checks the files.
+provenance. This module holds the types only; ``mrgrid.dataset.io`` reads, writes and
+converts them (``read_manifest`` validates through ``mrgrid.dataset.validation``,
+``write_manifest`` validates then writes atomically, ``verify_files`` checks the files).
 """
 
 from __future__ import annotations
@@ -16,15 +17,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from . import __version__
-from .atomic import sha256_file, write_json
-from .dataset_check import DatasetCheck as DatasetCheck
-from .dataset_check import ManifestError, verify_files
-from .dataset_check import check_dataset as check_dataset
-from .dataset_schema import Issue as Issue
-from .dataset_validation import FORMAT_NAME as FORMAT_NAME
-from .dataset_validation import FORMAT_VERSION, file_refs, validate_manifest
-from .grid import GridSpec
+from mrgrid import __version__
+from mrgrid.atomic import sha256_file
+from mrgrid.dataset.validation import FORMAT_VERSION
+from mrgrid.grid import GridSpec
 
 #: The manifest's file name inside a dataset folder.
 MANIFEST_FILE = "manifest.json"
@@ -245,55 +241,8 @@ class Manifest:
     def _by_index(self) -> dict[int, PointEntry]:
         return {p.index: p for p in self.points}
 
-    def file_refs(self) -> list[tuple[str, str, FileRef]]:
-        """(field, role, FileRef) of every file named; role ∈ colour, depth, mesh."""
-        return [(f, r, FileRef.from_dict(d)) for f, r, d in file_refs(self.to_dict())]
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON form (see the schema)."""
-        from .dataset_io import manifest_to_dict
-
-        return manifest_to_dict(self)
-
-    @classmethod
-    def from_dict(cls, obj: Any, source: str = "<manifest>") -> Manifest:
-        """Validate ``obj`` and build the manifest; raises ``ManifestError`` listing every issue."""
-        from .dataset_io import manifest_from_dict
-
-        if issues := validate_manifest(obj, source):
-            raise ManifestError(issues)
-        return manifest_from_dict(obj)
-
-    def summary(self) -> str:
-        """One line: grid, points, encodings, variants, mesh."""
-        from .dataset_check import manifest_summary
-
-        return manifest_summary(self)
-
 
 def manifest_path(path: str | Path) -> Path:
     """``path`` itself, or ``path/manifest.json`` when ``path`` is a folder."""
     p = Path(path)
     return p / MANIFEST_FILE if p.is_dir() else p
-
-
-def read_manifest(path: str | Path) -> Manifest:
-    """Read and validate a manifest (file or dataset folder); raises ``InputError``."""
-    from .dataset_io import load_json
-
-    p = manifest_path(path)
-    return Manifest.from_dict(load_json(p), source=str(p))
-
-
-def write_manifest(manifest: Manifest, dataset_dir: str | Path, verify: bool = True) -> Path:
-    """Validate, then write ``dataset_dir/manifest.json`` atomically (nothing on error).
-
-    ``verify`` also checks that every named file exists with its recorded size."""
-    target = Path(dataset_dir) / MANIFEST_FILE
-    obj = manifest.to_dict()
-    issues = validate_manifest(obj, str(target))
-    if not issues and verify:
-        issues = verify_files(manifest, dataset_dir, checksums=False)
-    if issues:
-        raise ManifestError(issues)
-    return write_json(target, obj)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
-from .errors import InputError
+from mrgrid.errors import InputError
 
 SCHEMA_FILE = "dataset-1.0.schema.json"
 
@@ -173,3 +173,12 @@ def _at(root: Any, path: list) -> Any:
     return root
 
 
+class ManifestError(InputError):
+    """A manifest failed validation; ``issues`` lists every problem, the message the first."""
+
+    def __init__(self, issues: list[Issue]):
+        first = issues[0]
+        more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
+        super().__init__(first.source, first.message + more, first.field)
+        self.issues = list(issues)
+        """Every problem found."""

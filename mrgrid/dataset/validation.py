@@ -16,11 +16,11 @@ from collections import Counter
 from datetime import datetime
 from typing import Any
 
-from . import __version__
-from .dataset_schema import Issue, NonFinite, field_name, path_problem, schema_issues, show
-from .encodings import COLOUR_CODECS, DEPTH_CODECS, depth_param_problems
-from .errors import InputError
-from .grid import GridSpec
+from mrgrid import __version__
+from mrgrid.dataset.schema import Issue, NonFinite, field_name, path_problem, schema_issues, show
+from mrgrid.encodings import COLOUR_CODECS, DEPTH_CODECS, depth_param_problems
+from mrgrid.errors import InputError
+from mrgrid.grid import GridSpec
 
 FORMAT_NAME = "mrgrid-dataset"
 FORMAT_VERSION = "1.0"

@@ -1,4 +1,4 @@
-// mrgrid conventions, GLSL side (the numpy side is mrgrid/conventions; DESIGN.md 2).
+// mrgrid conventions, GLSL side (the numpy side is mrgrid/conventions; docs/conventions.md 2).
 // A function library: paste this text after the shader's `#version` line (GLSL >= 330),
 // e.g. `src = "#version 330\n" + mrgrid.conventions.glsl_source() + main_src`.
 // Directions are in the world frame: site ENU, +X east, +Y north, +Z up.

@@ -30,8 +30,7 @@ import numpy as np
 from mrgrid.metrics import flip_map
 from mrgrid.progress import Progress
 from mrgrid.project import Project
-
-from .bake import BakeOptions
+from operators.bake.options import BakeOptions
 
 #: (samples, adaptive, denoise) configurations of the table; the reference is REFERENCE_SPP.
 CONFIGS: tuple[tuple[int, bool, bool], ...] = (
@@ -45,7 +44,7 @@ def reference_real_views(project: Project, face_size: int, samples: int = 64,
                          points: list[int] | None = None) -> list[Path]:
     """``real_views/`` of a demo project rendered by its truth scene (real world only)."""
     from mrgrid.views import ViewIndex, write_view
-    from operators.demo_site.reference import render_reference
+    from operators.demo_site.blender.reference import render_reference
 
     grid = project.load().grid
     idx = ViewIndex.open(project.path("real_views"), "real", grid, face_size,
@@ -70,8 +69,7 @@ def true_sun_irradiance(root: Path) -> float:
     bench lights the bake with the artist's sun lamp at this strength.
     """
     from mrgrid.exr import read_exr_rgb
-
-    from .demo_site.sun import sun_irradiance
+    from operators.demo_site.sun import sun_irradiance
 
     return sun_irradiance(read_exr_rgb(Path(root) / "truth" / "sky.exr"))
 
@@ -80,7 +78,8 @@ def artist_blend(project: Project) -> Path:
     """``project.blend`` set up from the template with the true sun as the artist's light."""
     import bpy
 
-    from . import bake_import, bake_scene
+    from operators.bake.blender import importer as bake_import
+    from operators.bake.blender import scene as bake_scene
 
     bake_scene.open_template()
     bake_import.setup_project(bpy.context.scene, project, sun_strength=true_sun_irradiance(project.root))
@@ -100,8 +99,7 @@ def influence_region(mr_view: Path, width: int) -> np.ndarray:
     """Equirect pixels (H, W) the virtual objects change in a (reference) MR view: α > 0 or factor ≠ 1."""
     from mrgrid.conventions import equirect_from_cube
     from mrgrid.views import read_view
-
-    from .mr_composite import dilate
+    from operators.bake.composite import dilate
 
     _, _, ex = read_view(mr_view)
     touched = (ex["A"] > 0) | (np.abs(ex["shadow"] - 1) > 2e-3)
@@ -118,7 +116,7 @@ def _steady_seconds(project: Project) -> tuple[float, float]:
 
 def _bake_copy(src: Project, work: Path, name: str, options: BakeOptions) -> tuple[Project, float, float]:
     """Bake ``options`` in a scratch copy of ``src`` (inputs + real views); (project, first s, steady s/point)."""
-    from operators.bake_render import run_bake_headless
+    from operators.bake.blender.render import run_bake_headless
 
     root = work / name
     if root.exists():
@@ -142,9 +140,8 @@ def time_vs_flip(project: Project, points: str, work: Path, configs=CONFIGS,
     the virtual objects change in the reference (α > 0 or shadow factor ≠ 1), where
     the configurations differ at all (elsewhere every bake passes the real view through).
     """
+    from mrgrid.point_ranges import parse_points
     from mrgrid.views import view_filename
-
-    from .mr_composite import parse_points
 
     pts = parse_points(points, project.load().grid.n_points)
     base = BakeOptions(points=points)
@@ -232,7 +229,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _measure(args: argparse.Namespace, work: Path) -> dict[str, Any]:
-    from .mr_composite import parse_points
+    from mrgrid.point_ranges import parse_points
 
     project = _demo_project(args, work)
     t0 = time.perf_counter()

@@ -31,8 +31,12 @@ from mrgrid.conventions import SKY_DEPTH
 
 #: A texel belongs to the virtual objects for depth when at least this much of it is covered.
 VIRTUAL_DEPTH_MIN_ALPHA = 0.5
+
+
 #: A noisy factor within this of 1 counts as "no influence" (float noise of the ratio).
 NO_INFLUENCE_TOLERANCE = 1e-6
+
+
 #: Cycles writes this (or more) as the Z of background texels; anything beyond is sky.
 BACKGROUND_Z = 1.0e8
 
@@ -131,43 +135,3 @@ def differential_composite(real_rgb: np.ndarray, real_depth: np.ndarray, combine
     combined = np.where(mask[..., None], np.asarray(combined, np.float32), 0).astype(np.float32)
     rgb, depth = composite_mr(real_rgb, real_depth, combined, factor, z_radial)
     return rgb, depth, combined[..., 3], factor
-
-
-def parse_points(spec: str | None, n_points: int) -> list[int]:
-    """Grid point indices from a range list such as ``"0-20,25"`` (inclusive ranges), sorted.
-
-    ``None`` or ``""`` or ``"all"`` selects every point. Raises ``ValueError`` naming the
-    bad token for syntax errors, reversed ranges and indices outside ``0..n_points-1``.
-    """
-    if n_points < 1:
-        raise ValueError(f"the grid has {n_points} points; nothing to bake")
-    if spec is None or spec.strip() in ("", "all"):
-        return list(range(n_points))
-    chosen: set[int] = set()
-    for token in spec.replace(" ", "").split(","):
-        lo, sep, hi = token.partition("-")
-        try:
-            a = int(lo)
-            b = int(hi) if sep else a
-        except ValueError:
-            raise ValueError(f"bad point range {token!r} in {spec!r}; expected e.g. '0-20,25'") from None
-        if b < a:
-            raise ValueError(f"reversed point range {token!r} in {spec!r}")
-        if a < 0 or b >= n_points:
-            raise ValueError(f"point range {token!r} outside the grid's points 0-{n_points - 1}")
-        chosen.update(range(a, b + 1))
-    return sorted(chosen)
-
-
-def format_points(points: list[int]) -> str:
-    """The shortest range list of ``points`` (inverse of ``parse_points``): [0,1,2,5] → ``"0-2,5"``."""
-    out: list[str] = []
-    pts = sorted(set(points))
-    i = 0
-    while i < len(pts):
-        j = i
-        while j + 1 < len(pts) and pts[j + 1] == pts[j] + 1:
-            j += 1
-        out.append(str(pts[i]) if i == j else f"{pts[i]}-{pts[j]}")
-        i = j + 1
-    return ",".join(out)

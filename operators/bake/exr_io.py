@@ -5,7 +5,7 @@ as a shared library (Debian's ``blender`` package), the wheel's calls bind to Bl
 older ``exr_*`` C functions and the process crashes (measured with Debian's Blender
 3.4.1). There the bake reads and writes its EXR files through a helper: the
 repository's own Python (``.venv/bin/python`` or ``MRGRID_PYTHON``) running
-``python -m operators.exr_io``, fed pickled requests over a pipe. Everywhere else (the
+``python -m operators.bake.exr_io``, fed pickled requests over a pipe. Everywhere else (the
 bpy module, official Blender builds with static, hidden OpenEXR) it stays in process.
 ``MRGRID_EXR_WORKER=1`` / ``0`` forces the choice.
 """
@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
+from mrgrid.paths import ROOT as REPO
 
 
 def read_passes(path: str | Path) -> dict[str, np.ndarray]:
@@ -89,7 +89,7 @@ class Worker:
     def __init__(self, python: str):
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
         env.pop("PYTHONHOME", None)  # Blender's, not the helper's
-        self._proc = subprocess.Popen([python, "-m", "operators.exr_io"], stdin=subprocess.PIPE,
+        self._proc = subprocess.Popen([python, "-m", "operators.bake.exr_io"], stdin=subprocess.PIPE,
                                       stdout=subprocess.PIPE, cwd=str(REPO), env=env)
 
     def _call(self, op: str, *args, **kwargs):

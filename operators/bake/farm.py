@@ -3,7 +3,7 @@
 The coordinator (this module, in the ``mrgrid farm bake`` process) plans the bake as the
 single-process step does (``operators.bake.plan_bake``: only points missing, invalid or
 stale), cuts the points to do into chunks and submits one Dask task per chunk. A task
-(``bake_chunk``, on a worker) runs ``operators/farm_worker.py`` in its own process (the
+(``bake_chunk``, on a worker) runs ``operators/bake/blender/farm_worker.py`` in its own process (the
 bpy module through a Python, or a Blender binary) which bakes the chunk into a fresh
 staging folder ``mr_views/.farm/<task>-<uuid>/`` with a private index. The coordinator
 then, for each point, checks the staged file against the digest the worker recorded and
@@ -38,16 +38,17 @@ from mrgrid.atomic import sha256_file, write_json
 from mrgrid.errors import InputError
 from mrgrid.jsonio import read_json
 from mrgrid.options import options_to_dict
+from mrgrid.paths import ROOT
+from mrgrid.point_ranges import format_points
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult
 from mrgrid.views import INDEX_FILE, ViewIndex
+from operators.bake.options import BakeOptions
+from operators.bake.plan import plan_bake
 
-from .bake import BakeOptions, plan_bake
-from .mr_composite import format_points
-
-REPO = Path(__file__).resolve().parents[1]
-WORKER_SCRIPT = REPO / "operators" / "farm_worker.py"
+REPO = ROOT
+WORKER_SCRIPT = REPO / "operators" / "bake" / "blender" / "farm_worker.py"
 #: Staging folders of farm tasks, inside ``mr_views/`` (the same file system: renames are atomic).
 STAGE_DIR = ".farm"
 FARM_LINE = "MRGRID-FARM"

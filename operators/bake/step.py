@@ -1,185 +1,19 @@
-"""The ``bake`` step: MR cube maps at every grid point by Cycles IBL and differential rendering.
+"""``run_bake`` and ``bake_status``: the step as ``mrgrid run``, the CLI and the add-on call it.
 
-Paper §4.4, ``../shared/DESIGN.md`` §3.4. For each grid point the world light is that
-point's real view (``real_views/``, HDR) as an equirect at the strength the artist set,
-plus the artist's lights (collection ``Lighting``); the dense real mesh (collection
-``Real``) is a shadow catcher; the virtual objects (``Virtual``) render as they are; six
-90° faces in the GL layout give the passes combined (film transparent), shadow catcher
-and depth, composited by ``operators.mr_composite`` into ``mr_views/p<index>.exr``
-(atomic) and recorded in ``mr_views/views.json``.
-
-This module is the bpy-free half: options, planning (which points, resumability) and
-status, so the CLI, ``mrgrid run`` and the add-on can list and check the step without
-Blender. The Blender half is ``operators.bake_scene`` (the scene) and
-``operators.bake_render`` (the renders), imported when a bake runs.
+This module and its neighbours (``options``, ``plan``, ``composite``, ``exr_io``,
+``farm``, ``bench``) import without bpy, so the step can be listed and checked without
+Blender; ``run_bake`` imports the Blender half (``operators.bake.blender``) when it runs.
 """
 
 from __future__ import annotations
 
-import os
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
-
 from mrgrid.errors import InputError
-from mrgrid.grid import GridSpec
-from mrgrid.jsonio import read_json
+from mrgrid.point_ranges import format_points
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
-from mrgrid.views import INDEX_FILE, ViewIndex
-
-from .mr_composite import format_points, parse_points
-
-#: The artist's scene, beside ``project.json`` (``blender -b PROJECT/project.blend ...``).
-BLEND_NAME = "project.blend"
-
-
-@dataclass(kw_only=True)
-class BakeOptions:
-    """How to bake the MR views (``mrgrid bake PROJECT``, the add-on's panel, ``blender -b``)."""
-
-    points: str | None = None
-    """Grid points to bake as index ranges, e.g. "0-20,25" (inclusive); empty = every point."""
-    samples: int = 32
-    """Cycles samples per texel (the maximum when adaptive sampling is on)."""
-    adaptive: bool = False
-    """Adaptive sampling: stop a texel early once its noise is below adaptive_threshold."""
-    adaptive_threshold: float = 0.01
-    """Noise threshold of adaptive sampling (Cycles' default is 0.01; larger is faster, noisier)."""
-    denoise: bool = True
-    """Denoise the combined and shadow-catcher passes with OpenImageDenoise."""
-    threads: int = 0
-    """CPU threads for Cycles; 0 = all cores."""
-    seed: int = 0
-    """Cycles' sampling seed (the same for every face and point: reproducible bakes)."""
-    blend: Path | None = None
-    """The artist's .blend; empty = PROJECT/project.blend, or the template when there is none."""
-    save_blend: bool = False
-    """Save the .blend after the bake (never done unless asked; the artist's file stays as it was)."""
-    force: bool = False
-    """Bake again the points already baked and valid (otherwise a re-run resumes)."""
-    sun_strength: float = 0.0
-    """Irradiance (W/m²) of a sun lamp added at the capture time's solar position when the
-    scene is set up from the template (no project .blend); 0 = none. A .blend of the artist's
-    is used as it is."""
-
-    def check(self, source: str | Path | None = None) -> None:
-        """Raise ``InputError`` naming the field for any value that cannot work."""
-        if self.samples < 1:
-            raise InputError(source, f"must be ≥ 1, got {self.samples}", "samples")
-        if not 0 < self.adaptive_threshold < 1:
-            raise InputError(source, f"must be in (0, 1), got {self.adaptive_threshold}", "adaptive_threshold")
-        if self.threads < 0:
-            raise InputError(source, f"must be ≥ 0 (0 = all cores), got {self.threads}", "threads")
-
-
-@dataclass
-class BakePlan:
-    """What a bake run will do, decided before Blender is touched."""
-
-    grid: GridSpec
-    """The project's grid."""
-    real: ViewIndex
-    """The real views (input)."""
-    mr: ViewIndex
-    """The MR views (output), opened for the same grid and face size."""
-    selected: list[int]
-    """The points asked for."""
-    todo: list[int] = field(default_factory=list)
-    """Selected points to bake now (missing, invalid, stale, or forced)."""
-    done: list[int] = field(default_factory=list)
-    """Selected points already baked from the current real view."""
-    no_real: list[int] = field(default_factory=list)
-    """Selected points whose real view is missing (resample them first)."""
-
-    @property
-    def face_size(self) -> int:
-        return self.real.face_size
-
-
-def blend_path(project: Project, options: BakeOptions) -> Path:
-    """The .blend a headless bake opens (it may not exist: then the template is used)."""
-    if options.blend is not None and str(options.blend):
-        p = Path(options.blend)
-        return p if p.is_absolute() else project.root / p
-    return project.root / BLEND_NAME
-
-
-def open_real_index(project: Project, grid: GridSpec) -> ViewIndex:
-    """The real views' index; ``InputError`` (naming the file) when resample has not run."""
-    f = project.path("real_views", INDEX_FILE)
-    d = read_json(f, missing_hint="run `mrgrid resample` first")
-    size = d.get("face_size") if isinstance(d, dict) else None
-    if not isinstance(size, int) or size < 1:
-        raise InputError(f, f"expected a positive integer, got {size!r}", "face_size")
-    return ViewIndex.open(f.parent, "real", grid, size)
-
-
-def check_writable(folder: Path) -> None:
-    """``InputError`` unless files can be created in ``folder`` (created if missing)."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".mrgrid-write-probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise InputError(folder, f"cannot write the output folder ({exc.strerror or exc})") from None
-
-
-def is_current(plan_real: ViewIndex, mr: ViewIndex, n: int) -> bool:
-    """Point ``n``'s MR view exists, matches its digest, and was baked from the current real view."""
-    rec = mr.points.get(n)
-    real_rec = plan_real.points.get(n)
-    if rec is None or real_rec is None or not mr.is_done(n):
-        return False
-    return rec.get("real_sha256") == real_rec.get("sha256")
-
-
-def plan_bake(project: Project, options: BakeOptions, for_writing: bool = True) -> BakePlan:
-    """Which points to bake; every input problem is an ``InputError`` naming file and field."""
-    options.check(project.settings_file)
-    settings = project.load()
-    grid = settings.grid
-    try:
-        selected = parse_points(options.points, grid.n_points)
-    except ValueError as exc:
-        raise InputError(None, str(exc), "points") from None
-    real = open_real_index(project, grid)
-    out = project.path("mr_views")
-    if for_writing:
-        check_writable(out)
-    mr = ViewIndex.open(out, "mr", grid, real.face_size)
-    plan = BakePlan(grid, real, mr, selected)
-    for n in selected:
-        if not real.is_done(n):
-            plan.no_real.append(n)
-        elif not options.force and is_current(real, mr, n):
-            plan.done.append(n)
-        else:
-            plan.todo.append(n)
-    return plan
-
-
-def record_point(mr: ViewIndex, n: int, **meta: Any) -> None:
-    """Record point ``n`` in ``mr_views/views.json`` without losing other writers' points.
-
-    Farm workers bake disjoint ``--points`` ranges into one project at the same time;
-    each re-reads the index under an exclusive lock (``fcntl.flock`` on
-    ``views.json.lock``; no lock where the platform has none) and adds its point, so the
-    last writer never drops the others' records.
-    """
-    lock_path = mr.folder / (INDEX_FILE + ".lock")
-    with open(lock_path, "a", encoding="utf-8") as fh:
-        try:
-            import fcntl
-
-            fcntl.flock(fh, fcntl.LOCK_EX)
-        except ImportError:  # pragma: no cover - Windows
-            pass
-        fresh = ViewIndex.open(mr.folder, mr.kind, mr.grid, mr.face_size)
-        mr.points = {**fresh.points, **{k: v for k, v in mr.points.items() if k not in fresh.points}}
-        mr.record(n, **meta)
+from operators.bake.options import BakeOptions
+from operators.bake.plan import plan_bake
 
 
 def bake_status(project: Project, options: BakeOptions) -> StepStatus:
@@ -197,24 +31,6 @@ def bake_status(project: Project, options: BakeOptions) -> StepStatus:
 
 def run_bake(project: Project, options: BakeOptions, progress: Progress) -> StepResult:
     """Bake the selected points through the bpy module (``mrgrid bake PROJECT``)."""
-    from . import bake_render  # imports bpy
+    from operators.bake.blender import render as bake_render  # imports bpy
 
     return bake_render.run_bake_headless(project, options, progress)
-
-
-def report_dict(plan: BakePlan, baked: list[int], seconds: list[float], options: BakeOptions,
-                blender: str) -> dict[str, Any]:
-    """The step report (``reports/bake.json``)."""
-    from mrgrid.options import options_to_dict
-
-    mean = sum(seconds) / len(seconds) if seconds else None
-    return {
-        "points_selected": format_points(plan.selected),
-        "points_baked": format_points(baked),
-        "points_already_done": format_points(plan.done),
-        "points_without_real_view": format_points(plan.no_real),
-        "face_size": plan.face_size,
-        "seconds_per_point": mean,
-        "options": options_to_dict(options),
-        "blender": blender,
-    }

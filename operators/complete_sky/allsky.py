@@ -10,7 +10,7 @@ indicatrix f (how it varies with the angle ζ between the element and the sun)::
 
 The All Sky Model makes a…e smooth functions of one sky index Si ∈ [0, 2]
 (0 overcast … 2 clear; ``allsky_coefficients``). The CIE sky uses the same form with
-15 tabulated types (ISO 15469); the types quoted in DESIGN.md §3.2 are here as a
+15 tabulated types (ISO 15469); the types quoted in docs/conventions.md §3.2 are here as a
 reference. Directions are unit vectors in the site ENU frame (+Z up); angles are radians.
 
 Below the horizon (sin γ ≤ 0) the gradation takes its limit at the horizon, 1 (b < 0
@@ -43,7 +43,7 @@ class SkyCoefficients:
     """Scattering (cos² ζ) term."""
 
 
-#: CIE Standard General Sky types quoted in DESIGN.md §3.2 (ISO 15469 / CIE S 011).
+#: CIE Standard General Sky types quoted in docs/conventions.md §3.2 (ISO 15469 / CIE S 011).
 CIE_TYPES: dict[int, SkyCoefficients] = {
     1: SkyCoefficients(4.0, -0.7, 0.0, -1.0, 0.0),
     5: SkyCoefficients(0.0, -1.0, 0.0, -1.0, 0.0),
@@ -54,7 +54,7 @@ CIE_TYPES: dict[int, SkyCoefficients] = {
 
 
 def allsky_coefficients(si: float) -> SkyCoefficients:
-    """a…e of the All Sky Model at sky index ``si`` (DESIGN.md §3.2)."""
+    """a…e of the All Sky Model at sky index ``si`` (docs/conventions.md §3.2)."""
     si = float(si)
     if not SI_MIN <= si <= SI_MAX:
         raise ValueError(f"{si=} but the All Sky Model's sky index lies in [{SI_MIN}, {SI_MAX}].")

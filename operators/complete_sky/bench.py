@@ -32,9 +32,15 @@ from scipy import ndimage
 
 from mrgrid.conventions import decode_srgb8, encode_srgb8, sample_equirect
 from mrgrid.errors import InputError
-
-from .complete import LUMA, ColourMode, FitObjective, SkyGrid, UnifiedSky, complete_sky
-from .paste import extend_beyond_rim
+from operators.complete_sky.complete import (
+    LUMA,
+    ColourMode,
+    FitObjective,
+    SkyGrid,
+    UnifiedSky,
+    complete_sky,
+)
+from operators.complete_sky.paste import extend_beyond_rim
 
 #: The HDRIs shipped in bpy 5.0 (datafiles/studiolights/world).
 SKY_NAMES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
@@ -214,7 +220,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Handler of ``mrgrid bench sky``."""
-    from operators.complete_sky import CompleteSkyOptions
+    from operators.complete_sky.options import CompleteSkyOptions
 
     d = CompleteSkyOptions()
     ring = d.zenith_ring_deg if args.zenith_ring_deg is None else (args.zenith_ring_deg or None)

@@ -1,5 +1,5 @@
 """Sky completion on arrays: unify the captures' sky (Eq. 1), fit the All Sky Model (Eq. 3–4),
-fill and blend the hole (paste-back into the captures: ``operators.sky.paste``).
+fill and blend the hole (paste-back into the captures: ``operators.complete_sky.paste``).
 
 Everything here works on linear float images and rotations; file I/O lives in
 ``operators.complete_sky``. Sky images follow ``mrgrid.conventions.skyimg`` (equisolid,
@@ -18,8 +18,7 @@ import numpy as np
 from scipy import ndimage
 
 from mrgrid.conventions import sample_equirect, skyimg_dirs
-
-from .allsky import (
+from operators.complete_sky.allsky import (
     allsky_coefficients,
     relative_luminance_from_geometry,
     sky_geometry,

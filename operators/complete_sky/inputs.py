@@ -18,8 +18,7 @@ from mrgrid.errors import InputError
 from mrgrid.images import read_mask
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
-
-from .solar import SolarPosition, parse_time, solar_position
+from mrgrid.solar import SolarPosition, parse_time, solar_position
 
 CAPTURE_SUFFIXES = (".png", ".jpg", ".jpeg")
 

@@ -1,19 +1,4 @@
-"""Step ``complete-sky`` (paper §4.2, DESIGN.md §3.1–3.2): fill the vehicle-occluded sky of every capture.
-
-Reads ``inputs/captures/*``, ``inputs/mask.png``, ``reconstruction/poses.json`` and the
-site and capture time of ``project.json``; writes into ``sky/``::
-
-    sky/unified.exr        Eq. 1 sky image (float32): R, G, B (0 where undefined), A (1 = defined), count
-    sky/completed.exr      completed sky image (float32): R, G, B, model (share of the model fill)
-    sky/unified.png, sky/completed.png   tone-mapped previews (divided by the 99th percentile luminance)
-    sky/captures/<stem>.exr  each capture, linear HDR, with the completed sky pasted into its mask
-    sky/completion.json    fit and fingerprint, so that a re-run resumes (the report repeats it)
-
-and ``reports/complete-sky.json`` (via ``mrgrid.steps.run_step``). Sky images follow
-``mrgrid.conventions.skyimg``; captured colour is linearised sRGB (relative units, not
-cd/m²). A re-run with the same inputs and options redoes nothing; one interrupted while
-pasting redoes only the captures not yet written.
-"""
+"""``run_complete_sky`` and ``complete_sky_status``: step ``complete-sky`` as ``mrgrid run``, the CLI and the add-on call it (see the package's docstring)."""
 
 from __future__ import annotations
 
@@ -21,94 +6,32 @@ import hashlib
 import json
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from mrgrid.atomic import atomic_path, write_json
-from mrgrid.conventions import encode_srgb8
+from mrgrid.atomic import write_json
 from mrgrid.errors import InputError
-from mrgrid.exr import exr_header, read_exr, write_exr
+from mrgrid.exr import exr_header
 from mrgrid.options import options_to_dict
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
-
-from .sky.complete import (
-    LUMA,
-    ColourMode,
+from operators.complete_sky.complete import (
     CompletedSky,
-    FitObjective,
     SkyAccumulator,
     SkyGrid,
     UnifiedSky,
     capture_to_sky,
     complete_sky,
 )
-from .sky.inputs import SkyInputs, load_inputs, read_capture
-from .sky.paste import extend_beyond_rim, paste_sky, paste_weight
-
-STEP = "complete-sky"
-#: EXR header attribute holding a pasted capture's fingerprint and statistics.
-EXR_ATTR = "mrgrid_complete_sky"
-STATE_FILE = "completion.json"
-
-
-@dataclass(kw_only=True)
-class CompleteSkyOptions:
-    """Options of ``mrgrid complete-sky``."""
-
-    sky_size: int | None = None
-    """Side of the equisolid sky image, pixels; None = half the capture width (as sharp as the captures at the zenith)."""
-    max_zenith_deg: float = 90.0
-    """Largest zenith angle the sky image covers, degrees (90 = the whole upper hemisphere)."""
-    sky_index: float | None = None
-    """Artist override: use this sky index Si (0 overcast … 2 clear) instead of fitting it."""
-    si_step: float = 0.1
-    """Step of the brute-force Si search over 0…2 (the paper uses 0.1)."""
-    fit_objective: FitObjective = FitObjective.VARIANCE
-    """What the Si search minimises: the paper's variance of Lz, or the scale-free relative variance."""
-    colour_mode: ColourMode = ColourMode.PER_CHANNEL
-    """Colour of the model fill: luminance fit + chromaticity of the ring around the hole, + global chromaticity, or per channel."""
-    zenith_ring_deg: float | None = 3.0
-    """Take Lz (and the fill's chromaticity) from the valid pixels within this angle of the hole; 0 or None = the paper's mean over all valid pixels."""
-    model_gain: float = 1.0
-    """Artist override: multiply the model-filled sky by this (the paper notes model skies come out too dark)."""
-    blend_width_deg: float = 2.0
-    """Width of the alpha-blended boundary, degrees, in the sky image and when pasting into each capture."""
-    saturation_code: int = 250
-    """A capture pixel with any 8-bit channel at or above this code is saturated and left out of the fit."""
-    min_fit_elevation_deg: float = 0.0
-    """Sky pixels below this elevation (degrees) are left out of the fit (distant ground, haze)."""
-    fit_max_pixels: int = 200_000
-    """The fit uses at most this many valid pixels, evenly subsampled (solid angle is uniform)."""
-    skip_unregistered: bool = False
-    """Leave out captures without a pose (listed in the report) instead of stopping with an error."""
-    half_float: bool = True
-    """Write the completed captures as 16-bit float EXR (sky images are always 32-bit)."""
-
-    def validate(self) -> None:
-        """Raise InputError naming the option when a value is out of range."""
-        checks = [
-            ("sky_size", self.sky_size is None or 16 <= self.sky_size <= 8192, "expected 16 … 8192"),
-            ("max_zenith_deg", 0 < self.max_zenith_deg <= 180, "expected 0 < degrees ≤ 180"),
-            ("sky_index", self.sky_index is None or 0.0 <= self.sky_index <= 2.0, "expected 0 … 2"),
-            ("si_step", 0 < self.si_step <= 2.0, "expected 0 < step ≤ 2"),
-            ("model_gain", math.isfinite(self.model_gain) and self.model_gain > 0, "expected a positive number"),
-            ("blend_width_deg", 0 <= self.blend_width_deg <= 45, "expected 0 … 45"),
-            ("zenith_ring_deg", self.zenith_ring_deg is None or 0 <= self.zenith_ring_deg <= 90, "expected 0 … 90"),
-            ("saturation_code", 1 <= self.saturation_code <= 256, "expected 1 … 256 (256: nothing is saturated)"),
-            ("min_fit_elevation_deg", -90 <= self.min_fit_elevation_deg < 90, "expected −90 … 90"),
-            ("fit_max_pixels", self.fit_max_pixels >= 100, "expected at least 100"),
-        ]
-        for name, ok, what in checks:
-            if not ok:
-                raise InputError(None, f"{what}, got {getattr(self, name)!r}", f"{STEP} option {name}")
-
-
-# --------------------------------------------------------------------------- fingerprint, state
+from operators.complete_sky.inputs import SkyInputs, load_inputs, read_capture
+from operators.complete_sky.options import STATE_FILE, STEP, CompleteSkyOptions
+from operators.complete_sky.outputs import (
+    capture_stats,
+    load_completed,
+    paste_all,
+    write_sky_images,
+)
 
 
 def fingerprint(inputs: SkyInputs, options: CompleteSkyOptions) -> str:
@@ -129,17 +52,6 @@ def _read_state(path: Path) -> dict[str, Any] | None:
         return None
 
 
-def _capture_stats(path: Path, fp: str) -> dict[str, Any] | None:
-    """The stats stored in a completed capture's header, if it is valid and current."""
-    try:
-        attr = exr_header(path).get(EXR_ATTR)
-    except InputError:
-        return None
-    try:
-        meta = json.loads(attr) if isinstance(attr, str) else None
-    except json.JSONDecodeError:
-        return None
-    return meta.get("stats") if isinstance(meta, dict) and meta.get("fingerprint") == fp else None
 
 
 def _sky_current(sky_dir: Path, fp: str) -> dict[str, Any] | None:
@@ -154,9 +66,6 @@ def _sky_current(sky_dir: Path, fp: str) -> dict[str, Any] | None:
     return state
 
 
-# --------------------------------------------------------------------------- the step
-
-
 def complete_sky_status(project: Project, options: CompleteSkyOptions) -> StepStatus:
     """Complete when the sky images and every capture's EXR exist, validate and match the inputs."""
     try:
@@ -166,7 +75,7 @@ def complete_sky_status(project: Project, options: CompleteSkyOptions) -> StepSt
     fp = fingerprint(inputs, options)
     if _sky_current(project.path("sky"), fp) is None:
         return StepStatus(False, "sky images missing or stale")
-    done = sum(_capture_stats(c.output, fp) is not None for c in inputs.captures)
+    done = sum(capture_stats(c.output, fp) is not None for c in inputs.captures)
     n = len(inputs.captures)
     return StepStatus(done == n, f"{done}/{n} captures completed")
 
@@ -186,8 +95,8 @@ def run_complete_sky(project: Project, options: CompleteSkyOptions, progress: Pr
         state = _build_sky(inputs, options, grid, fp, sky_dir, progress, timings)
     else:
         progress.advance(len(inputs.captures), note="sky images up to date")
-    sky_rgb, sky_model = _load_completed(sky_dir / "completed.exr", grid)
-    per_capture = _paste_all(inputs, options, grid, fp, sky_rgb, sky_model, progress, timings)
+    sky_rgb, sky_model = load_completed(sky_dir / "completed.exr", grid)
+    per_capture = paste_all(inputs, options, grid, fp, sky_rgb, sky_model, progress, timings)
     report = _report(inputs, options, state, per_capture, timings, sky_dir)
     outputs = [sky_dir / "unified.exr", sky_dir / "completed.exr", *(c.output for c in inputs.captures)]
     return StepResult(STEP, outputs=outputs, report=report)
@@ -217,36 +126,10 @@ def _build_sky(
         ring_px=math.radians(options.zenith_ring_deg) * grid.px_per_rad if options.zenith_ring_deg else None,
     )
     timings["fit_fill_s"] = time.monotonic() - t0
-    _write_sky_images(sky_dir, grid, unified, done)
+    write_sky_images(sky_dir, grid, unified, done)
     state = {"fingerprint": fp, **_fit_summary(unified, done, options)}
     write_json(sky_dir / STATE_FILE, state)
     return state
-
-
-def _write_sky_images(sky_dir: Path, grid: SkyGrid, unified: UnifiedSky, done: CompletedSky) -> None:
-    u = grid.to_image(unified.rgb.astype(np.float32))
-    write_exr(sky_dir / "unified.exr", {
-        "R": u[..., 0], "G": u[..., 1], "B": u[..., 2],
-        "A": grid.to_image(unified.defined.astype(np.float32)),
-        "count": grid.to_image(unified.count.astype(np.float32)),
-    }, half=False, header={"mrgrid": "complete-sky unified sky image (Eq. 1), equisolid, linear"})
-    c = grid.to_image(done.rgb.astype(np.float32))
-    write_exr(sky_dir / "completed.exr", {
-        "R": c[..., 0], "G": c[..., 1], "B": c[..., 2],
-        "model": grid.to_image(done.model_weight.astype(np.float32)),
-    }, half=False, header={"mrgrid": "complete-sky completed sky image, equisolid, linear HDR"})
-    scale = float(np.percentile(done.rgb @ LUMA, 99)) or 1.0
-    write_png(sky_dir / "unified.png", encode_srgb8(u / scale))
-    write_png(sky_dir / "completed.png", encode_srgb8(c / scale))
-
-
-def write_png(path: Path, codes: np.ndarray) -> Path:
-    """Write 8-bit codes as a PNG atomically."""
-    from PIL import Image
-
-    with atomic_path(path) as tmp:
-        Image.fromarray(codes).save(tmp, format="PNG")
-    return path
 
 
 def _fit_summary(unified: UnifiedSky, done: CompletedSky, options: CompleteSkyOptions) -> dict[str, Any]:
@@ -277,39 +160,6 @@ def _fit_summary(unified: UnifiedSky, done: CompletedSky, options: CompleteSkyOp
             "filled_by_model_share": by_model / n_missing if n_missing else 0.0,
         },
     }
-
-
-def _load_completed(path: Path, grid: SkyGrid) -> tuple[np.ndarray, np.ndarray]:
-    ch = read_exr(path)
-    rgb = np.stack([ch[n] for n in "RGB"], axis=-1)
-    if rgb.shape[:2] != (grid.size, grid.size):
-        raise InputError(path, f"size {rgb.shape[1]}×{rgb.shape[0]} but sky_size is {grid.size}")
-    return extend_beyond_rim(grid, grid.from_image(rgb)), extend_beyond_rim(grid, grid.from_image(ch["model"]))
-
-
-def _paste_all(
-    inputs: SkyInputs, options: CompleteSkyOptions, grid: SkyGrid, fp: str,
-    sky_rgb: np.ndarray, sky_model: np.ndarray, progress: Progress, timings: dict[str, Any],
-) -> list[dict[str, Any]]:
-    h = inputs.missing.shape[0]
-    weight = paste_weight(inputs.missing, math.radians(options.blend_width_deg) * h / math.pi)
-    out, t_paste, n_pasted = [], 0.0, 0
-    for cap in inputs.captures:
-        stats = _capture_stats(cap.output, fp)
-        if stats is None:
-            t0 = time.monotonic()
-            rgb, _ = read_capture(cap.path, options.saturation_code)
-            res = paste_sky(rgb, inputs.missing, weight, cap.world_from_pano, sky_rgb, sky_model, grid.max_zenith)
-            stats = res.stats
-            meta = json.dumps({"fingerprint": fp, "stats": stats})
-            write_exr(cap.output, res.rgb, half=options.half_float, header={EXR_ATTR: meta})
-            t_paste += time.monotonic() - t0
-            n_pasted += 1
-        out.append({"image": cap.image, "output": cap.output.name, **stats})
-        progress.advance(note=Path(cap.image).name)
-    timings["paste_s_per_capture"] = t_paste / n_pasted if n_pasted else None
-    timings["captures_pasted"] = n_pasted
-    return out
 
 
 def _report(

@@ -125,7 +125,7 @@ def run_demo_site(out_dir: str | Path, options: DemoSiteOptions | None = None, p
         plan = make_plan(options)
     with _timed(timings, "inputs_s"):
         outputs += _write_pure_outputs(project, plan)
-    from . import capture, scene  # bpy from here on
+    from operators.demo_site.blender import capture, scene  # bpy from here on
 
     with _timed(timings, "palace_s"):
         outputs += capture.build_palace_asset(project, plan)
@@ -264,8 +264,7 @@ def write_figures(project_root: str | Path) -> list[Path]:
     import json
 
     from mrgrid.options import options_from_dict
-
-    from . import reference
+    from operators.demo_site.blender import reference
 
     root = Path(project_root)
     site = json.loads((root / "truth" / "site.json").read_text(encoding="utf-8"))
@@ -277,7 +276,7 @@ def write_figures(project_root: str | Path) -> list[Path]:
 def _write_figures(project: Project, plan: Plan) -> list[Path]:
     from PIL import Image
 
-    from . import capture
+    from operators.demo_site.blender import capture
 
     o = plan.options
     figs = project.path("truth", "figures")

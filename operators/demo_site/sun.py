@@ -4,7 +4,7 @@
    (luminance ≥ 25 % of the peak), in the world equirect convention of
    ``mrgrid.conventions`` (the HDRI used unrotated as Blender's Environment Texture).
 2. On the chosen local date, the capture time is the instant at which pvlib's apparent
-   solar elevation (NREL SPA, the same as ``operators.sky.solar``) equals the HDRI sun's
+   solar elevation (NREL SPA, the same as ``mrgrid.solar``) equals the HDRI sun's
    elevation — in the morning, or in the afternoon on request.
 3. The sky is rotated about +Z by a whole number of texel columns so that its sun's
    azimuth matches pvlib's at that time (residual ≤ half a column, 0.18° at 1024 px).
@@ -194,7 +194,7 @@ def _wrap(a: float) -> float:
 def align_sky(hdri: np.ndarray, name: str, day: date, lat: float, lon: float, height: float,
               afternoon: bool = False) -> tuple[np.ndarray, SunAlignment]:
     """The rotated, scaled sky (H, W, 3) float32 and how it was aligned."""
-    from operators.sky.solar import solar_position
+    from mrgrid.solar import solar_position
 
     h, w = hdri.shape[:2]
     el_h, az_h = elevation_azimuth(sun_direction(hdri))

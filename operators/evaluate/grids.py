@@ -26,8 +26,8 @@ import numpy as np
 from mrgrid.atomic import write_json
 from mrgrid.grid import GridSpec
 from mrgrid.jsonio import read_json
+from mrgrid.point_ranges import format_points
 from mrgrid.project import PROJECT_FILE
-from operators.mr_composite import format_points
 
 __all__ = ["format_points", "make_subproject", "needed_points", "study_grid", "subproject_name"]
 

@@ -1,7 +1,7 @@
 """Reference images of the evaluation views: the truth scene rendered by Cycles (imports bpy lazily).
 
 Each view is rendered twice by the demo site's reference renderer
-(``operators.demo_site.reference``): the MR scene ("mr": palace standing in the real
+(``operators.demo_site.blender.reference``): the MR scene ("mr": palace standing in the real
 world, true sky, true shadows) at ``reference_samples`` denoised, and the virtual model
 alone at 1 sample for its depth. A pixel belongs to the *virtual region* when the
 virtual model is what the MR render sees there (its depth within 1 % + 5 cm of the MR
@@ -96,7 +96,7 @@ def render_references(project_root: Path, views: list[View], options: EvaluateOp
 
 def render_one(project_root: Path, view: View, options: EvaluateOptions) -> Reference:
     """Render the MR reference and the virtual region of ``view`` (Cycles through bpy)."""
-    from operators.demo_site.reference import render_reference
+    from operators.demo_site.blender.reference import render_reference
 
     size = (options.width, options.height)
     fov_x = horizontal_fov_deg(options.fov_y_deg, options.width, options.height)

@@ -33,7 +33,7 @@ from mrgrid.options import options_to_dict
 from .options import DIRECTIONS
 
 if TYPE_CHECKING:
-    from .run import Evaluation
+    from operators.evaluate.evaluation import Evaluation
 
 METRICS = ("flip", "psnr_db", "ssim")
 #: Keys of the all-pixel means in a summary (``grid_study`` rows, ``baselines``).
@@ -61,7 +61,7 @@ def summarise(per_view: dict[str, dict], views: list | None = None) -> dict[str,
 
 def data_amounts(dataset: Path, **table: Any) -> dict[str, Any]:
     """``mrgrid info``'s amounts of a dataset folder; ``table`` (area, face_size) sets its spacing table."""
-    from mrgrid.commands.info import info
+    from mrgrid.cli.info import info
     from mrgrid.dataset import read_manifest
 
     return info(read_manifest(dataset / "manifest.json"), **table)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -13,46 +12,26 @@ import numpy as np
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
 from mrgrid.metrics import region_metrics
+from mrgrid.point_ranges import format_points
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import STEPS, run_pipeline, run_step, step
+from operators.evaluate.evaluation import Evaluation, evaluation_folder
 
-from .grids import format_points, make_subproject, needed_points, study_grid, subproject_name
+from .grids import make_subproject, needed_points, study_grid, subproject_name
 from .options import EvaluateOptions
-from .reference import Reference, render_references, truth_blend
+from .reference import render_references, truth_blend
 from .renders import render_views
-from .viewpoints import View, make_views
+from .viewpoints import make_views
 
 log = logging.getLogger("mrgrid.evaluate")
 
+
 #: The steps a study grid runs (the project's reconstruction and sky are shared).
 STUDY_STEPS = ("resample", "bake", "simplify", "package")
+
+
 REGIONS = ("all", "virtual", "real")
-
-
-@dataclass
-class Evaluation:
-    """Everything the report is written from."""
-
-    project: Project
-    options: EvaluateOptions
-    out: Path
-    views: list[View]
-    references: dict[str, Reference] = field(default_factory=dict)
-    images: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
-    """``{label: {view: sRGB8}}``; labels ``method``, baselines, ``grid-<spacing>``."""
-    per_view: dict[str, dict[str, dict]] = field(default_factory=dict)
-    """``{label: {view: region metrics}}``."""
-    grids: list[dict[str, Any]] = field(default_factory=list)
-    """One record per study spacing (grid, points, seconds, dataset)."""
-    stage_seconds: dict[str, Any] = field(default_factory=dict)
-    viewer_fps: dict[str, Any] | None = None
-    seconds: dict[str, float] = field(default_factory=dict)
-
-
-def evaluation_folder(project: Project, options: EvaluateOptions) -> Path:
-    out = options.out or project.root / "evaluation"
-    return out if out.is_absolute() else (Path.cwd() / out)
 
 
 def virtual_target(project: Project) -> np.ndarray:
@@ -218,7 +197,7 @@ def _full_mesh(ev: Evaluation) -> Path | None:
     """The unsimplified real + virtual mesh (ENU PLY) for the bench's *_full columns, made once."""
     import trimesh
 
-    from operators.meshes import real_mesh_path
+    from mrgrid.meshes import real_mesh_path
 
     out = ev.out / "full_mesh.ply"
     if out.is_file():

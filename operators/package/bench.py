@@ -18,7 +18,7 @@ measured against the float views:
 also runs the viewer's per-pixel visibility test (paper Eq. 6, docs/dataset-format.md
 § "Reading a dataset" step 5) from viewpoints inside a grid cell on a mesh, once with
 the float depths and once with each depth encoding, and counts the decisions and
-pixels that differ (``operators.visibility``).
+pixels that differ (``operators.package.visibility``).
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from mrgrid.jsonio import read_json
 from mrgrid.metrics import display_srgb, flip_mean
 from mrgrid.pointfiles import read_colour, read_depth, write_colour, write_depth
 from mrgrid.views import INDEX_FILE, ViewIndex, read_view
-
-from .package import PackageOptions, depth_params
+from operators.package.options import PackageOptions
+from operators.package.sources import depth_params
 
 #: Colour candidates: (label, encoding, WebP quality or None).
 COLOUR_CANDIDATES = (
@@ -77,7 +77,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def register(p: argparse.ArgumentParser) -> None:
-    """The ``mrgrid bench package`` target (``mrgrid.commands.bench.BENCH_TARGETS``)."""
+    """The ``mrgrid bench package`` target (``mrgrid.cli.bench.BENCH_TARGETS``)."""
     p.description = __doc__.split("\n\n")[0]
     add_arguments(p)
     p.set_defaults(func=main)
@@ -89,7 +89,7 @@ def main(args: argparse.Namespace) -> int:
     result = bench_encodings(views, flip=not args.no_flip)
     result["source"] = str(folder) if folder else "synthetic scene (checkerboard ground + sky)"
     if args.visibility:
-        from .visibility import bench_visibility
+        from operators.package.visibility import bench_visibility
 
         result["visibility"] = bench_visibility(folder, args.mesh or _default_mesh(args))
     if args.json:

@@ -121,11 +121,11 @@ def bench_visibility(folder: Path | None, mesh_path: Path | None, viewpoints: in
                      size: int = 128) -> dict[str, Any]:
     """``compare_depths`` on a views folder's first complete cell, viewpoints drawn in the cell,
     at the viewer's tolerances and at a 10× tighter relative one."""
+    from mrgrid import meshes
     from mrgrid.jsonio import read_json
     from mrgrid.views import INDEX_FILE, ViewIndex, read_view
-
-    from . import meshes
-    from .package import PackageOptions, depth_params
+    from operators.package.options import PackageOptions
+    from operators.package.sources import depth_params
 
     if folder is None or mesh_path is None:
         raise SystemExit("--visibility needs --views/--project with 4 neighbouring views and --mesh")

@@ -18,9 +18,8 @@ from typing import Any
 import numpy as np
 
 from mrgrid.errors import InputError, MrgridError
-
-from .frames import centre_from_pose
-from .rig import VIEW_PREFIX, CubeRig
+from operators.reconstruct.frames import centre_from_pose
+from operators.reconstruct.rig import VIEW_PREFIX, CubeRig
 
 
 class MatchMode(StrEnum):

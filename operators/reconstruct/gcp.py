@@ -34,9 +34,14 @@ import numpy as np
 
 from mrgrid.conventions import dirs_from_equirect_px
 from mrgrid.errors import InputError
-
-from .align import Sim3, collinearity
-from .gps import WGS84_LIMITS, _name_index, _resolve_image, enu_from_wgs84, read_csv_rows
+from operators.reconstruct.align import Sim3, collinearity
+from operators.reconstruct.gps import (
+    WGS84_LIMITS,
+    _name_index,
+    _resolve_image,
+    enu_from_wgs84,
+    read_csv_rows,
+)
 
 GCP_COLUMNS = ("name", "lat_deg", "lon_deg", "height_m")
 OBS_COLUMNS = ("image", "gcp", "x_px", "y_px")
@@ -202,7 +207,7 @@ class Triangulated:
 def triangulate_gcps(gcps: GcpSet, poses: dict[str, Any], size: tuple[int, int],
                      max_ray_px: float = 5.0) -> list[Triangulated]:
     """Each GCP from its observations in registered panoramas; ``poses`` = capture → PanoPoseSfm."""
-    from .frames import world_from_pano
+    from operators.reconstruct.frames import world_from_pano
 
     w, h = size
     out = []

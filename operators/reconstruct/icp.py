@@ -19,7 +19,7 @@ determines (``MeshAlign``):
   there follows noise (it made the centres worse than GPS alone);
 * ``full``: all 7 parameters from the mesh with the GPS as a prior (sites with walls and roofs).
 
-With ground control points in the fit (``operators/sfm/gcp.py``), ``vertical`` refits heading
+With ground control points in the fit (``operators/reconstruct/gcp.py``), ``vertical`` refits heading
 and horizontal position to the GCPs *and* the GPS inliers, weighted by their σ (so the GCPs
 decide), instead of the GPS alone: the mesh gives tilt and height, the GCPs the rest.
 
@@ -36,10 +36,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .align import Sim3
+from operators.reconstruct.align import Sim3
 
 if TYPE_CHECKING:
-    from operators.reconstruct import Aligned
+    from operators.reconstruct.model import Aligned
 
 class MeshAlign(StrEnum):
     """What a site-frame mesh may change in the GPS alignment."""

@@ -1,7 +1,7 @@
 """The dense real mesh: import from any MVS tool, validate, bring into the site frame.
 
 Reading (PLY/OBJ as they are, glTF +Y up converted to ENU) and the basic refusals
-(missing, unreadable, no triangles, NaN/inf vertices) are ``operators.meshes.load_mesh``.
+(missing, unreadable, no triangles, NaN/inf vertices) are ``mrgrid.meshes.load_mesh``.
 On top of that, against the reconstruction:
 
 * degenerate (zero-area) faces are counted and dropped; a mesh made mostly of them is refused;
@@ -28,8 +28,7 @@ import numpy as np
 
 from mrgrid.atomic import atomic_path
 from mrgrid.errors import InputError
-
-from .align import Sim3
+from operators.reconstruct.align import Sim3
 
 if TYPE_CHECKING:
     import trimesh
@@ -66,11 +65,11 @@ def import_mesh(
     path: Path, frame: MeshFrame, enu_from_sfm: Sim3, centres_enu: np.ndarray,
     points_enu: np.ndarray, max_extent_ratio: float, max_fit_share: float, same_frame_m: float = 10.0,
 ) -> MeshImport:
-    """Load ``path`` (any of operators.meshes.MESH_SUFFIXES), validate it and return it in ENU.
+    """Load ``path`` (any of mrgrid.meshes.MESH_SUFFIXES), validate it and return it in ENU.
 
     With ``frame`` auto, a similarity that moves no camera by more than ``same_frame_m`` (the
     SfM model is already georeferenced) cannot tell the frames apart: the file is read as site."""
-    from operators import meshes
+    from mrgrid import meshes
 
     loaded = meshes.load_mesh(path)
     stats = meshes.mesh_stats(loaded)

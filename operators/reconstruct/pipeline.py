@@ -20,9 +20,8 @@ from mrgrid.errors import InputError
 from mrgrid.images import image_size
 from mrgrid.progress import Progress
 from mrgrid.project import Project
-
-from .align import Sim3
-from .colmap import (
+from operators.reconstruct.align import Sim3
+from operators.reconstruct.colmap import (
     largest_model,
     mean_reprojection_error,
     model_kind,
@@ -32,11 +31,20 @@ from .colmap import (
     run_sfm,
     to_pycolmap_sim3,
 )
-from .frames import cam_from_pano
-from .rig import VIEW_PREFIX, CubeRig, cube_rig, default_face_px, make_processor, vehicle_mask
+from operators.reconstruct.frames import cam_from_pano
+from operators.reconstruct.rig import (
+    VIEW_PREFIX,
+    CubeRig,
+    cube_rig,
+    default_face_px,
+    make_processor,
+    vehicle_mask,
+)
 
 if TYPE_CHECKING:
-    from operators.reconstruct import Inputs, Model, ReconstructOptions
+    from operators.reconstruct.inputs import Inputs
+    from operators.reconstruct.model import Model
+    from operators.reconstruct.options import ReconstructOptions
 
 #: Written beside the mapper's model in colmap/sfm: the SfM fingerprint and the SfM statistics.
 SFM_META = "mrgrid-sfm.json"
@@ -50,7 +58,7 @@ def capture_size(path: Path) -> tuple[int, int]:
 def from_sfm(project: Project, inputs: Inputs, options: ReconstructOptions, fp_sfm: str,
              progress: Progress, timings: dict[str, float]) -> Model:
     """Render the cube views, extract, match and map, or reuse ``colmap/sfm`` when its fingerprint matches."""
-    from operators.reconstruct import Model
+    from operators.reconstruct.model import Model
 
     rec_dir = project.path("reconstruction")
     work, sfm_dir = rec_dir / "work", rec_dir / "colmap" / "sfm"
@@ -129,7 +137,7 @@ def _panos_in(model: Any) -> set[str]:
 
 def from_existing(project: Project, captures: list[str], path: Path) -> Model:
     """Poses from an existing COLMAP model (EQUIRECTANGULAR, or mrgrid's cube rig)."""
-    from operators.reconstruct import Model
+    from operators.reconstruct.model import Model
 
     rec = read_model(path)
     by_name = {Path(c).name: c for c in captures}

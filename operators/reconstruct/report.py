@@ -18,12 +18,13 @@ from mrgrid.errors import InputError
 from mrgrid.options import options_to_dict
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
-
-from .align import umeyama
-from .frames import rotation_angle_deg
+from operators.reconstruct.align import umeyama
+from operators.reconstruct.frames import rotation_angle_deg
 
 if TYPE_CHECKING:
-    from operators.reconstruct import Aligned, Inputs, Model, ReconstructOptions
+    from operators.reconstruct.inputs import Inputs
+    from operators.reconstruct.model import Aligned, Model
+    from operators.reconstruct.options import ReconstructOptions
 
 
 def build_report(project: Project, inputs: Inputs, options: ReconstructOptions, model: Model,
@@ -162,7 +163,7 @@ def _errors(centres: np.ndarray, true_c: np.ndarray, rot_err: list[float]) -> di
 def _internal_accuracy(model: Model, images: list[str], truth: dict, aligned: Aligned) -> dict[str, float] | None:
     """Errors after the best similarity from the SfM frame onto the truth centres: the SfM's own
     accuracy, with the georeferencing (GPS) error taken out."""
-    from .frames import world_from_pano
+    from operators.reconstruct.frames import world_from_pano
 
     if len(images) < 3:
         return None

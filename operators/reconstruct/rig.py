@@ -1,4 +1,4 @@
-"""The 6-face cube rig: each panorama seen as 6 virtual pinhole views (paper §4.1, DESIGN.md §5).
+"""The 6-face cube rig: each panorama seen as 6 virtual pinhole views (paper §4.1, docs/conventions.md §5).
 
 pycolmap's panorama presets have no nadir view, but aerial captures look down; here the
 rig is a full cube (4 horizontal faces, zenith, nadir), 90° × 90° each, sharing the
@@ -24,8 +24,7 @@ import numpy as np
 
 from mrgrid.errors import InputError
 from mrgrid.images import read_mask
-
-from .frames import COLMAP_PANO_FROM_PANO, look_direction_label
+from operators.reconstruct.frames import COLMAP_PANO_FROM_PANO, look_direction_label
 
 #: Image-name prefix of virtual view i (pycolmap's ``create_pano_rig_config``).
 VIEW_PREFIX = "pano_camera{}/"

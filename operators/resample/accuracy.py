@@ -10,7 +10,7 @@ At each grid point the view is rendered three ways and compared with the true vi
   direction, as if it had been taken at the grid point.
 
 The truth is analytic on the synthetic site (``synthetic.truth_view``) and, on a demo
-site, a Cycles render of the true real scene (``operators.demo_site.reference``, cached
+site, a Cycles render of the true real scene (``operators.demo_site.blender.reference``, cached
 under ``truth/reference_real_<S>/``). Metrics on the display-referred images (linear →
 sRGB, clipped to 0…1, as the 8-bit captures record them): mean FLIP (NVIDIA's
 ``flip-evaluator``, LDR, 67 pixels per degree, per face then averaged; lower is better)
@@ -31,10 +31,9 @@ from mrgrid.conventions import cube_dirs, sample_equirect
 from mrgrid.metrics import display_srgb
 from mrgrid.project import Project
 from mrgrid.views import read_view, write_view
-
-from .captures import load_capture
-from .geometry import select_cameras
-from .session import Resampler, SessionSettings
+from operators.resample.captures import load_capture
+from operators.resample.geometry import select_cameras
+from operators.resample.session import Resampler, SessionSettings
 
 METHODS = ("vdtm", "nearest", "nearest_pano")
 Truth = Callable[[int, np.ndarray], np.ndarray]
@@ -107,7 +106,7 @@ def cycles_truth(project: Project, size: int, samples: int = 64) -> Truth:
         path = folder / f"p{index:05d}_s{samples}.exr"
         if path.is_file():
             return read_view(path)[0]
-        from operators.demo_site.reference import render_reference
+        from operators.demo_site.blender.reference import render_reference
 
         rgb, depth = render_reference(project.root, position, what="real", layout="cube", size=size,
                                       samples=samples)
@@ -119,7 +118,7 @@ def cycles_truth(project: Project, size: int, samples: int = 64) -> Truth:
 
 def synthetic_truth(site: Any, size: int) -> Truth:
     """Truth from the synthetic site's ray tracer."""
-    from .synthetic import truth_view
+    from operators.resample.synthetic import truth_view
 
     return lambda index, position: truth_view(site, position, size)[0]
 

@@ -9,7 +9,7 @@ and ``min_seconds_per_point`` the fastest (less disturbed by other jobs on a sha
 machine). The one-off set-up (mesh upload, program compilation) is reported apart. The paper for scale:
 63 min for 441 points on a GTX 690 with CUDA ≈ 8.6 s per point.
 
-Quality (``operators.vdtm.evaluate``): mean FLIP and PSNR over every grid point of the
+Quality (``operators.resample.accuracy``): mean FLIP and PSNR over every grid point of the
 VDTM view, the nearest-capture reprojection (k = 1) and the nearest panorama, against
 the truth: the synthetic site's ray tracer (default; a mesh with ``--mesh-noise-m`` of
 vertex noise, like an MVS mesh), or with ``--project`` a demo site's Cycles reference
@@ -53,7 +53,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _options(args: argparse.Namespace, face_size: int, points: tuple[int, ...] = ()):
-    from operators.resample import ResampleOptions
+    from operators.resample.options import ResampleOptions
 
     return ResampleOptions(face_size=face_size, k_best=args.k_best, blend_cameras=args.blend_cameras,
                            depth_size=face_size, points=points)
@@ -61,9 +61,8 @@ def _options(args: argparse.Namespace, face_size: int, points: tuple[int, ...] =
 
 def bench_speed(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
     """Time the step on a synthetic site with realistic sizes."""
-    from operators.resample import run_resample
-
-    from .synthetic import write_site
+    from operators.resample.step import run_resample
+    from operators.resample.synthetic import write_site
 
     width = 128 if args.quick else 1024
     n_caps = max(8, args.k_best) if args.quick else max(24, args.k_best)
@@ -88,8 +87,13 @@ def bench_speed(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
 
 def bench_quality(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
     """Quality of VDTM and the baselines against the truth (synthetic, or a demo site's Cycles renders)."""
-    from .evaluate import cycles_truth, demo_reference_available, evaluate, synthetic_truth
-    from .session import SessionSettings
+    from operators.resample.accuracy import (
+        cycles_truth,
+        demo_reference_available,
+        evaluate,
+        synthetic_truth,
+    )
+    from operators.resample.session import SessionSettings
 
     size = 16 if args.quick else args.eval_face_size
     settings = SessionSettings(face_size=size, k_best=args.k_best, blend_cameras=args.blend_cameras,
@@ -104,7 +108,7 @@ def bench_quality(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
         res = evaluate(project, settings, truth)
         res["truth"] = f"Cycles reference renders of the true real scene, {args.reference_samples} spp"
         return res
-    from .synthetic import write_site
+    from operators.resample.synthetic import write_site
 
     grid = GridSpec.centred((80, 80), 40, 40.0)
     project, site = write_site(tmp / "quality", grid, n_captures=8 if args.quick else 16, width=4 * size,

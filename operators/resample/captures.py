@@ -27,8 +27,7 @@ from mrgrid.exr import read_exr_rgb
 from mrgrid.images import image_size, read_mask, read_rgb8
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
-
-from ..sky.inputs import completed_capture_path
+from operators.complete_sky.inputs import completed_capture_path
 
 
 class CaptureSource(StrEnum):

@@ -62,8 +62,8 @@ def select_cameras(centres: np.ndarray, point: np.ndarray, k: int) -> np.ndarray
 
 def load_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """(vertices float32 (V, 3) in ENU metres, faces uint32 (F, 3)) of a triangle mesh file,
-    read and checked by ``operators.meshes.load_mesh`` (glTF's +Y up converted there)."""
-    from ..meshes import load_mesh as load_enu
+    read and checked by ``mrgrid.meshes.load_mesh`` (glTF's +Y up converted there)."""
+    from mrgrid.meshes import load_mesh as load_enu
 
     mesh = load_enu(path)
     return np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.uint32)

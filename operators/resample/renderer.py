@@ -1,4 +1,4 @@
-"""GPU rendering of one grid point's real view by VDTM (paper §4.3, Eq. 5; DESIGN.md §3.3).
+"""GPU rendering of one grid point's real view by VDTM (paper §4.3, Eq. 5; docs/conventions.md §3.3).
 
 Per grid point ``g`` and cube face: (1) a depth pre-pass of the mesh, (2) the mesh again
 with depth test ≤, shading each covered texel once: blend the k cameras' captures with
@@ -22,9 +22,8 @@ from typing import Any
 import numpy as np
 
 from mrgrid.conventions import SKY_DEPTH, cube_face_axes
-
-from . import gl
-from .geometry import face_clip_from_world
+from operators.resample import gl
+from operators.resample.geometry import face_clip_from_world
 
 #: Depth-map value where a camera sees no mesh (``VDTM_NO_HIT`` in shaders/common.glsl).
 NO_HIT = 1.0e30

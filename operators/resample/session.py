@@ -18,13 +18,18 @@ from typing import Any
 import numpy as np
 
 from mrgrid.conventions import cube_dirs
+from mrgrid.meshes import real_mesh_path
 from mrgrid.project import Project
-
-from ..meshes import real_mesh_path
-from . import gl
-from .captures import CaptureSet, CaptureSource, load_capture, load_width, resolve_captures
-from .geometry import load_mesh, select_cameras
-from .renderer import Camera, FaceSet, RenderSettings, VdtmRenderer
+from operators.resample import gl
+from operators.resample.captures import (
+    CaptureSet,
+    CaptureSource,
+    load_capture,
+    load_width,
+    resolve_captures,
+)
+from operators.resample.geometry import load_mesh, select_cameras
+from operators.resample.renderer import Camera, FaceSet, RenderSettings, VdtmRenderer
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The synthetic VDTM site for resample tests (the generator lives in ``operators.vdtm.synthetic``
+"""The synthetic VDTM site for resample tests (the generator lives in ``operators.resample.synthetic``
 because ``mrgrid bench resample`` uses it too).
 
 Usage::
@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mrgrid.grid import GridSpec
-from operators.vdtm.synthetic import Box, SynthSite, render_capture, truth_view, write_site
+from operators.resample.synthetic import Box, SynthSite, render_capture, truth_view, write_site
 
 #: The grid of the tests: 3 × 3 points, 20 m apart, 30 m up.
 GRID = GridSpec.centred((40, 40), 20, 30.0)

@@ -18,9 +18,9 @@ from mrgrid.conventions import encode_srgb8, equirect_dirs
 from mrgrid.grid import GridSpec
 from mrgrid.poses import PanoPose, PoseSet
 from mrgrid.project import Project, ProjectSettings, Site
-from operators.sky.allsky import allsky_relative_luminance
-from operators.sky.solar import parse_time, solar_position
-from operators.vdtm.synthetic import rotation
+from mrgrid.solar import parse_time, solar_position
+from operators.complete_sky.allsky import allsky_relative_luminance
+from operators.resample.synthetic import rotation
 
 #: Nara, a morning in May (sun ≈ 58° high in the south-east).
 SITE = Site(34.69, 135.80, 60.0, "2026-05-01T01:30:00Z")

@@ -72,7 +72,7 @@ def write_meshes(project: Project, grid: GridSpec = GRID) -> None:
     """inputs/real_mesh.ply (a height-field terrain) and inputs/virtual/box.glb (a sphere in the box's place)."""
     import trimesh
 
-    from operators.meshes import write_glb
+    from mrgrid.meshes import write_glb
 
     lo, hi = grid.bounds()
     ground = terrain_mesh(((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2), half=max(hi[0] - lo[0], 40.0) + 40)

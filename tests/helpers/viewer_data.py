@@ -15,7 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from mrgrid.atomic import write_json
-from mrgrid.dataset import FileRef, Manifest, PointEntry, VariantFiles, read_manifest
+from mrgrid.dataset import (
+    FileRef,
+    Manifest,
+    PointEntry,
+    VariantFiles,
+    manifest_to_dict,
+    read_manifest,
+)
 from mrgrid.grid import GridSpec
 
 
@@ -59,4 +66,4 @@ def replicate_dataset(src: str | Path, out: str | Path, counts: tuple[int, int])
                    colour=src_manifest.colour, depth=src_manifest.depth, views=src_manifest.views,
                    points=tuple(points), mesh=mesh, provenance=src_manifest.provenance,
                    created_utc=src_manifest.created_utc)
-    return write_json(out / "manifest.json", big.to_dict())
+    return write_json(out / "manifest.json", manifest_to_dict(big))

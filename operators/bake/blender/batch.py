@@ -1,5 +1,5 @@
 """Batch entry for a Blender binary: ``blender -b PROJECT/project.blend --python-exit-code 2
---python operators/batch.py -- bake [--points 0-20] [--samples N …]``.
+--python operators/bake/blender/batch.py -- bake [--points 0-20] [--samples N …]``.
 
 Only the arguments after ``--`` are read. Commands:
 
@@ -27,7 +27,7 @@ import site
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[3]  # this script runs before mrgrid is importable
 
 
 def _bootstrap_paths() -> list[str]:
@@ -54,10 +54,10 @@ def build_parser():
     import argparse
 
     from mrgrid.options import add_options_arguments
-    from operators.bake import BakeOptions
+    from operators.bake.options import BakeOptions
 
-    p = argparse.ArgumentParser(prog="blender -b FILE --python operators/batch.py --",
-                                description="mrgrid bake in a Blender binary (see operators/batch.py)")
+    p = argparse.ArgumentParser(prog="blender -b FILE --python operators/bake/blender/batch.py --",
+                                description="mrgrid bake in a Blender binary (see operators/bake/blender/batch.py)")
     sub = p.add_subparsers(dest="command", required=True)
     for name, help_ in (("bake", "bake the MR views of the selected grid points"),
                         ("setup", "set the scene up for the project (template, imports, lighting)"),
@@ -79,7 +79,7 @@ def _project(args):
 
     from mrgrid.errors import InputError
     from mrgrid.project import Project
-    from operators import bake_scene
+    from operators.bake.blender import scene as bake_scene
 
     if args.project:
         return Project(args.project)
@@ -96,8 +96,12 @@ def run(argv: list[str]) -> int:
 
     from mrgrid.options import options_from_args, options_from_dict
     from mrgrid.progress import Progress
-    from operators import bake_import, bake_render, bake_scene
-    from operators.bake import BakeOptions, bake_status, blend_path
+    from operators.bake.blender import importer as bake_import
+    from operators.bake.blender import render as bake_render
+    from operators.bake.blender import scene as bake_scene
+    from operators.bake.options import BakeOptions
+    from operators.bake.plan import blend_path
+    from operators.bake.step import bake_status
 
     args = build_parser().parse_args(argv)
     project = _project(args)

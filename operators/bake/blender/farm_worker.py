@@ -1,16 +1,16 @@
 """One farm task: bake a point range into a private staging folder, never into ``mr_views/``.
 
-Run by a Dask worker (``operators.farm.bake_chunk``) in its own process, with the bpy
+Run by a Dask worker (``operators.bake.farm.bake_chunk``) in its own process, with the bpy
 module or a Blender binary::
 
-    python operators/farm_worker.py -- --project P --stage DIR --points 0-3 [bake flags]
-    blender -b --factory-startup --python-exit-code 2 --python operators/farm_worker.py -- ...
+    python operators/bake/blender/farm_worker.py -- --project P --stage DIR --points 0-3 [bake flags]
+    blender -b --factory-startup --python-exit-code 2 --python operators/bake/blender/farm_worker.py -- ...
 
 The point files and a private index (``DIR/views.json``, same format as the project's,
 with each file's SHA-256) land in ``DIR``; the coordinator verifies them, moves the files
 into ``mr_views/`` and is the only writer of ``mr_views/views.json``. The selected points
 are baked even when already done (the coordinator decided). Progress goes to stderr as
-``MRGRID-PROGRESS`` lines. Exit codes as ``operators/batch.py``: 0 done, 1 bad input,
+``MRGRID-PROGRESS`` lines. Exit codes as ``operators/bake/blender/batch.py``: 0 done, 1 bad input,
 130 cancelled, Blender's ``--python-exit-code`` for anything unexpected.
 """
 
@@ -19,7 +19,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[3]  # this script runs before mrgrid is importable
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
@@ -28,7 +28,7 @@ def build_parser():
     import argparse
 
     from mrgrid.options import add_options_arguments
-    from operators.bake import BakeOptions
+    from operators.bake.options import BakeOptions
 
     p = argparse.ArgumentParser(prog="farm_worker.py --", description="bake a point range into a staging folder")
     p.add_argument("--project", required=True, help="the project folder (shared)")
@@ -46,8 +46,9 @@ def run(argv: list[str]) -> int:
     from mrgrid.progress import Progress
     from mrgrid.project import Project
     from mrgrid.views import ViewIndex
-    from operators.bake import BakeOptions, plan_bake
-    from operators.bake_render import bake_steps, open_for_bake
+    from operators.bake.blender.render import bake_steps, open_for_bake
+    from operators.bake.options import BakeOptions
+    from operators.bake.plan import plan_bake
 
     args = build_parser().parse_args(argv)
     project = Project(args.project)
@@ -68,11 +69,11 @@ def run(argv: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from operators.batch import script_main
+    from operators.bake.blender.batch import script_main
 
     return script_main(run, argv)
 
 if __name__ == "__main__":
-    from operators.batch import exit_script
+    from operators.bake.blender.batch import exit_script
 
     exit_script(main())

@@ -1,6 +1,6 @@
 """Imports into the bake's scene: the real mesh, virtual models, capture poses, grid markers (imports bpy).
 
-The collections and the rules that keep the artist's work are ``operators.bake_scene``'s:
+The collections and the rules that keep the artist's work are ``operators.bake.blender.scene``'s:
 each import replaces only the objects mrgrid made from *the same file* (custom
 properties ``mrgrid_role`` and ``mrgrid_source``); ``setup_project`` makes a scene ready
 to bake a project without touching Lighting, the world's strength or rotation, or
@@ -20,8 +20,7 @@ from mathutils import Matrix
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
 from mrgrid.project import Project
-
-from .bake_scene import (
+from operators.bake.blender.scene import (
     CAPTURES,
     CATCHER_ALBEDO,
     CATCHER_MATERIAL,
@@ -253,10 +252,10 @@ def import_virtual(scene: bpy.types.Scene, path: Path, project: Project | None =
 
 
 def real_mesh_source(project: Project) -> Path | None:
-    """The real mesh the other steps use (``operators.meshes.real_mesh_path``: reconstruct's
+    """The real mesh the other steps use (``mrgrid.meshes.real_mesh_path``: reconstruct's
     checked copy in the site frame first); else ``inputs/real_mesh.*`` in a format only
     Blender reads (FBX, STL); None when there is none."""
-    from .meshes import real_mesh_path
+    from mrgrid.meshes import real_mesh_path
 
     try:
         return real_mesh_path(project)

@@ -10,10 +10,10 @@ import numpy as np
 from mrgrid.conventions import equirect_from_cube
 from mrgrid.errors import InputError
 from mrgrid.project import Project
-
-from . import bake_scene
-from .bake import BakeOptions, open_real_index
-from .bake_render import FaceRenderer, composite_point, set_linear
+from operators.bake.blender import scene as bake_scene
+from operators.bake.blender.render import FaceRenderer, composite_point, set_linear
+from operators.bake.options import BakeOptions
+from operators.bake.plan import open_real_index
 
 PREVIEW_IMAGE = "mrgrid_preview"
 

@@ -1,7 +1,7 @@
 """The bake's renders: six cube faces per grid point, passes read back, MR composited (imports bpy).
 
 ``bake_steps`` is a generator that renders one face per step, so the same code runs to
-completion headless (``run_bake_headless``, ``operators/batch.py``) and one face per timer
+completion headless (``run_bake_headless``, ``operators/bake/blender/batch.py``) and one face per timer
 tick inside Blender (the add-on's modal operator, progress in the status bar, Esc to stop).
 A point's file is written (atomically) and recorded only when its six faces are done;
 cancelling or a crash loses at most the point in hand, and a re-run resumes.
@@ -29,12 +29,14 @@ from mrgrid.conventions import (
 from mrgrid.errors import InputError
 from mrgrid.progress import Progress
 from mrgrid.project import Project
+from mrgrid.quiet import quiet
 from mrgrid.steps import StepResult
-from operators.blender_quiet import quiet
-
-from . import bake_import, bake_scene, exr_io
-from .bake import BakeOptions, BakePlan, blend_path, plan_bake, record_point, report_dict
-from .mr_composite import differential_composite
+from operators.bake import exr_io
+from operators.bake.blender import importer as bake_import
+from operators.bake.blender import scene as bake_scene
+from operators.bake.composite import differential_composite
+from operators.bake.options import BakeOptions
+from operators.bake.plan import BakePlan, blend_path, plan_bake, record_point, report_dict
 
 ENV_IMAGE = "mrgrid_real_view"
 #: Equirect width of the world light per cube-face texel (4 S × 2 S keeps the cube's angular resolution).

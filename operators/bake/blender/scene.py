@@ -32,6 +32,7 @@ from mathutils import Vector
 
 from mrgrid.atomic import atomic_path
 from mrgrid.errors import InputError
+from mrgrid.paths import BLEND_TEMPLATE
 from mrgrid.project import Project
 
 REAL, VIRTUAL, LIGHTING, GRID, CAPTURES = "Real", "Virtual", "Lighting", "Grid", "Captures"
@@ -42,7 +43,7 @@ CAMERA = "mrgrid_camera"
 CATCHER_MATERIAL = "mrgrid_real_catcher"
 #: Scene custom properties: the project folder, and "Lighting was set up once".
 PROJECT_PROP, LIGHTING_DONE_PROP = "mrgrid_project", "mrgrid_lighting_done"
-TEMPLATE = Path(__file__).resolve().parents[1] / "blend_templates" / "mrgrid_template.blend"
+TEMPLATE = BLEND_TEMPLATE
 #: Grey albedo of a real mesh without colours (photographic mid-grey).
 CATCHER_ALBEDO = 0.18
 
@@ -260,7 +261,7 @@ def solar_direction(project: Project) -> np.ndarray | None:
     if not s.capture_time_utc:
         return None
     try:
-        from operators.sky.solar import parse_time, solar_position
+        from mrgrid.solar import parse_time, solar_position
 
         sp = solar_position(parse_time(s.capture_time_utc), s.lat_deg, s.lon_deg, s.height_m)
     except ImportError:

@@ -10,8 +10,8 @@ import numpy as np
 
 from mrgrid.conventions import encode_srgb8, equirect_world_from_cam
 from mrgrid.project import Project
-
-from . import figures, flight, gcp, scene
+from operators.demo_site import figures, flight, gcp
+from operators.demo_site.blender import scene
 
 PALACE_COLLECTION = "palace"
 

@@ -34,8 +34,7 @@ from mrgrid.conventions import (
     radial_from_planar,
 )
 from mrgrid.errors import InputError
-
-from . import scene
+from operators.demo_site.blender import scene
 
 WHAT = ("real", "virtual", "mr")
 LAYOUTS = ("cube", "equirect", "pinhole")
@@ -146,8 +145,7 @@ def render_capture_again(project_root: str | Path, index: int) -> np.ndarray:
     import json
 
     from mrgrid.poses import PoseSet
-
-    from . import capture
+    from operators.demo_site.blender import capture
 
     root = Path(project_root)
     open_truth_scene(root)

@@ -17,10 +17,9 @@ import numpy as np
 from mathutils import Matrix
 
 from mrgrid.atomic import atomic_path
-from operators.blender_quiet import quiet
-
-from . import palace, terrain
-from .geometry import PartMesh
+from mrgrid.quiet import quiet
+from operators.demo_site import palace, terrain
+from operators.demo_site.geometry import PartMesh
 
 CAPTURE_CAMERA = "capture_camera"
 REAL = "real"

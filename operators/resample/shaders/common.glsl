@@ -1,5 +1,5 @@
-// Offline VDTM, shared GLSL (paper Eq. 5; DESIGN.md 3.3). Pasted after mrgrid/glsl/cube.glsl.
-// Defines set by operators/vdtm/gl.py: VDTM_MAX_K (array size = the k best cameras).
+// Offline VDTM, shared GLSL (paper Eq. 5; docs/conventions.md 3.3). Pasted after mrgrid/glsl/cube.glsl.
+// Defines set by operators/resample/gl.py: VDTM_MAX_K (array size = the k best cameras).
 // Camera i of the current grid point: centre u_centre[i] (ENU metres), rotation
 // u_pano_from_world[i] (= R_i^T of poses.json), layer u_slot[i] of both texture arrays:
 //   u_images      sampler2DArray, layer = slot: the capture's equirect as it lies in the file

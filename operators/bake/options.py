@@ -1,0 +1,50 @@
+"""Options of step ``bake`` (``BakeOptions``): the one object the CLI, the panel, ``blender -b`` and the farm set."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from mrgrid.errors import InputError
+
+#: The artist's scene, beside ``project.json`` (``blender -b PROJECT/project.blend ...``).
+BLEND_NAME = "project.blend"
+
+
+@dataclass(kw_only=True)
+class BakeOptions:
+    """How to bake the MR views (``mrgrid bake PROJECT``, the add-on's panel, ``blender -b``)."""
+
+    points: str | None = None
+    """Grid points to bake as index ranges, e.g. "0-20,25" (inclusive); empty = every point."""
+    samples: int = 32
+    """Cycles samples per texel (the maximum when adaptive sampling is on)."""
+    adaptive: bool = False
+    """Adaptive sampling: stop a texel early once its noise is below adaptive_threshold."""
+    adaptive_threshold: float = 0.01
+    """Noise threshold of adaptive sampling (Cycles' default is 0.01; larger is faster, noisier)."""
+    denoise: bool = True
+    """Denoise the combined and shadow-catcher passes with OpenImageDenoise."""
+    threads: int = 0
+    """CPU threads for Cycles; 0 = all cores."""
+    seed: int = 0
+    """Cycles' sampling seed (the same for every face and point: reproducible bakes)."""
+    blend: Path | None = None
+    """The artist's .blend; empty = PROJECT/project.blend, or the template when there is none."""
+    save_blend: bool = False
+    """Save the .blend after the bake (never done unless asked; the artist's file stays as it was)."""
+    force: bool = False
+    """Bake again the points already baked and valid (otherwise a re-run resumes)."""
+    sun_strength: float = 0.0
+    """Irradiance (W/m²) of a sun lamp added at the capture time's solar position when the
+    scene is set up from the template (no project .blend); 0 = none. A .blend of the artist's
+    is used as it is."""
+
+    def check(self, source: str | Path | None = None) -> None:
+        """Raise ``InputError`` naming the field for any value that cannot work."""
+        if self.samples < 1:
+            raise InputError(source, f"must be ≥ 1, got {self.samples}", "samples")
+        if not 0 < self.adaptive_threshold < 1:
+            raise InputError(source, f"must be in (0, 1), got {self.adaptive_threshold}", "adaptive_threshold")
+        if self.threads < 0:
+            raise InputError(source, f"must be ≥ 0 (0 = all cores), got {self.threads}", "threads")

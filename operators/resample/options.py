@@ -1,0 +1,97 @@
+"""Options of step ``resample`` (``ResampleOptions``): the one object the CLI and ``mrgrid run`` set, passed unchanged to the GL session and renderer."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mrgrid.errors import InputError
+from mrgrid.grid import GridSpec
+from operators.resample.captures import CaptureSource
+from operators.resample.session import SessionSettings, WarnLimits
+
+STEP = "resample"
+
+
+#: Options that change no output pixel (left out of the fingerprint).
+NOT_IN_FINGERPRINT = ("points", "cache_cameras")
+
+
+@dataclass(kw_only=True)
+class ResampleOptions:
+    """Options of ``mrgrid resample``."""
+
+    face_size: int = 512
+    """Cube face size S of every grid point's view, texels (the paper: 512)."""
+    k_best: int = 16
+    """Cameras blended per grid point: the k nearest to it (Buehler et al. 2001); bounds the work."""
+    epsilon: float = 1e-3
+    """ε of Eq. 5 in metres: weight = 1 / (penalty + ε); tiny = the nearest ray dominates."""
+    blend_cameras: int = 4
+    """Per texel, blend only this many visible cameras with the largest Eq. 5 weights, the last fading
+    out (weights minus the first excluded one, as Buehler et al.'s k-best); 0 = all k_best (pure Eq. 5)."""
+    depth_size: int = 512
+    """Face size of each camera's radial depth cube map (per-pixel visibility), texels."""
+    visibility_tolerance_m: float = 0.3
+    """A point is visible in a camera when its distance ≤ the depth map + this (metres) + the two terms below."""
+    visibility_tolerance_rel: float = 0.01
+    """Visibility tolerance growing with the distance from the camera (fraction of it)."""
+    visibility_slope_texels: float = 1.5
+    """Visibility tolerance for surfaces seen at a grazing angle, in depth-map texels of slope."""
+    source: CaptureSource = CaptureSource.AUTO
+    """Images blended: completed HDR captures of complete-sky if present, else the raw 8-bit captures (warned)."""
+    capture_max_width: int | None = None
+    """Captures are halved while wider than this, pixels; None = 4 × face_size (equirect pixels ≈ cube texels)."""
+    cache_cameras: int | None = None
+    """Captures + depth maps kept on the GPU between grid points; None = 2 × k_best (bounds GPU memory)."""
+    near_m: float = 0.2
+    """Near plane of the face cameras, metres: geometry closer to a grid point or camera is clipped."""
+    points: tuple[int, ...] = ()
+    """Only these grid point indices (a farm worker's share, or a quick look); empty = every point."""
+    inside_back_facing: float = 0.5
+    """Warn 'inside geometry' when more than this share of a point's mesh texels are back faces."""
+    inside_distance_m: float = 1.0
+    """Warn 'inside geometry' when the mesh is closer to a grid point than this, metres."""
+    uncovered_warn: float = 0.01
+    """Warn when more than this share of a point's view below the horizon misses the mesh (sky fallback)."""
+    uncovered_margin_deg: float = 5.0
+    """Rays less than this far below the horizon (degrees) are left out of that share (distant terrain)."""
+
+    def validate(self, grid: GridSpec | None = None) -> None:
+        """Raise InputError naming the option when a value is out of range."""
+        checks = [
+            ("face_size", 4 <= self.face_size <= 8192, "expected 4 … 8192"),
+            ("k_best", 1 <= self.k_best <= 64, "expected 1 … 64 (uniform arrays of k cameras per shader)"),
+            ("blend_cameras", 0 <= self.blend_cameras <= 64, "expected 0 … 64"),
+            ("epsilon", self.epsilon > 0 and np.isfinite(self.epsilon), "expected a positive number"),
+            ("depth_size", 4 <= self.depth_size <= 8192, "expected 4 … 8192"),
+            ("visibility_tolerance_m", self.visibility_tolerance_m >= 0, "expected ≥ 0"),
+            ("visibility_tolerance_rel", 0 <= self.visibility_tolerance_rel < 1, "expected 0 … 1"),
+            ("visibility_slope_texels", self.visibility_slope_texels >= 0, "expected ≥ 0"),
+            ("capture_max_width", self.capture_max_width is None or self.capture_max_width >= 16, "expected ≥ 16"),
+            ("cache_cameras", self.cache_cameras is None or self.cache_cameras >= 1, "expected ≥ 1"),
+            ("near_m", self.near_m > 0, "expected > 0"),
+            ("inside_back_facing", 0 < self.inside_back_facing <= 1, "expected 0 … 1"),
+            ("inside_distance_m", self.inside_distance_m >= 0, "expected ≥ 0"),
+            ("uncovered_warn", 0 <= self.uncovered_warn <= 1, "expected 0 … 1"),
+            ("uncovered_margin_deg", 0 <= self.uncovered_margin_deg < 90, "expected 0 … 90"),
+        ]
+        if grid is not None:
+            checks.append(("points", all(0 <= n < grid.n_points for n in self.points),
+                           f"expected indices 0 … {grid.n_points - 1}"))
+        for name, ok, what in checks:
+            if not ok:
+                raise InputError(None, f"{what}, got {getattr(self, name)!r}", f"{STEP} option {name}")
+
+    def session(self) -> SessionSettings:
+        return SessionSettings(
+            face_size=self.face_size, k_best=self.k_best, blend_cameras=self.blend_cameras,
+            depth_size=self.depth_size, epsilon=self.epsilon,
+            tolerance_m=self.visibility_tolerance_m, tolerance_rel=self.visibility_tolerance_rel,
+            tolerance_slope=self.visibility_slope_texels, near_m=self.near_m, source=self.source,
+            capture_max_width=self.capture_max_width, cache_cameras=self.cache_cameras,
+        )
+
+    def limits(self) -> WarnLimits:
+        return WarnLimits(self.inside_back_facing, self.inside_distance_m, self.uncovered_warn, self.uncovered_margin_deg)
