@@ -18,14 +18,14 @@ from mrgrid.views import read_view
 from operators.resample.accuracy import display, evaluate, synthetic_truth
 from operators.resample.captures import CaptureSource
 from operators.resample.options import ResampleOptions
-from operators.resample.session import Resampler, SessionSettings
+from operators.resample.session import Resampler
 from operators.resample.step import resample_status, run_resample
 from tests.helpers.synth_scene import GRID, Box, SynthSite, make_project, truth_view
 
 pytestmark = pytest.mark.gl
 
 S = 32
-SETTINGS = SessionSettings(face_size=S, k_best=8, depth_size=64)
+SETTINGS = ResampleOptions(face_size=S, k_best=8, depth_size=64)
 OPTS = ResampleOptions(face_size=S, k_best=8, depth_size=64)
 
 
@@ -201,7 +201,7 @@ def test_view_the_mesh_does_not_cover_falls_back_to_the_sky_sphere(tmp_path, gl_
 def test_vdtm_beats_the_nearest_capture_on_a_noisy_mesh(tmp_path, gl_ok):
     """The must-show on the synthetic site (``mrgrid bench resample`` runs it at 128²)."""
     project, world = make_project(tmp_path / "p", n_captures=16, width=256, mesh_noise_m=0.5, area_m=60.0)
-    res = evaluate(project, SessionSettings(face_size=64, k_best=16, depth_size=128), synthetic_truth(world, 64))
+    res = evaluate(project, ResampleOptions(face_size=64, k_best=16, depth_size=128), synthetic_truth(world, 64))
     assert res["mean"]["vdtm"]["flip"] < res["mean"]["nearest"]["flip"]
     assert res["mean"]["vdtm"]["psnr"] > res["mean"]["nearest"]["psnr"]
     assert res["mean"]["nearest"]["flip"] < res["mean"]["nearest_pano"]["flip"]

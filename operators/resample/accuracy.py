@@ -33,7 +33,8 @@ from mrgrid.project import Project
 from mrgrid.views import read_view, write_view
 from operators.resample.captures import load_capture
 from operators.resample.geometry import select_cameras
-from operators.resample.session import Resampler, SessionSettings
+from operators.resample.options import ResampleOptions
+from operators.resample.session import Resampler
 
 METHODS = ("vdtm", "nearest", "nearest_pano")
 Truth = Callable[[int, np.ndarray], np.ndarray]
@@ -69,7 +70,7 @@ def nearest_pano_view(rs: Resampler, point: np.ndarray, size: int) -> np.ndarray
     return sample_equirect(img[..., :3], dirs_in_pano)
 
 
-def evaluate(project: Project, settings: SessionSettings, truth: Truth, points: list[int] | None = None,
+def evaluate(project: Project, settings: ResampleOptions, truth: Truth, points: list[int] | None = None,
              progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Metrics of every method at each grid point (module docstring), with their means."""
     grid = project.load().grid

@@ -93,10 +93,10 @@ def bench_quality(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
         evaluate,
         synthetic_truth,
     )
-    from operators.resample.session import SessionSettings
+    from operators.resample.options import ResampleOptions
 
     size = 16 if args.quick else args.eval_face_size
-    settings = SessionSettings(face_size=size, k_best=args.k_best, blend_cameras=args.blend_cameras,
+    settings = ResampleOptions(face_size=size, k_best=args.k_best, blend_cameras=args.blend_cameras,
                                depth_size=max(size, 128))
     if args.project is not None:
         project = Project(args.project)

@@ -9,13 +9,12 @@ import numpy as np
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
 from operators.resample.captures import CaptureSource
-from operators.resample.session import SessionSettings, WarnLimits
 
 STEP = "resample"
 
 
 #: Options that change no output pixel (left out of the fingerprint).
-NOT_IN_FINGERPRINT = ("points", "cache_cameras")
+NOT_IN_FINGERPRINT = ("points", "cache_cameras", "depth_prepass")
 
 
 @dataclass(kw_only=True)
@@ -47,6 +46,10 @@ class ResampleOptions:
     """Captures + depth maps kept on the GPU between grid points; None = 2 × k_best (bounds GPU memory)."""
     near_m: float = 0.2
     """Near plane of the face cameras, metres: geometry closer to a grid point or camera is clipped."""
+    smooth_blend: bool = True
+    """Fade out the last of the ``blend_cameras`` cameras (weights minus the first excluded one); off = a hard cut."""
+    depth_prepass: bool = True
+    """Shade each texel once (depth pre-pass) rather than every overlapping triangle; changes no pixel, only speed."""
     points: tuple[int, ...] = ()
     """Only these grid point indices (a farm worker's share, or a quick look); empty = every point."""
     inside_back_facing: float = 0.5
@@ -83,15 +86,3 @@ class ResampleOptions:
         for name, ok, what in checks:
             if not ok:
                 raise InputError(None, f"{what}, got {getattr(self, name)!r}", f"{STEP} option {name}")
-
-    def session(self) -> SessionSettings:
-        return SessionSettings(
-            face_size=self.face_size, k_best=self.k_best, blend_cameras=self.blend_cameras,
-            depth_size=self.depth_size, epsilon=self.epsilon,
-            tolerance_m=self.visibility_tolerance_m, tolerance_rel=self.visibility_tolerance_rel,
-            tolerance_slope=self.visibility_slope_texels, near_m=self.near_m, source=self.source,
-            capture_max_width=self.capture_max_width, cache_cameras=self.cache_cameras,
-        )
-
-    def limits(self) -> WarnLimits:
-        return WarnLimits(self.inside_back_facing, self.inside_distance_m, self.uncovered_warn, self.uncovered_margin_deg)

@@ -24,43 +24,12 @@ import numpy as np
 from mrgrid.conventions import SKY_DEPTH, cube_face_axes
 from operators.resample import gl
 from operators.resample.geometry import face_clip_from_world
+from operators.resample.options import ResampleOptions
 
 #: Depth-map value where a camera sees no mesh (``VDTM_NO_HIT`` in shaders/common.glsl).
 NO_HIT = 1.0e30
 _MASK_ON = ((True,) * 4, (True,) * 4)
 _MASK_OFF = ((False,) * 4, (False,) * 4)
-
-
-@dataclass(frozen=True)
-class RenderSettings:
-    """What the renderer needs to know up front (``ResampleOptions`` fills it)."""
-
-    face_size: int
-    """Cube face size S of the output, texels."""
-    depth_size: int
-    """Face size of each camera's depth cube map, texels."""
-    max_cameras: int
-    """The most cameras blended per grid point (k)."""
-    cache_cameras: int
-    """Slots for captures and depth maps kept on the GPU (≥ max_cameras)."""
-    image_size: tuple[int, int]
-    """(width, height) every capture is uploaded at."""
-    epsilon: float = 1e-3
-    """ε of Eq. 5, metres."""
-    tolerance_m: float = 0.3
-    """Visibility tolerance: absolute part, metres."""
-    tolerance_rel: float = 0.01
-    """Visibility tolerance: part proportional to the distance from the camera."""
-    tolerance_slope: float = 1.5
-    """Visibility tolerance: depth-map texels of slope at the surface (slope-scaled bias)."""
-    near_m: float = 0.2
-    """Near plane of every face camera, metres (geometry closer is clipped)."""
-    blend_cameras: int = 0
-    """Per texel, blend only this many visible cameras with the largest weights (0 = all)."""
-    smooth_blend: bool = True
-    """Fade out the last of those cameras (weights minus the first excluded weight)."""
-    depth_prepass: bool = True
-    """Shade each texel once (depth pre-pass) rather than every overlapping triangle."""
 
 
 @dataclass
@@ -74,7 +43,7 @@ class Camera:
     world_from_pano: np.ndarray
     """(3, 3)."""
     load: Callable[[], np.ndarray]
-    """Returns the RGBA float16 image (H, W, 4) at ``RenderSettings.image_size``."""
+    """Returns the RGBA float16 image (H, W, 4) at ``VdtmRenderer.image_size``."""
 
 
 @dataclass
@@ -124,17 +93,18 @@ class SlotCache:
 class VdtmRenderer:
     """Holds the GL objects for one mesh; ``render_point`` renders one grid point."""
 
-    def __init__(self, ctx: Any, vertices: np.ndarray, faces: np.ndarray, settings: RenderSettings):
+    def __init__(self, ctx: Any, vertices: np.ndarray, faces: np.ndarray, options: ResampleOptions, *,
+                 max_cameras: int, cache_cameras: int, image_size: tuple[int, int]):
         import moderngl
 
-        if settings.cache_cameras < settings.max_cameras:
-            raise ValueError(f"{settings.cache_cameras=} but expected ≥ {settings.max_cameras=}")
-        self.ctx, self.s = ctx, settings
+        if cache_cameras < max_cameras:
+            raise ValueError(f"{cache_cameras=} but expected ≥ {max_cameras=}")
+        self.ctx, self.s = ctx, options
+        self.max_cameras, self.cache_cameras, self.image_size = max_cameras, cache_cameras, image_size
         self.lo, self.hi = vertices.min(axis=0).astype(float), vertices.max(axis=0).astype(float)
         self.n_triangles = len(faces)
-        self.blend = settings.max_cameras if settings.blend_cameras <= 0 else min(settings.blend_cameras,
-                                                                                    settings.max_cameras)
-        defines = {"VDTM_MAX_K": settings.max_cameras, "VDTM_MAX_BLEND": self.blend}
+        self.blend = max_cameras if options.blend_cameras <= 0 else min(options.blend_cameras, max_cameras)
+        defines = {"VDTM_MAX_K": max_cameras, "VDTM_MAX_BLEND": self.blend}
         mesh_stages = ("vertex_shader", "geometry_shader", "fragment_shader")
         self.depth_prog = gl.program(ctx, "depth_map", ("vertex_shader", "fragment_shader"), defines)
         self.pre_prog = gl.program(ctx, "surface", mesh_stages, {**defines, "VDTM_DEPTH_ONLY": 1})
@@ -149,20 +119,20 @@ class VdtmRenderer:
                                           index_buffer=self.ibo, index_element_size=4)
         vaos["sky"] = ctx.vertex_array(self.sky_prog, [(self.quad, "2f", "in_ndc")])
         self.vaos = vaos
-        w, h = settings.image_size
-        self.images = ctx.texture_array((w, h, settings.cache_cameras), 4, dtype="f2")
+        w, h = image_size
+        self.images = ctx.texture_array((w, h, cache_cameras), 4, dtype="f2")
         self.images.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.images.repeat_x, self.images.repeat_y = True, False
-        d = settings.depth_size
-        self.depth_maps = ctx.texture_array((d, d, 6 * settings.cache_cameras), 1, dtype="f4")
+        d = options.depth_size
+        self.depth_maps = ctx.texture_array((d, d, 6 * cache_cameras), 1, dtype="f4")
         self.depth_maps.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.depth_fbo = ctx.framebuffer([ctx.texture((d, d), 1, dtype="f4")], ctx.depth_renderbuffer((d, d)))
         self.depth_pbo = ctx.buffer(reserve=d * d * 4)
-        s = settings.face_size
+        s = options.face_size
         self.colour_tex = ctx.texture((s, s), 4, dtype="f4")
         self.aux_tex = ctx.texture((s, s), 4, dtype="f4")
         self.face_fbo = ctx.framebuffer([self.colour_tex, self.aux_tex], ctx.depth_renderbuffer((s, s)))
-        self.cache = SlotCache(settings.cache_cameras)
+        self.cache = SlotCache(cache_cameras)
         self.uploads = 0
         self._set_constants()
 
@@ -183,9 +153,9 @@ class VdtmRenderer:
             self._set(prog, "u_depth_maps", 1)
             self._set(prog, "u_depth_size", s.depth_size)
             self._set(prog, "u_epsilon", float(s.epsilon))
-        self._set(self.surf_prog, "u_tol_m", float(s.tolerance_m))
-        self._set(self.surf_prog, "u_tol_rel", float(s.tolerance_rel))
-        self._set(self.surf_prog, "u_tol_slope", float(s.tolerance_slope))
+        self._set(self.surf_prog, "u_tol_m", float(s.visibility_tolerance_m))
+        self._set(self.surf_prog, "u_tol_rel", float(s.visibility_tolerance_rel))
+        self._set(self.surf_prog, "u_tol_slope", float(s.visibility_slope_texels))
         self._set(self.surf_prog, "u_blend", self.blend)
         self._set(self.surf_prog, "u_smooth", int(s.smooth_blend))
 
@@ -201,7 +171,7 @@ class VdtmRenderer:
         for key, slot in fill:
             cam = by_key[key]
             img = np.ascontiguousarray(cam.load(), dtype=np.float16)
-            w, h = self.s.image_size
+            w, h = self.image_size
             if img.shape != (h, w, 4):
                 raise ValueError(f"{img.shape=} but expected {(h, w, 4)} for {key}")
             self.images.write(img.tobytes(), viewport=(0, 0, slot, w, h, 1))
@@ -228,7 +198,7 @@ class VdtmRenderer:
             self.depth_maps.write(self.depth_pbo, viewport=(0, 0, 6 * slot + face, d, d, 1))
 
     def _set_cameras(self, point: np.ndarray, cameras: Sequence[Camera], slots: list[int]) -> None:
-        k = self.s.max_cameras
+        k = self.max_cameras
         centres = np.zeros((k, 3), "f4")
         rots = np.tile(np.eye(3, dtype="f4"), (k, 1, 1))
         slot_arr = np.zeros(k, "i4")
@@ -245,8 +215,8 @@ class VdtmRenderer:
     # ------------------------------------------------------------------ a grid point
     def render_point(self, point: np.ndarray, cameras: Sequence[Camera]) -> FaceSet:
         """Render the six faces of grid point ``point`` from ``cameras`` (≤ max_cameras)."""
-        if not 0 < len(cameras) <= self.s.max_cameras:
-            raise ValueError(f"{len(cameras)} cameras but expected 1..{self.s.max_cameras}")
+        if not 0 < len(cameras) <= self.max_cameras:
+            raise ValueError(f"{len(cameras)} cameras but expected 1..{self.max_cameras}")
         point = np.asarray(point, float).reshape(3)
         slots = self.prepare(cameras)
         self._set_cameras(point, cameras, slots)

@@ -1,9 +1,9 @@
 """One resampling session: a project's captures and mesh on the GPU, rendering grid points.
 
-``Resampler(project, settings)`` resolves the captures, loads the mesh, creates the GL
+``Resampler(project, options)`` (the step's ``ResampleOptions``, unchanged) resolves the captures, loads the mesh, creates the GL
 context and renderer; ``render(point)`` selects the k cameras nearest to the point,
 renders its six faces and measures them (``PointStats``). The step (``operators/resample``)
-writes what it renders; the evaluation renders the same way with other settings (k = 1
+writes what it renders; the evaluation renders the same way with other options (k = 1
 for the nearest-capture baseline) without writing anything.
 """
 
@@ -23,33 +23,13 @@ from mrgrid.project import Project
 from operators.resample import gl
 from operators.resample.captures import (
     CaptureSet,
-    CaptureSource,
     load_capture,
     load_width,
     resolve_captures,
 )
 from operators.resample.geometry import load_mesh, select_cameras
-from operators.resample.renderer import Camera, FaceSet, RenderSettings, VdtmRenderer
-
-
-@dataclass(frozen=True)
-class SessionSettings:
-    """How to resample (``ResampleOptions`` maps onto this)."""
-
-    face_size: int = 512
-    k_best: int = 16
-    depth_size: int = 512
-    epsilon: float = 1e-3
-    tolerance_m: float = 0.3
-    tolerance_rel: float = 0.01
-    tolerance_slope: float = 1.5
-    near_m: float = 0.2
-    source: CaptureSource = CaptureSource.AUTO
-    capture_max_width: int | None = None
-    cache_cameras: int | None = None
-    blend_cameras: int = 4
-    smooth_blend: bool = True
-    depth_prepass: bool = True
+from operators.resample.options import ResampleOptions
+from operators.resample.renderer import Camera, FaceSet, VdtmRenderer
 
 
 @dataclass
@@ -61,7 +41,7 @@ class PointStats:
     sky_fraction: float
     """Share of texels whose ray misses the mesh (the sky fallback)."""
     uncovered_below_horizon: float
-    """Share of the texels looking more than ``WarnLimits.uncovered_margin_deg`` below the horizon that miss the mesh."""
+    """Share of the texels looking more than ``ResampleOptions.uncovered_margin_deg`` below the horizon that miss the mesh."""
     unseen_fraction: float
     """Share of mesh texels no selected camera sees (blended without the visibility test)."""
     sky_unseen_fraction: float
@@ -87,53 +67,36 @@ class PointView:
     stats: PointStats
 
 
-@dataclass(frozen=True)
-class WarnLimits:
-    """When a point's view earns a warning."""
-
-    inside_back_facing: float = 0.5
-    inside_distance_m: float = 1.0
-    uncovered_fraction: float = 0.01
-    uncovered_margin_deg: float = 5.0
-
-
 class Resampler:
     """The GPU session of one project (module docstring); use as a context manager."""
 
-    def __init__(self, project: Project, settings: SessionSettings, captures: CaptureSet | None = None,
-                 mesh_path: Path | None = None, limits: WarnLimits | None = None):
-        self.project, self.settings = project, settings
-        self.limits = limits or WarnLimits()
-        self.captures = captures or resolve_captures(project, settings.source)
+    def __init__(self, project: Project, options: ResampleOptions, captures: CaptureSet | None = None,
+                 mesh_path: Path | None = None):
+        self.project, self.options = project, options
+        self.captures = captures or resolve_captures(project, options.source)
         self.mesh_path = mesh_path or real_mesh_path(project)
         t0 = time.monotonic()
         vertices, faces = load_mesh(self.mesh_path)
         self.mesh_seconds = time.monotonic() - t0
         self.n_triangles = len(faces)
         native_w = self.captures.size[0]
-        max_w = settings.capture_max_width or 4 * settings.face_size
+        max_w = options.capture_max_width or 4 * options.face_size
         width = load_width(native_w, max_w)
         self.image_size = (width, width // 2)
         n_caps = len(self.captures.captures)
-        self.k = min(settings.k_best, n_caps)
-        cache = settings.cache_cameras or 2 * settings.k_best
+        self.k = min(options.k_best, n_caps)
+        cache = options.cache_cameras or 2 * options.k_best
         self.ctx = gl.create_context()
         layers = int(self.ctx.info.get("GL_MAX_ARRAY_TEXTURE_LAYERS", 256))
         cache = max(self.k, min(cache, n_caps, layers // 6))
         try:
-            self.renderer = VdtmRenderer(self.ctx, vertices, faces, RenderSettings(
-                face_size=settings.face_size, depth_size=settings.depth_size, max_cameras=self.k,
-                cache_cameras=cache, image_size=self.image_size, epsilon=settings.epsilon,
-                tolerance_m=settings.tolerance_m, tolerance_rel=settings.tolerance_rel,
-                tolerance_slope=settings.tolerance_slope, near_m=settings.near_m,
-                blend_cameras=settings.blend_cameras, smooth_blend=settings.smooth_blend,
-                depth_prepass=settings.depth_prepass,
-            ))
+            self.renderer = VdtmRenderer(self.ctx, vertices, faces, options, max_cameras=self.k,
+                                         cache_cameras=cache, image_size=self.image_size)
         except Exception:
             self.ctx.release()
             raise
         self.cameras = [Camera(c.name, c.centre, c.world_from_pano, self._loader(c)) for c in self.captures.captures]
-        self._below = cube_dirs(settings.face_size)[..., 2] < -math.sin(math.radians(self.limits.uncovered_margin_deg))
+        self._below = cube_dirs(options.face_size)[..., 2] < -math.sin(math.radians(options.uncovered_margin_deg))
 
     def _loader(self, ref):
         return lambda: load_capture(ref, self.captures, self.image_size[0])
@@ -164,7 +127,7 @@ class Resampler:
             back_facing_fraction=frac(faces.back_facing),
             nearest_surface_m=float(faces.depth[mesh].min()) if n_mesh else None,
         )
-        st.warnings = point_warnings(st, self.limits)
+        st.warnings = point_warnings(st, self.options)
         return st
 
     def close(self) -> None:
@@ -178,17 +141,17 @@ class Resampler:
         self.close()
 
 
-def point_warnings(st: PointStats, limits: WarnLimits) -> list[str]:
+def point_warnings(st: PointStats, limits: ResampleOptions) -> list[str]:
     """The warnings a point's statistics call for."""
     out = []
     if st.back_facing_fraction > limits.inside_back_facing:
         out.append(f"inside geometry? {100 * st.back_facing_fraction:.0f} % of the mesh seen is back faces")
     elif st.nearest_surface_m is not None and st.nearest_surface_m < limits.inside_distance_m:
         out.append(f"inside geometry? the mesh is {st.nearest_surface_m:.2f} m away")
-    if st.uncovered_below_horizon > limits.uncovered_fraction:
+    if st.uncovered_below_horizon > limits.uncovered_warn:
         out.append(f"the mesh does not cover {100 * st.uncovered_below_horizon:.1f} % of the view more than "
                    f"{limits.uncovered_margin_deg:g}° below the horizon: sky fallback (captures by direction) used there")
-    if st.sky_unseen_fraction > limits.uncovered_fraction:
+    if st.sky_unseen_fraction > limits.uncovered_warn:
         out.append(f"{100 * st.sky_unseen_fraction:.1f} % of the sky is shown by no capture (hidden by the vehicle?): "
                    "filled from every capture's pixels there; resample completed captures (mrgrid complete-sky)")
     if st.sky_fraction >= 1.0:

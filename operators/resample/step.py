@@ -101,7 +101,7 @@ def run_resample(project: Project, options: ResampleOptions, progress: Progress)
 def _render_all(project: Project, inputs: ResampleInputs, options: ResampleOptions, idx: ViewIndex, fp: str,
                 todo: list[int], progress: Progress, run: dict[str, Any]) -> None:
     t0 = time.monotonic()
-    with Resampler(project, options.session(), inputs.captures, inputs.mesh_path, options.limits()) as rs:
+    with Resampler(project, options, inputs.captures, inputs.mesh_path) as rs:
         run["gl_renderer"], run["mesh_triangles"] = rs.gl_renderer, rs.n_triangles
         run["capture_size"], run["setup_s"] = list(rs.image_size), round(time.monotonic() - t0, 3)
         idx.meta.update({"step": STEP, "fingerprint": fp, "options": options_to_dict(options),
