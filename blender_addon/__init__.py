@@ -3,16 +3,18 @@ preview and bake the MR views at every grid point, export for the online viewer.
 
 Blender 4.2+ extension (``blender_manifest.toml``); the panel is in the 3D viewport's
 sidebar, tab "mrgrid". The work is done by the ``mrgrid`` and ``operators`` packages
-(bundled as wheels when the extension is built, see ``docs/blender-addon.md``); this
+(vendored under the add-on's own namespace when the extension is built, see
+``docs/blender-addon.md``); this
 package only adapts them to Blender: ``props`` (PropertyGroups derived from the step
-options), ``operators`` (the operators), ``ui`` (the panels).
+options), ``common`` (what the operators share), ``operators`` and ``bake_operator``
+(the operators), ``ui`` (the panels).
 """
 
 from __future__ import annotations
 
 import importlib
 
-_MODULES = ("props", "operators", "ui")
+_MODULES = ("props", "operators", "bake_operator", "ui")
 
 
 def _modules():

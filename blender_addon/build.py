@@ -31,7 +31,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
-ADDON_FILES = ("__init__.py", "props.py", "operators.py", "ui.py", "README.md")
+ADDON_FILES = ("__init__.py", "props.py", "common.py", "operators.py", "bake_operator.py", "ui.py", "README.md")
 #: The repository's packages vendored under the add-on, and their data files.
 VENDORED = ("mrgrid", "operators")
 VENDOR_DIR = "_vendor"

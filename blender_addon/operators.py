@@ -4,71 +4,33 @@ Every operator reports bad input (``MrgridError``: a missing collection, a model
 geometry, a grid of 0 points, an unwritable folder …) with ``self.report({'ERROR'}, …)``
 and returns ``{'CANCELLED'}``: the user sees one line, never a traceback. Each one works
 in background mode (``blender -b``, the bpy module): the bake runs to completion in
-``execute``; with a window it runs modal, one cube face per timer tick, with progress in
-the status bar and Esc to stop after the face in hand (finished points stay written).
+``execute``; with a window it runs modal (``bake_operator``).
 """
 
 from __future__ import annotations
 
 import logging
-import time
 from pathlib import Path
 
 import bpy
 
 from mrgrid.errors import InputError, MrgridError
-from mrgrid.progress import Cancelled, Progress
+from mrgrid.progress import Progress
 from mrgrid.project import Project
+
+from .common import Reporting, project_from, settings
 
 log = logging.getLogger("mrgrid.addon")
 
 
-def settings(context) -> bpy.types.PropertyGroup:
-    return context.scene.mrgrid
-
-
-def project_from(context) -> Project:
-    """The panel's project folder, else the one recorded in the scene, else the .blend's folder."""
-    from operators.bake.blender import scene as bake_scene
-
-    folder = settings(context).project_dir
-    if folder:
-        p = Project(bpy.path.abspath(folder))
-        p.load()  # InputError naming project.json when it is not a project
-        return p
-    found = bake_scene.project_of_scene(context.scene)
-    if found is None:
-        raise InputError(None, "no project: choose the project folder (with project.json) in the mrgrid panel")
-    return found
-
-
-class _Reporting:
-    """``execute`` calls ``run`` and turns any exception into one reported line."""
-
-    bl_options = {"REGISTER", "UNDO"}
-
-    def run(self, context) -> set[str]:  # pragma: no cover - overridden
-        raise NotImplementedError
-
-    def execute(self, context):
-        try:
-            return self.run(context)
-        except (MrgridError, Cancelled) as exc:
-            self.report({"ERROR"}, str(exc))
-        except Exception as exc:  # noqa: BLE001 - the user gets one line; the console the traceback
-            log.exception("mrgrid operator %s failed", self.bl_idname)
-            self.report({"ERROR"}, f"internal error: {type(exc).__name__}: {exc} (traceback in the console)")
-        return {"CANCELLED"}
-
-
-class MRGRID_OT_setup_project(_Reporting, bpy.types.Operator):
+class MRGRID_OT_setup_project(Reporting, bpy.types.Operator):
     """Set the scene up for the project from the template: collections, camera, world, imports, grid"""
 
     bl_idname = "mrgrid.setup_project"
     bl_label = "Set Up Project"
 
     def run(self, context):
-        from operators.bake.blender import importer as bake_import
+        from operators.bake.blender import markers
         from operators.bake.blender import scene as bake_scene
 
         s = settings(context)
@@ -79,21 +41,82 @@ class MRGRID_OT_setup_project(_Reporting, bpy.types.Operator):
         if bake_scene.collection(scene, bake_scene.REAL) is None:
             bake_scene.build_template(scene, rename=False)  # first set-up: the template's content, in place
         scene.mrgrid.project_dir = folder
-        report = bake_import.setup_project(scene, project, reimport=reimport, sun_strength=sun)
+        report = markers.setup_project(scene, project, reimport=reimport, sun_strength=sun)
         saved = project.settings_file.parent / "project.blend"
         if save:
             bake_scene.save_blend(saved)
-        options = project.load().steps.get("bake")
-        if options:
-            from mrgrid.options import options_from_dict
-
-            scene.mrgrid.bake.from_options(options_from_dict(scene.mrgrid.bake.options_class, options))
+        load_step_options(scene.mrgrid, project)
         self.report({"INFO"}, f"set up {project.root}: real {report['imported_real'] or 'kept'}, virtual "
                     f"{report['imported_virtual'] or 'kept'}" + (f"; saved {saved}" if save else ""))
         return {"FINISHED"}
 
 
-class _FileOperator(_Reporting):
+def load_step_options(s, project: Project) -> None:
+    """Fill every step's options group from ``project.json`` (defaults where it says nothing)."""
+    from mrgrid import steps
+
+    from .props import step_group
+
+    for info in steps.STEPS:
+        step_group(s, info.name).from_options(info.options_for(project))
+
+
+def _run_step(context, name: str) -> str:
+    from mrgrid import steps
+
+    from .props import step_group
+
+    info = steps.step(name)
+    if not info.available():
+        raise MrgridError(f"the {name} step needs {', '.join(info.needs) or 'its module'}, not installed here")
+    res = steps.run_step(info, project_from(context), step_group(settings(context), name).to_options(),
+                         Progress.silent(name))
+    return f"{name} ({res.seconds:.1f} s)"
+
+
+class MRGRID_OT_run_step(Reporting, bpy.types.Operator):
+    """Run one pipeline step on the project with the options shown in the panel (blocks until done)"""
+
+    bl_idname = "mrgrid.run_step"
+    bl_label = "Run Step"
+    bl_options = {"REGISTER"}
+
+    step: bpy.props.StringProperty(name="Step", description="The step's name (mrgrid steps)")
+
+    def run(self, context):
+        self.report({"INFO"}, f"ran {_run_step(context, self.step)}")
+        return {"FINISHED"}
+
+
+class MRGRID_OT_save_step_options(Reporting, bpy.types.Operator):
+    """Write the panel's options of a step into project.json, where mrgrid run and blender -b read them"""
+
+    bl_idname = "mrgrid.save_step_options"
+    bl_label = "Save to project.json"
+    bl_options = {"REGISTER"}
+
+    step: bpy.props.StringProperty(name="Step", description="The step's name (mrgrid steps)")
+
+    def run(self, context):
+        from mrgrid import steps
+        from mrgrid.atomic import write_json
+        from mrgrid.jsonio import read_json
+        from mrgrid.options import options_to_dict
+
+        from .props import step_group
+
+        project = project_from(context)
+        steps.step(self.step)  # an unknown name is an error naming the known ones
+        opts = options_to_dict(step_group(settings(context), self.step).to_options())
+        raw = read_json(project.settings_file)  # every other key of project.json kept as it is
+        raw["steps"] = {**raw.get("steps", {}), self.step: opts}
+        write_json(project.settings_file, raw)
+        project.load()  # still valid
+        self.report({"INFO"}, f"saved the {self.step} options to {project.settings_file}")
+        return {"FINISHED"}
+
+
+class _FileOperator(Reporting):
     filepath: bpy.props.StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
 
     def invoke(self, context, event):
@@ -146,47 +169,47 @@ class MRGRID_OT_import_poses(_FileOperator, bpy.types.Operator):
     bl_label = "Import Poses"
 
     def run(self, context):
-        from operators.bake.blender import importer as bake_import
+        from operators.bake.blender import markers
 
         project = project_from(context)
         path = Path(bpy.path.abspath(self.filepath)) if self.filepath else project.path("reconstruction", "poses.json")
-        obs = bake_import.import_poses(context.scene, path)
+        obs = markers.import_poses(context.scene, path)
         self.report({"INFO"}, f"{len(obs)} capture poses from {path.name}")
         return {"FINISHED"}
 
 
-class MRGRID_OT_setup_lighting(_Reporting, bpy.types.Operator):
+class MRGRID_OT_setup_lighting(Reporting, bpy.types.Operator):
     """Add the world light's environment chain where missing (and, the first time, a sun at the capture time); your lights, strength and rotation stay"""
 
     bl_idname = "mrgrid.setup_lighting"
     bl_label = "Set Up Lighting"
 
     def run(self, context):
-        from operators.bake.blender import scene as bake_scene
+        from operators.bake.blender import lighting
 
         project = project_from(context)
-        r = bake_scene.setup_lighting(context.scene, project, settings(context).sun_strength)
+        r = lighting.setup_lighting(context.scene, project, settings(context).sun_strength)
         self.report({"INFO"}, f"world {r['world']}" + (" created" if r["world_created"] else " kept")
                     + (f"; added {', '.join(r['lights_added'])}" if r["lights_added"] else ""))
         return {"FINISHED"}
 
 
-class MRGRID_OT_show_grid(_Reporting, bpy.types.Operator):
+class MRGRID_OT_show_grid(Reporting, bpy.types.Operator):
     """Show the project's grid points as spheres in the Grid collection"""
 
     bl_idname = "mrgrid.show_grid"
     bl_label = "Show Grid Points"
 
     def run(self, context):
-        from operators.bake.blender import importer as bake_import
+        from operators.bake.blender import markers
 
         grid = project_from(context).load().grid
-        obs = bake_import.show_grid(context.scene, grid)
+        obs = markers.show_grid(context.scene, grid)
         self.report({"INFO"}, f"{len(obs)} grid points ({grid.counts[0]}×{grid.counts[1]}×{len(grid.levels)})")
         return {"FINISHED"}
 
 
-class MRGRID_OT_preview_point(_Reporting, bpy.types.Operator):
+class MRGRID_OT_preview_point(Reporting, bpy.types.Operator):
     """Render one grid point's MR view at preview quality into the image 'mrgrid_preview' (nothing is written)"""
 
     bl_idname = "mrgrid.preview_point"
@@ -205,101 +228,15 @@ class MRGRID_OT_preview_point(_Reporting, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MRGRID_OT_bake(_Reporting, bpy.types.Operator):
-    """Bake the MR views of the selected grid points (resumes; Esc stops after the face in hand)"""
-
-    bl_idname = "mrgrid.bake"
-    bl_label = "Bake Grid"
-    bl_options = {"REGISTER"}
-
-    _timer = None
-    _steps = None
-    _progress: Progress | None = None
-
-    def run(self, context):
-        from operators.bake.blender import render as bake_render
-
-        progress = Progress("bake", 0, mode="none")
-        res = bake_render.run_bake_in_scene(context.scene, project_from(context), settings(context).bake.to_options(),
-                                            progress)
-        r = res.report
-        self.report({"INFO"}, f"baked {r['points_baked'] or 'nothing'} (already done: "
-                    f"{r['points_already_done'] or 'none'}) in {res.seconds:.1f} s")
-        return {"FINISHED"}
-
-    def invoke(self, context, event):
-        if bpy.app.background or context.window is None:
-            return self.execute(context)
-        try:
-            from operators.bake.blender import render as bake_render
-            from operators.bake.plan import plan_bake
-
-            project = project_from(context)
-            options = settings(context).bake.to_options()
-            plan = plan_bake(project, options)
-            self._progress = Progress("bake", 0, mode="none")
-            self._steps = bake_render.bake_steps(context.scene, project, options, self._progress, plan)
-            self._total = max(1, 7 * len(plan.todo))
-        except MrgridError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self._t0, self._done = time.monotonic(), 0
-        wm = context.window_manager
-        wm.progress_begin(0, self._total)
-        self._timer = wm.event_timer_add(0.05, window=context.window)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
-
-    def modal(self, context, event):
-        if event.type == "ESC":
-            self._progress.cancel_event.set()
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        try:
-            ev = next(self._steps)
-        except StopIteration:
-            self._finish(context)
-            self.report({"INFO"}, f"bake finished in {time.monotonic() - self._t0:.0f} s")
-            return {"FINISHED"}
-        except (MrgridError, Cancelled) as exc:
-            self._finish(context)
-            self.report({"WARNING"} if isinstance(exc, Cancelled) else {"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self._done += 1
-        context.window_manager.progress_update(self._done)
-        what = "written" if ev.face == 6 else f"face {ev.face + 1}/6"
-        context.workspace.status_text_set(
-            f"mrgrid bake: point {ev.point} ({ev.index + 1}/{ev.total}) {what} — Esc to stop")
-        return {"RUNNING_MODAL"}
-
-    def _finish(self, context) -> None:
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        context.workspace.status_text_set(None)
-        if self._steps is not None:
-            self._steps.close()
-
-
-class MRGRID_OT_export(_Reporting, bpy.types.Operator):
-    """Export for the online viewer: run the simplify and package steps on the project"""
+class MRGRID_OT_export(Reporting, bpy.types.Operator):
+    """Export for the online viewer: run the simplify and package steps with the panel's options"""
 
     bl_idname = "mrgrid.export"
     bl_label = "Export for Viewer"
 
     def run(self, context):
-        from mrgrid import steps
-
-        project = project_from(context)
-        done = []
-        for name in ("simplify", "package"):
-            info = steps.step(name)
-            if not info.available():
-                raise MrgridError(f"the {name} step needs {', '.join(info.needs) or 'its module'}, not installed here")
-            steps.run_step(info, project, info.options_for(project), Progress.silent(name))
-            done.append(name)
-        self.report({"INFO"}, f"exported {project.path('online')} ({', '.join(done)})")
+        done = [_run_step(context, name) for name in ("simplify", "package")]
+        self.report({"INFO"}, f"exported {project_from(context).path('online')}: {', '.join(done)}")
         return {"FINISHED"}
 
 
@@ -311,8 +248,9 @@ classes = (
     MRGRID_OT_setup_lighting,
     MRGRID_OT_show_grid,
     MRGRID_OT_preview_point,
-    MRGRID_OT_bake,
     MRGRID_OT_export,
+    MRGRID_OT_run_step,
+    MRGRID_OT_save_step_options,
 )
 
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -3,7 +3,10 @@
 Like Flamenco, which builds its job-settings PropertyGroups from a schema at run time,
 ``options_property_group`` turns an options dataclass (``operators.bake.BakeOptions``)
 into a PropertyGroup: one property per field, named after it, with the field's
-docstring as the tooltip and its default as the default. The group only *adapts* the
+docstring as the tooltip and its default as the default (a tuple field is a text of
+comma-separated values, ``0-3`` ranges allowed for integers). Every step of
+``mrgrid.steps`` gets one (``scene.mrgrid.bake`` and ``scene.mrgrid.steps.<step>``), so
+every option of every step is settable from the panel. The group only *adapts* the
 dataclass: ``to_options()`` returns the dataclass (validated by ``options_from_dict``)
 and ``from_options()`` fills the group from one, so the panel, ``mrgrid bake`` and
 ``blender -b`` can never disagree on a name, a default or a meaning.
@@ -13,12 +16,14 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import typing
 from pathlib import Path
 from typing import Any
 
 import bpy
 
 from mrgrid.options import field_docs, field_type, options_from_dict, options_to_dict
+from mrgrid.steps import STEPS
 
 
 def _label(name: str) -> str:
@@ -46,6 +51,12 @@ def _property(cls: type, f: dataclasses.Field, doc: str):
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
         items = [(m.value, m.name.replace("_", " ").title(), "") for m in tp]
         return bpy.props.EnumProperty(items=items, default=(default or next(iter(tp))).value, **common)
+    if tp in (int, float) and optional:  # a number or empty (None)
+        return bpy.props.StringProperty(default="" if default is None else str(default),
+                                        **{**common, "description": f"{doc} (empty = none)"})
+    if typing.get_origin(tp) is tuple:
+        text = ", ".join(str(x) for x in (default or ()))
+        return bpy.props.StringProperty(default=text, **{**common, "description": f"{doc} (comma-separated)"})
     if tp in (str, Path):
         subtype = "FILE_PATH" if tp is Path else "NONE"
         return bpy.props.StringProperty(default="" if default is None else str(default), subtype=subtype, **common)
@@ -63,8 +74,10 @@ def options_property_group(cls: type, name: str) -> type:
         values = {}
         for f in fields:
             v = getattr(self, f.name)
-            _, optional = field_type(cls, f.name)
-            if optional and v == "":
+            tp, optional = field_type(cls, f.name)
+            if typing.get_origin(tp) is tuple:
+                v = _tuple_items(v, typing.get_args(tp)[0])
+            elif optional and v.strip() == "" if isinstance(v, str) else False:
                 v = None
             elif isinstance(v, float):  # Blender stores float32: 0.01 comes back as 0.009999999776
                 v = float(f"{v:.7g}")
@@ -74,7 +87,13 @@ def options_property_group(cls: type, name: str) -> type:
     def from_options(self, options: Any) -> None:
         """Set every property from an options object."""
         for k, v in options_to_dict(options).items():
-            setattr(self, k, "" if v is None else v)
+            if v is None:
+                v = ""
+            elif isinstance(v, (list, tuple)):
+                v = ", ".join(map(str, v))
+            elif isinstance(getattr(self, k), str):
+                v = str(v)
+            setattr(self, k, v)
 
     return type(name, (bpy.types.PropertyGroup,), {
         "__annotations__": annotations, "__doc__": f"Adapter of {cls.__name__} (see blender_addon.props).",
@@ -83,13 +102,35 @@ def options_property_group(cls: type, name: str) -> type:
     })
 
 
-def _bake_options_class() -> type:
-    from operators.bake.options import BakeOptions
+def _tuple_items(text: str, inner: type) -> list:
+    """``"1, 4-6"`` → ``[1, 4, 5, 6]`` for integers; comma-separated values otherwise."""
+    out: list = []
+    for part in (p.strip() for p in text.split(",")):
+        lo, dash, hi = part.partition("-")
+        if inner is int and dash and lo.strip().isdigit() and hi.strip().isdigit():
+            out.extend(range(int(lo), int(hi) + 1))
+        elif part:
+            out.append(part)
+    return out
 
-    return BakeOptions
+
+def _group_name(step: str) -> str:
+    return step.replace("-", "_")
 
 
-MRGRID_PG_bake = options_property_group(_bake_options_class(), "MRGRID_PG_bake")
+MRGRID_PG_bake = options_property_group(next(s for s in STEPS if s.name == "bake").load("options"), "MRGRID_PG_bake")
+#: One group per other step (bake has its own panel), in pipeline order.
+STEP_GROUPS = {s.name: options_property_group(s.load("options"), f"MRGRID_PG_step_{_group_name(s.name)}")
+               for s in STEPS if s.name != "bake"}
+MRGRID_PG_steps = type("MRGRID_PG_steps", (bpy.types.PropertyGroup,), {
+    "__annotations__": {_group_name(n): bpy.props.PointerProperty(type=g) for n, g in STEP_GROUPS.items()},
+    "__doc__": "The options of every pipeline step but the bake (``scene.mrgrid.steps.<step>``).",
+})
+
+
+def step_group(settings: bpy.types.PropertyGroup, step: str) -> bpy.types.PropertyGroup:
+    """The panel's options group of ``step`` (``bake`` included)."""
+    return settings.bake if step == "bake" else getattr(settings.steps, _group_name(step))
 
 
 class MRGRID_PG_settings(bpy.types.PropertyGroup):
@@ -112,9 +153,10 @@ class MRGRID_PG_settings(bpy.types.PropertyGroup):
         name="Save project.blend", default=False,
         description="Set up saves the file as PROJECT/project.blend afterwards")
     bake: bpy.props.PointerProperty(type=MRGRID_PG_bake)
+    steps: bpy.props.PointerProperty(type=MRGRID_PG_steps)
 
 
-classes = (MRGRID_PG_bake, MRGRID_PG_settings)
+classes = (MRGRID_PG_bake, *STEP_GROUPS.values(), MRGRID_PG_steps, MRGRID_PG_settings)
 _register, _unregister = bpy.utils.register_classes_factory(classes)
 
 

@@ -75,6 +75,31 @@ class MRGRID_PT_bake(_Panel, bpy.types.Panel):
         col.operator("mrgrid.export", icon="EXPORT")
 
 
-classes = (MRGRID_PT_project, MRGRID_PT_lighting, MRGRID_PT_bake)
+class MRGRID_PT_steps(_Panel, bpy.types.Panel):
+    """Every other pipeline step: its options (the fields of its options dataclass) and a Run button"""
+
+    bl_label = "Pipeline steps"
+    bl_parent_id = "MRGRID_PT_project"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        from .props import STEP_GROUPS, step_group
+
+        s = context.scene.mrgrid
+        for name in STEP_GROUPS:
+            header, body = self.layout.panel(f"mrgrid_step_{name}", default_closed=True)
+            header.label(text=name)
+            if body is None:
+                continue
+            group = step_group(s, name)
+            col = body.column(align=True)
+            for field in group.field_names:
+                col.prop(group, field)
+            row = col.row(align=True)
+            row.operator("mrgrid.run_step", text=f"Run {name}", icon="PLAY").step = name
+            row.operator("mrgrid.save_step_options", text="", icon="FILE_TICK").step = name
+
+
+classes = (MRGRID_PT_project, MRGRID_PT_lighting, MRGRID_PT_bake, MRGRID_PT_steps)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

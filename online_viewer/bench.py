@@ -85,8 +85,9 @@ def bench_viewer(dataset_path: str | Path, options: ViewerOptions | None = None,
     """Run the benchmark (module docstring) and return the result as a JSON-ready dict."""
     from .camera import CameraPath
     from .dataset import ViewerDataset, load_mesh
+    from .gl import offscreen_target
     from .headless import create_context
-    from .renderer import Renderer, offscreen_target
+    from .renderer import Renderer
 
     options = (options or ViewerOptions()).checked()
     load_before = os.getloadavg()

@@ -64,7 +64,8 @@ def render_path(dataset: str | Path, path: CameraPath, out: str | Path, options:
     """Render ``path`` of ``dataset`` to a frames folder or an ``.mp4`` file (module docstring)."""
     import time
 
-    from .renderer import Renderer, offscreen_target, read_rgb
+    from .gl import offscreen_target, read_rgb
+    from .renderer import Renderer
 
     options = (options or ViewerOptions()).checked()
     out = Path(out)

@@ -67,7 +67,7 @@ class Overlay:
     """An RGBA image drawn over the frame at the top-left corner, pixel for pixel."""
 
     def __init__(self, ctx):
-        from .renderer import program
+        from .gl import program
 
         self.ctx = ctx
         self.prog = program(ctx, "overlay")

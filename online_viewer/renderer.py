@@ -27,46 +27,22 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from online_viewer.gl import mat_bytes, program, set_uniforms
+
 from .camera import Camera
 from .dataset import MeshData, ViewerDataset
+from .decode import LOG_CODES
 from .options import ViewerOptions
 from .slots import ViewSlots
-from .streaming import LOG_CODES, ViewCache, ViewKey, neighbourhood
+from .streaming import ViewCache, ViewKey, neighbourhood
 
 log = logging.getLogger("mrgrid.viewer")
 
 MAX_VIEWS = 8
 SUN_DIRECTION = np.array([0.35, -0.45, 0.82]) / np.linalg.norm([0.35, -0.45, 0.82])
-
-
-SHADER_DIR = Path(__file__).resolve().parent / "shaders"
-
-
-def _shader_file(name: str) -> str:
-    return (SHADER_DIR / name).read_text(encoding="utf-8")
-
-
-def shader_source(name: str, stage: str, defines: dict[str, object] | None = None) -> str:
-    """Text of ``shaders/<name>.glsl`` for ``stage`` (``VERTEX_SHADER`` …), moderngl-window style.
-
-    ``#define``s go right after the ``#version`` line; ``#include "x.glsl"`` lines are
-    replaced by that file of ``shaders/``.
-    """
-    first, rest = _shader_file(f"{name}.glsl").split("\n", 1)
-    extra = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
-    lines = [(_shader_file(line.split('"')[1]) if line.startswith("#include ") else line)
-             for line in rest.split("\n")]
-    return f"{first}\n#define {stage} 1\n{extra}" + "\n".join(lines)
-
-
-def program(ctx, name: str, defines: dict[str, object] | None = None):
-    """The moderngl program of ``shaders/<name>.glsl`` with ``defines``."""
-    return ctx.program(vertex_shader=shader_source(name, "VERTEX_SHADER", defines),
-                       fragment_shader=shader_source(name, "FRAGMENT_SHADER", defines))
 
 
 @dataclass
@@ -150,7 +126,7 @@ class Renderer:
         self.meshes[name] = GpuMesh(self.ctx, mesh)
 
     def _set_static_uniforms(self) -> None:
-        _set(self.simple_prog, u_sun=tuple(SUN_DIRECTION), u_albedo=(0.72, 0.70, 0.66))
+        set_uniforms(self.simple_prog, u_sun=tuple(SUN_DIRECTION), u_albedo=(0.72, 0.70, 0.66))
 
     def blend_program(self, kind: str, n: int):
         """The ``ibr`` or ``sky`` program for ``n`` neighbours (compiled on first use)."""
@@ -162,7 +138,7 @@ class Renderer:
                 defines["EXACT_SRGB"] = 1
             prog = self._blend_progs[key] = program(self.ctx, kind, defines)
             near, far = self.options.depth_range_m
-            _set(prog, u_views=self.slots.unit, u_log_near=math.log2(near),
+            set_uniforms(prog, u_views=self.slots.unit, u_log_near=math.log2(near),
                  u_log_scale=math.log2(far / near) / LOG_CODES)
         return prog
 
@@ -234,7 +210,7 @@ class Renderer:
         ctx = self.ctx
         self.slots.bind()
         ctx.enable_only(ctx.DEPTH_TEST)
-        mvp = _mat(clip_from_world)
+        mvp = mat_bytes(clip_from_world)
         if gpu_mesh is not None:
             ctx.depth_func = "<"
             if self.options.depth_prepass:
@@ -250,7 +226,7 @@ class Renderer:
         ctx.depth_func = "<="
         sky = self.blend_program("sky", n)
         self._set_blend_uniforms(sky, info, n)
-        sky["u_world_from_clip"].write(_mat(np.linalg.inv(clip_from_world)))
+        sky["u_world_from_clip"].write(mat_bytes(np.linalg.inv(clip_from_world)))
         sky["u_eye"].value = tuple(float(x) for x in camera.position)
         self._sky_vao(sky).render(vertices=3)
         ctx.depth_func = "<"
@@ -265,7 +241,7 @@ class Renderer:
 
     def _set_blend_uniforms(self, prog, info: FrameInfo, n: int) -> None:
         centres = [tuple(float(x) for x in self.dataset.grid.position(i)) for i, _ in info.blend[:n]]
-        _set(prog, u_centre=centres, u_weight=[w for _, w in info.blend[:n]],
+        set_uniforms(prog, u_centre=centres, u_weight=[w for _, w in info.blend[:n]],
              u_layer=[6.0 * s for s in info.slots[:n]], u_visibility=bool(self.visibility),
              u_rel_tol=self.options.rel_tol, u_abs_tol=self.options.abs_tol)
 
@@ -275,7 +251,7 @@ class Renderer:
         if gpu_mesh is not None:
             self.ctx.enable_only(self.ctx.DEPTH_TEST)
             self.ctx.depth_func = "<"
-            self.simple_prog["u_clip_from_world"].write(_mat(clip_from_world))
+            self.simple_prog["u_clip_from_world"].write(mat_bytes(clip_from_world))
             gpu_mesh.vao(self.simple_prog).render()
         return self.frame
 
@@ -297,31 +273,3 @@ class Renderer:
             vao.release()
         for prog in (*self._blend_progs.values(), self.depth_prog, self.simple_prog):
             prog.release()
-
-
-def _set(prog, **values) -> None:
-    """Set uniforms that the compiler kept (an unused uniform is optimised away)."""
-    for name, value in values.items():
-        if name in prog:
-            uniform = prog[name]
-            if isinstance(value, list) and uniform.array_length == 1:
-                value = value[0]
-            uniform.value = value
-
-
-def _mat(m: np.ndarray) -> bytes:
-    """A numpy (4, 4) matrix as the column-major float32 bytes GLSL's mat4 takes."""
-    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
-
-
-def read_rgb(fbo) -> np.ndarray:
-    """(H, W, 3) uint8 image of a framebuffer's first colour attachment, row 0 = TOP."""
-    w, h = fbo.size
-    data = np.frombuffer(fbo.read(components=3, alignment=1), dtype=np.uint8).reshape(h, w, 3)
-    return np.ascontiguousarray(data[::-1])
-
-
-def offscreen_target(ctx, size: tuple[int, int]):
-    """An RGBA8 + depth framebuffer of ``size`` (EGL contexts have no default framebuffer)."""
-    return ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4)],
-                           depth_attachment=ctx.depth_renderbuffer(size))

@@ -220,8 +220,8 @@ class ViewerWindow(mglw.WindowConfig):
     def _screenshot(self, target) -> None:
         from mrgrid.atomic import write_bytes
 
+        from .gl import read_rgb
         from .headless import png_bytes
-        from .renderer import read_rgb
 
         self._shot_pending = False
         folder = self.session.screenshot_dir

@@ -62,19 +62,19 @@ PART_COLOURS = {"wall": (0.62, 0.60, 0.55), "roof": (0.25, 0.26, 0.28), "trunk":
 
 def build_meshes(size: str):
     """(real (v, f, colours), virtual (v, f, colours), options) of the demo site ``size`` preset."""
-    from operators.demo_site import flight, palace, terrain
+    from operators.demo_site import flight, ground, palace, site_meshes, terrain
     from operators.demo_site.options import preset
 
     o = preset(size)
     reach = o.area_m / 2 + o.flight_margin_m
     layout = terrain.make_layout(o.seed, o.terrain_size_m, o.texture_size_m, reach, o.altitude_m, o.n_trees)
-    tv, tf, tuv = terrain.terrain_mesh(layout, o.terrain_cell_m)
-    albedo = terrain.ground_albedo(layout, 1024, o.seed)
+    tv, tf, tuv = site_meshes.terrain_mesh(layout, o.terrain_cell_m)
+    albedo = ground.ground_albedo(layout, 1024, o.seed)
     px = np.clip((tuv * 1023).round().astype(int), 0, 1023)
     tcol = albedo[1023 - px[:, 1], px[:, 0]]
-    mv, mf, _ = terrain.mountain_mesh(layout, o.altitude_m)
-    wv, wf = terrain.water_mesh(layout)
-    st = terrain.structures_mesh(layout, 0.5)
+    mv, mf, _ = site_meshes.mountain_mesh(layout, o.altitude_m)
+    wv, wf = site_meshes.water_mesh(layout)
+    st = site_meshes.structures_mesh(layout, 0.5)
     parts = [(tv, tf, tcol), (mv, mf, np.full((len(mv), 3), (0.22, 0.30, 0.18))),
              (wv, wf, np.full((len(wv), 3), (0.10, 0.16, 0.20))), _coloured(st)]
     virtual = [_coloured(m, flight.rot_z(rot), (x, y, 0.0)) for _, m, rot, (x, y) in palace.buildings(o.palace_detail)]

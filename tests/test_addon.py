@@ -59,6 +59,40 @@ def test_register_and_unregister_twice_in_one_process():
         assert not hasattr(bpy.types.Scene, "mrgrid") and "MRGRID_OT_bake" not in dir(bpy.types)
 
 
+def test_every_step_option_is_settable_from_the_panel(bpy, project):
+    """Each step's group has one property per options field; panel → options round-trips;
+    a step runs from the panel with the panel's options; Save writes them to project.json."""
+    import json
+
+    from blender_addon.props import STEP_GROUPS, step_group
+    from mrgrid import steps
+    from operators.resample.options import ResampleOptions
+
+    assert set(STEP_GROUPS) == {s.name for s in steps.STEPS} - {"bake"}
+    scene = _fresh(bpy, project)
+    for info in steps.STEPS:
+        cls = info.load("options")
+        group = step_group(scene.mrgrid, info.name)
+        assert set(group.field_names) == {f.name for f in dataclasses.fields(cls)}, info.name
+        assert group.to_options() == cls(), info.name
+    rs = step_group(scene.mrgrid, "resample")
+    rs.points, rs.face_size, rs.smooth_blend = "0, 2-3", 32, False
+    assert rs.to_options() == ResampleOptions(points=(0, 2, 3), face_size=32, smooth_blend=False)
+    rs.from_options(ResampleOptions(points=(1, 4)))
+    assert rs.points == "1, 4" and rs.to_options().points == (1, 4)
+    simplify = step_group(scene.mrgrid, "simplify")
+    simplify.target_triangles = "200"
+    assert bpy.ops.mrgrid.run_step(step="simplify") == {"FINISHED"}
+    state = json.loads(project.path("online", "simplify.json").read_text())
+    assert state["options"]["target_triangles"] == 200
+    assert bpy.ops.mrgrid.save_step_options(step="simplify") == {"FINISHED"}
+    saved = json.loads(project.settings_file.read_text())
+    assert saved["steps"]["simplify"]["target_triangles"] == 200 and saved["name"] == "synthetic bake"
+    simplify.target_triangles = ""
+    assert bpy.ops.mrgrid.setup_project() == {"FINISHED"}  # loads project.json's step options into the panel
+    assert step_group(bpy.context.scene.mrgrid, "simplify").target_triangles == "200"
+
+
 def test_panel_properties_adapt_the_bake_options(bpy):
     from blender_addon.props import MRGRID_PG_bake as pg
     from mrgrid.options import field_docs
@@ -79,13 +113,13 @@ def test_panel_properties_adapt_the_bake_options(bpy):
 
 
 def test_every_operator_runs_in_background_mode(bpy, project):
-    from operators.bake.blender import scene as bake_scene
+    from operators.bake.blender import importer
 
     scene = _fresh(bpy, project)
     assert bpy.ops.mrgrid.setup_project() == {"FINISHED"}
     scene = bpy.context.scene
     assert {c.name for c in scene.collection.children} >= {"Real", "Virtual", "Lighting", "Grid", "Captures"}
-    assert bake_scene.real_meshes(bpy.data.collections["Real"])
+    assert importer.real_meshes(bpy.data.collections["Real"])
     for op in ("import_real", "import_virtual", "import_poses", "setup_lighting", "show_grid"):
         assert getattr(bpy.ops.mrgrid, op)() == {"FINISHED"}, op
     assert len(bpy.data.collections["Captures"].objects) == 2 and len(bpy.data.collections["Grid"].objects) >= 2

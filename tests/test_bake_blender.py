@@ -133,7 +133,7 @@ def test_lighting_edits_survive_setup_and_bake(tmp_path):
     import bpy
     from helpers.bake_synth import make_project
 
-    from operators.bake.blender import importer as bake_import
+    from operators.bake.blender import markers
     from operators.bake.blender import scene as bake_scene
     from operators.bake.blender.render import run_bake_headless
     from operators.bake.options import BakeOptions
@@ -141,7 +141,7 @@ def test_lighting_edits_survive_setup_and_bake(tmp_path):
     project = make_project(tmp_path / "artist", size=16)
     blend = project.root / "project.blend"
     bake_scene.open_template()
-    bake_import.setup_project(bpy.context.scene, project)
+    markers.setup_project(bpy.context.scene, project)
     bake_scene.save_blend(blend)
     opts = BakeOptions(points="1", samples=8, force=True)
     run_bake_headless(project, opts, Progress.silent())
@@ -159,7 +159,7 @@ def test_lighting_edits_survive_setup_and_bake(tmp_path):
     bpy.ops.wm.save_mainfile()
     n_objects = len(bpy.data.objects)
     # set-up again (with re-import) and bake again
-    report = bake_import.setup_project(bpy.context.scene, project, reimport=True, sun_strength=5.0)
+    report = markers.setup_project(bpy.context.scene, project, reimport=True, sun_strength=5.0)
     assert report["imported_real"] and report["imported_virtual"] and not report["lighting"]["lights_added"]
     bake_scene.save_blend(blend)
     run_bake_headless(project, opts, Progress.silent())

@@ -17,8 +17,9 @@ from mrgrid.poses import PoseSet
 from mrgrid.progress import Progress
 from mrgrid.steps import run_step, step
 from operators.complete_sky.allsky import allsky_relative_luminance
-from operators.complete_sky.complete import LUMA, ColourMode, SkyGrid, UnifiedSky, complete_sky
+from operators.complete_sky.complete import UnifiedSky, complete_sky
 from operators.complete_sky.options import CompleteSkyOptions
+from operators.complete_sky.sky_grid import LUMA, ColourMode, SkyGrid
 from operators.complete_sky.step import complete_sky_status, run_complete_sky
 from tests.helpers.synth_sky import SKY_CHROMA, SynthSky, make_project, zenith_cap_mask
 

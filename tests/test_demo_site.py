@@ -16,8 +16,10 @@ from operators.demo_site import (
     Size,
     flight,
     geometry,
+    ground,
     palace,
     preset,
+    site_meshes,
     sun,
     survey,
     terrain,
@@ -217,7 +219,7 @@ def test_relief_is_flat_under_the_monuments_and_hills_at_the_edge(layout):
     assert np.abs(layout.height(xs, ys)).max() < 1e-9
     edge = layout.height(np.full(50, layout.terrain_size / 2), np.linspace(-300, 300, 50))
     assert edge.min() > 10.0
-    v, f, uv = terrain.terrain_mesh(layout, 4.0)
+    v, f, uv = site_meshes.terrain_mesh(layout, 4.0)
     assert f.max() < len(v) and uv.shape == (len(v), 2)
 
 
@@ -231,7 +233,7 @@ def test_nothing_real_stands_on_the_palace_or_in_the_pond(layout):
 
 
 def test_distant_hills_close_the_horizon(layout):
-    v, f, _ = terrain.mountain_mesh(layout, eye_z=50.0)
+    v, f, _ = site_meshes.mountain_mesh(layout, eye_z=50.0)
     r = np.hypot(v[:, 0], v[:, 1])
     far = r > 2000
     el = np.degrees(np.arctan2(v[far, 2] - 50.0, r[far]))
@@ -239,12 +241,12 @@ def test_distant_hills_close_the_horizon(layout):
 
 
 def test_ground_texture_has_detail_at_every_scale(layout):
-    a = terrain.ground_albedo(layout, 512, 0)
+    a = ground.ground_albedo(layout, 512, 0)
     assert a.shape == (512, 512, 3) and a.dtype == np.float32 and 0 <= a.min() and a.max() <= 1
     lum = a.mean(-1)
     fine = np.abs(np.diff(lum, axis=1)).mean()
     assert fine > 0.004  # texel-to-texel variation: features for SfM
-    assert np.array_equal(a, terrain.ground_albedo(layout, 512, 0))
+    assert np.array_equal(a, ground.ground_albedo(layout, 512, 0))
 
 
 # ------------------------------------------------------------------ survey
@@ -262,7 +264,7 @@ def test_point_triangle_distance_against_brute_force():
 
 
 def test_survey_mesh_is_decimated_and_its_error_is_small(layout):
-    v, f, _ = terrain.terrain_mesh(layout, 8.0)
+    v, f, _ = site_meshes.terrain_mesh(layout, 8.0)
     sv, sf = survey.make_survey(v, f, 0.3, 0.05, seed=0)
     assert 0.2 * len(f) < len(sf) < 0.4 * len(f)
     err = survey.mesh_error((sv, sf), (v, f), max_edge=16.0, n_samples=4000, seed=0, region=100.0)
@@ -284,7 +286,7 @@ def test_options_defaults_are_the_tiny_preset():
 
 def test_paper_configuration_plans_without_rendering():
     pytest.importorskip("pvlib")
-    from operators.demo_site.run import make_plan
+    from operators.demo_site.plan import make_plan
 
     try:
         plan = make_plan(PRESETS[Size.PAPER])
@@ -336,7 +338,7 @@ def test_gcp_clicks_are_the_projection_plus_noise_unless_hidden(layout):
     f = fl.make_flight(o, datetime(2025, 4, 30, 20, 51, tzinfo=UTC))
     g = gcp.plan_gcps(o, layout, f.centres)
     images = [f"c{i}.png" for i in range(4)]
-    ground = terrain.terrain_mesh(layout, 8.0)[:2]
+    ground = site_meshes.terrain_mesh(layout, 8.0)[:2]
     mask = fl.vehicle_mask(o.width, o.height, o.mask_elevation_deg)
     rows, dropped = gcp.observations(g, f.world_from_pano, f.centres, images, ground, mask, 0.5, 0)
     assert len(rows) == 20 and dropped == {"vehicle_mask": 0, "occluded": 0}

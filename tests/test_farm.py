@@ -82,7 +82,8 @@ def test_promote_records_once_and_rejects_bad_files(tmp_path, monkeypatch):
 def test_cli_options_and_worker_flags():
     from mrgrid.cli.main import build_parser
     from operators.bake.blender.farm_worker import build_parser as worker_parser
-    from operators.bake.farm import FarmOptions, bake_args, chunks
+    from operators.bake.farm import bake_args, chunks
+    from operators.bake.farm_task import FarmOptions
     from operators.bake.options import BakeOptions
 
     args = build_parser().parse_args(["farm", "bake", "P", "--local", "3", "--chunk", "2", "--samples", "4"])

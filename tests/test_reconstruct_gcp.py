@@ -15,18 +15,17 @@ import pytest
 from mrgrid.conventions import equirect_px_from_dirs
 from mrgrid.errors import InputError
 from operators.reconstruct.align import Sim3, umeyama
-from operators.reconstruct.colmap import PanoPoseSfm
 from operators.reconstruct.frames import colmap_pano_from_world
 from operators.reconstruct.gcp import (
     GcpSet,
-    fit_with_gcps,
     load_gcps,
     read_gcp_csv,
     read_observations,
     triangulate_gcps,
     triangulate_rays,
-    weighted_umeyama,
 )
+from operators.reconstruct.gcp_fit import fit_with_gcps, weighted_umeyama
+from operators.reconstruct.models import PanoPoseSfm
 
 W, H = 512, 256
 SFM_FROM_ENU = Sim3(0.08, np.array([[0.0, 0, 1], [1, 0, 0], [0, 1, 0]]), np.array([1.0, -2.0, 0.5]))

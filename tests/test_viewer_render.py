@@ -15,8 +15,8 @@ from mrgrid.conventions import cube_texel_from_dirs, sample_cube
 from mrgrid.grid import GridSpec
 from online_viewer.camera import Camera, CameraPath, Keyframe
 from online_viewer.dataset import ViewerDataset
+from online_viewer.decode import decode_log_depth, decode_view
 from online_viewer.options import ViewerOptions
-from online_viewer.streaming import decode_log_depth, decode_view
 from tests.helpers.synth_dataset import SynthScene, make_dataset
 
 pytestmark = pytest.mark.gl
@@ -50,14 +50,15 @@ def ds3(tmp_path_factory):
 
 
 def make_renderer(ctx, path, **opts):
-    from online_viewer.renderer import Renderer, offscreen_target
+    from online_viewer.gl import offscreen_target
+    from online_viewer.renderer import Renderer
 
     renderer = Renderer(ctx, ViewerDataset.open(path), ViewerOptions(width=W, height=H, **opts))
     return renderer, offscreen_target(ctx, (W, H))
 
 
 def draw(renderer, target, cam, mode="ibr") -> np.ndarray:
-    from online_viewer.renderer import read_rgb
+    from online_viewer.gl import read_rgb
 
     renderer.render(cam, target, mode=mode)
     return read_rgb(target).astype(float)

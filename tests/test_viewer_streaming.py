@@ -11,14 +11,8 @@ import pytest
 
 from mrgrid.grid import GridSpec
 from online_viewer.dataset import ViewerDataset
-from online_viewer.streaming import (
-    ViewCache,
-    ViewKey,
-    decode_log_depth,
-    decode_view,
-    encode_log_depth,
-    neighbourhood,
-)
+from online_viewer.decode import decode_log_depth, decode_view, encode_log_depth
+from online_viewer.streaming import ViewCache, ViewKey, neighbourhood
 from tests.helpers.synth_dataset import expected_strips, make_dataset
 from tests.helpers.viewer_data import replicate_dataset
 

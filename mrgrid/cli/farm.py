@@ -14,7 +14,7 @@ from mrgrid.project import Project
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from operators.bake.farm import FarmOptions
+    from operators.bake.farm_task import FarmOptions
     from operators.bake.options import BakeOptions
 
     p = sub.add_parser("farm", help="run a step on a Dask distributed cluster (bake)",
@@ -34,7 +34,8 @@ def _farm_bake(args: argparse.Namespace) -> int:
     import logging
 
     from mrgrid.steps import step
-    from operators.bake.farm import FarmOptions, run_farm_bake
+    from operators.bake.farm import run_farm_bake
+    from operators.bake.farm_task import FarmOptions
     from operators.bake.options import BakeOptions
 
     if not logging.getLogger().isEnabledFor(logging.DEBUG):

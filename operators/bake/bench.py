@@ -78,11 +78,11 @@ def artist_blend(project: Project) -> Path:
     """``project.blend`` set up from the template with the true sun as the artist's light."""
     import bpy
 
-    from operators.bake.blender import importer as bake_import
+    from operators.bake.blender import markers
     from operators.bake.blender import scene as bake_scene
 
     bake_scene.open_template()
-    bake_import.setup_project(bpy.context.scene, project, sun_strength=true_sun_irradiance(project.root))
+    markers.setup_project(bpy.context.scene, project, sun_strength=true_sun_irradiance(project.root))
     return bake_scene.save_blend(project.root / "project.blend")
 
 

@@ -31,12 +31,8 @@ from mrgrid.conventions import SKY_DEPTH
 
 #: A texel belongs to the virtual objects for depth when at least this much of it is covered.
 VIRTUAL_DEPTH_MIN_ALPHA = 0.5
-
-
 #: A noisy factor within this of 1 counts as "no influence" (float noise of the ratio).
 NO_INFLUENCE_TOLERANCE = 1e-6
-
-
 #: Cycles writes this (or more) as the Z of background texels; anything beyond is sky.
 BACKGROUND_Z = 1.0e8
 

@@ -32,15 +32,9 @@ from scipy import ndimage
 
 from mrgrid.conventions import decode_srgb8, encode_srgb8, sample_equirect
 from mrgrid.errors import InputError
-from operators.complete_sky.complete import (
-    LUMA,
-    ColourMode,
-    FitObjective,
-    SkyGrid,
-    UnifiedSky,
-    complete_sky,
-)
+from operators.complete_sky.complete import UnifiedSky, complete_sky
 from operators.complete_sky.paste import extend_beyond_rim
+from operators.complete_sky.sky_grid import LUMA, ColourMode, FitObjective, SkyGrid
 
 #: The HDRIs shipped in bpy 5.0 (datafiles/studiolights/world).
 SKY_NAMES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")

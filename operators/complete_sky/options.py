@@ -6,18 +6,11 @@ import math
 from dataclasses import dataclass
 
 from mrgrid.errors import InputError
-from operators.complete_sky.complete import (
-    ColourMode,
-    FitObjective,
-)
+from operators.complete_sky.sky_grid import ColourMode, FitObjective
 
 STEP = "complete-sky"
-
-
 #: EXR header attribute holding a pasted capture's fingerprint and statistics.
 EXR_ATTR = "mrgrid_complete_sky"
-
-
 STATE_FILE = "completion.json"
 
 

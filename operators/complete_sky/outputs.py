@@ -15,15 +15,11 @@ from mrgrid.conventions import encode_srgb8
 from mrgrid.errors import InputError
 from mrgrid.exr import exr_header, read_exr, write_exr
 from mrgrid.progress import Progress
-from operators.complete_sky.complete import (
-    LUMA,
-    CompletedSky,
-    SkyGrid,
-    UnifiedSky,
-)
+from operators.complete_sky.complete import CompletedSky, UnifiedSky
 from operators.complete_sky.inputs import SkyInputs, read_capture
 from operators.complete_sky.options import EXR_ATTR, CompleteSkyOptions
 from operators.complete_sky.paste import extend_beyond_rim, paste_sky, paste_weight
+from operators.complete_sky.sky_grid import LUMA, SkyGrid
 
 
 def capture_stats(path: Path, fp: str) -> dict[str, Any] | None:

@@ -9,7 +9,7 @@ import numpy as np
 from scipy import ndimage
 
 from mrgrid.conventions import dirs_from_equirect_px, skyimg_px_from_dirs
-from operators.complete_sky.complete import SkyGrid, ramp
+from operators.complete_sky.sky_grid import SkyGrid, ramp
 
 
 def sample_skyimg(img: np.ndarray, dirs: np.ndarray, max_zenith: float = math.pi / 2) -> np.ndarray:

@@ -19,7 +19,6 @@ from mrgrid.steps import StepResult, StepStatus
 from operators.complete_sky.complete import (
     CompletedSky,
     SkyAccumulator,
-    SkyGrid,
     UnifiedSky,
     capture_to_sky,
     complete_sky,
@@ -32,6 +31,7 @@ from operators.complete_sky.outputs import (
     paste_all,
     write_sky_images,
 )
+from operators.complete_sky.sky_grid import SkyGrid
 
 
 def fingerprint(inputs: SkyInputs, options: CompleteSkyOptions) -> str:

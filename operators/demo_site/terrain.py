@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import palace
-from .geometry import MeshBuilder, PartMesh, box, cylinders, gable_prism, grid_faces
 
 #: Level of the pond's water surface (metres, site ENU).
 WATER_LEVEL = -0.6
@@ -98,30 +97,30 @@ class SiteLayout:
     def height(self, x, y) -> np.ndarray:
         """Ground height (metres) at ENU (x, y); vectorised."""
         x, y = np.asarray(x, float), np.asarray(y, float)
-        rel = _waves(self.relief, x, y)
+        rel = waves(self.relief, x, y)
         flat = np.zeros_like(rel)
         for zone in self.flat_zones:
             flat = np.maximum(flat, _box_mask(x, y, zone, 25.0))
         r = np.maximum(np.abs(x), np.abs(y))
         r0 = max(self.flight_reach + 60.0, 170.0)
         t = np.clip((r - r0) / max(self.terrain_size / 2 - r0, 1.0), 0.0, 1.0)
-        mod = 0.8 + 0.2 * _waves(self.hills, x, y) / max(np.abs(self.hills[:, 3]).sum(), 1e-9)
-        h = (rel + self.hill_height * _smooth(t) * mod) * (1.0 - flat)
+        mod = 0.8 + 0.2 * waves(self.hills, x, y) / max(np.abs(self.hills[:, 3]).sum(), 1e-9)
+        h = (rel + self.hill_height * smoothstep(t) * mod) * (1.0 - flat)
         cx, cy, rx, ry = self.pond
         e = np.sqrt(((x - cx) / rx) ** 2 + ((y - cy) / ry) ** 2)
-        return h - 1.6 * _smooth(1.0 - (e - 0.75) / 0.35)
+        return h - 1.6 * smoothstep(1.0 - (e - 0.75) / 0.35)
 
     def in_pond(self, x, y, grow: float = 0.0) -> np.ndarray:
         cx, cy, rx, ry = self.pond
         return ((x - cx) / (rx + grow)) ** 2 + ((y - cy) / (ry + grow)) ** 2 < 1.0
 
 
-def _smooth(t):
+def smoothstep(t):
     t = np.clip(t, 0.0, 1.0)
     return t * t * (3 - 2 * t)
 
 
-def _waves(w: np.ndarray, x, y):
+def waves(w: np.ndarray, x, y):
     out = np.zeros(np.broadcast(x, y).shape)
     for kx, ky, ph, amp in w:
         out = out + amp * np.sin(kx * x + ky * y + ph)
@@ -132,7 +131,7 @@ def _box_mask(x, y, zone, feather: float):
     x0, y0, x1, y1 = zone
     dx = np.maximum(np.maximum(x0 - x, x - x1), 0.0)
     dy = np.maximum(np.maximum(y0 - y, y - y1), 0.0)
-    return _smooth(1.0 - np.hypot(dx, dy) / feather)
+    return smoothstep(1.0 - np.hypot(dx, dy) / feather)
 
 
 def _random_waves(rng: np.random.Generator, n: int, lam_lo: float, lam_hi: float, amp: float) -> np.ndarray:
@@ -246,229 +245,3 @@ def _place_trees(rng: np.random.Generator, layout: SiteLayout, n: int) -> np.nda
         col = greens[rng.integers(len(greens))] * rng.uniform(0.85, 1.15)
         trees.append([x, y, hgt, rad, *col])
     return np.array(trees, float).reshape(-1, 7)
-
-
-# ------------------------------------------------------------------- meshes
-def terrain_mesh(layout: SiteLayout, cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(vertices, faces, uv) of the heightfield; uv maps the texture square to [0, 1]²."""
-    half = layout.terrain_size / 2
-    n = int(round(layout.terrain_size / cell)) + 1
-    xs = np.linspace(-half, half, n)
-    gx, gy = np.meshgrid(xs, xs)
-    gz = layout.height(gx, gy)
-    v = np.stack([gx, gy, gz], -1).reshape(-1, 3)
-    uv = (v[:, :2] + layout.texture_size / 2) / layout.texture_size
-    return v, grid_faces(n, n), uv
-
-
-def mountain_mesh(layout: SiteLayout, eye_z: float, outer: float = 4000.0, n_angles: int = 256,
-                  n_rings: int = 14) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(vertices, faces, uv) of a coarse ring of distant hills around the terrain square.
-
-    Its inner edge runs 12 m inside the square, 0.5 m under the terrain (hidden by it);
-    seen from the site centre at ``eye_z`` the crest stands 2.5–4.5° above the horizon,
-    the basin's surrounding mountains, so the HDRI's own distant ground never shows.
-    """
-    half = layout.terrain_size / 2 - 12.0
-    a = 2 * np.pi * np.arange(n_angles) / n_angles
-    dirs = np.stack([np.cos(a), np.sin(a)], -1)
-    inner = dirs * (half / np.abs(dirs).max(axis=1))[:, None]
-    r_in = np.linalg.norm(inner, axis=1)
-    crest_r = 0.6 * outer
-    mod = _waves(layout.hills, 1000 * np.cos(a), 1000 * np.sin(a)) / max(np.abs(layout.hills[:, 3]).sum(), 1e-9)
-    crest_el = np.radians(3.5 + 1.0 * mod)
-    crest_z = eye_z + crest_r * np.tan(crest_el)
-    t = np.linspace(0, 1, n_rings)[:, None]
-    r = r_in[None] + (outer - r_in[None]) * t
-    xy = dirs[None] * r[..., None]
-    h_in = layout.height(inner[:, 0], inner[:, 1]) - 0.5
-    ramp = _smooth(np.clip((r - r_in[None]) / (crest_r - r_in[None]), 0, 1))
-    z = h_in[None] + (crest_z[None] - h_in[None]) * ramp
-    v = np.concatenate([xy.reshape(-1, 2), z.reshape(-1, 1)], 1)
-    i, j = np.meshgrid(np.arange(n_angles), np.arange(n_rings - 1))
-    i2 = (i + 1) % n_angles
-    a0, b0 = j * n_angles + i, j * n_angles + i2
-    a1, b1 = a0 + n_angles, b0 + n_angles
-    f = np.concatenate([np.stack([a0, b0, b1], -1).reshape(-1, 3), np.stack([a0, b1, a1], -1).reshape(-1, 3)])
-    uv = (v[:, :2] + layout.texture_size / 2) / layout.texture_size
-    return v, f.astype(np.int64), uv
-
-
-def water_mesh(layout: SiteLayout, sides: int = 48) -> tuple[np.ndarray, np.ndarray]:
-    """A flat polygon over the pond at ``WATER_LEVEL`` (the terrain hides it outside the basin)."""
-    cx, cy, rx, ry = layout.pond
-    a = 2 * np.pi * np.arange(sides) / sides
-    ring = np.stack([cx + 1.15 * rx * np.cos(a), cy + 1.15 * ry * np.sin(a), np.full(sides, WATER_LEVEL)], -1)
-    v = np.concatenate([[[cx, cy, WATER_LEVEL]], ring])
-    i = np.arange(sides)
-    f = np.stack([np.zeros(sides, int), 1 + i, 1 + (i + 1) % sides], -1)
-    return v, f
-
-
-def structures_mesh(layout: SiteLayout, gate_detail: float = 0.5) -> PartMesh:
-    """Present-day buildings, trees and the reconstructed gate as one part-indexed mesh."""
-    mb = MeshBuilder(STRUCTURE_PARTS)
-    for b in layout.buildings:
-        z = float(np.min(layout.height(b.x + np.array([-1, 1, 1, -1]) * b.w / 2,
-                                       b.y + np.array([-1, -1, 1, 1]) * b.d / 2)))
-        lo = (b.x - b.w / 2, b.y - b.d / 2, z - 1.0)
-        hi = (b.x + b.w / 2, b.y + b.d / 2, z + b.h)
-        mb.add("wall", box(lo, hi, bottom=False), b.wall)
-        if b.gable:
-            along_x = b.w >= b.d
-            ov = 0.6
-            rlo = (lo[0] - ov, lo[1] - ov, hi[2])
-            rhi = (hi[0] + ov, hi[1] + ov)
-            mb.add("roof", gable_prism(rlo, rhi, 0.3 * min(b.w, b.d), along_x), b.roof)
-        else:
-            mb.add("roof", box((lo[0], lo[1], hi[2]), (hi[0], hi[1], hi[2] + 0.6), bottom=False), b.roof)
-    t = layout.trees
-    if len(t):
-        ground = layout.height(t[:, 0], t[:, 1])
-        trunk_h = t[:, 2] * 0.45
-        bases = np.stack([t[:, 0], t[:, 1], ground - 0.5], -1)
-        mb.add("trunk", cylinders(bases, 0.12 + 0.02 * t[:, 2], trunk_h + 0.5, sides=6, top=False),
-               (0.09, 0.06, 0.04))
-        crown_v, crown_f, crown_c = _crowns(t, ground + trunk_h)
-        mb.add("crown", (crown_v, crown_f), crown_c)
-    gate = palace.hall(palace.HallSpec(5, 2, bay_m=5.0, podium_m=1.6, column_m=7.5, column_d_m=0.8,
-                                       overhang_m=4.0, walls="centre"), gate_detail)
-    gz = float(layout.height(*GATE_XY))
-    mb.extend(gate, 0.0, (GATE_XY[0], GATE_XY[1], gz))
-    return mb.build()
-
-
-def _crowns(t: np.ndarray, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Lumpy ellipsoid crowns (one low-poly UV sphere per tree), colours per vertex."""
-    nu, nv = 9, 6
-    u = 2 * np.pi * np.arange(nu) / nu
-    v = np.pi * (np.arange(1, nv) / nv)
-    ring = np.stack([np.outer(np.sin(v), np.cos(u)), np.outer(np.sin(v), np.sin(u)),
-                     np.repeat(np.cos(v)[:, None], nu, 1)], -1).reshape(-1, 3)
-    unit = np.concatenate([[[0, 0, 1]], ring, [[0, 0, -1]]])
-    nr = nv - 1
-    faces = []
-    for i in range(nu):
-        j = (i + 1) % nu
-        faces.append([0, 1 + i, 1 + j])
-        for r in range(nr - 1):
-            a, b = 1 + r * nu + i, 1 + r * nu + j
-            c, d = a + nu, b + nu
-            faces += [[a, c, d], [a, d, b]]
-        last = 1 + (nr - 1) * nu
-        faces.append([last + i, len(unit) - 1, last + j])
-    f0 = np.array(faces, np.int64)
-    k = len(t)
-    # deterministic lumps from the tree's own numbers (no extra random draws)
-    phase = (t[:, 0] * 12.9898 + t[:, 1] * 78.233) % (2 * np.pi)
-    lump = 1 + 0.18 * np.sin(3 * np.arctan2(unit[None, :, 1], unit[None, :, 0]) + phase[:, None]) * \
-        np.cos(2 * unit[None, :, 2] + phase[:, None])
-    rad = t[:, 3][:, None, None]
-    centre = np.stack([t[:, 0], t[:, 1], z0 + t[:, 3] * 0.9], -1)[:, None, :]
-    verts = centre + unit[None] * lump[..., None] * rad * np.array([1, 1, 1.2])
-    faces_all = f0[None] + len(unit) * np.arange(k)[:, None, None]
-    shade = 0.75 + 0.25 * (unit[None, :, 2] + 1) / 2
-    colors = t[:, None, 4:7] * shade[..., None]
-    return verts.reshape(-1, 3), faces_all.reshape(-1, 3), colors.reshape(-1, 3)
-
-
-# ------------------------------------------------------------------ texture
-def ground_albedo(layout: SiteLayout, px: int, seed: int) -> np.ndarray:
-    """Linear albedo (px, px, 3) float32 of the texture square; row 0 is the north edge."""
-    t = layout.texture_size
-    c = (np.arange(px) + 0.5) / px * t - t / 2
-    x = c[None, :].repeat(px, 0)
-    y = -c[:, None].repeat(px, 1)
-    col = _fields(layout, x, y)
-    _paint_lines(layout, x, y, col)
-    rng = np.random.default_rng([seed, 23])
-    texel = t / px
-    noise = np.zeros((px, px))
-    for metres, weight in ((60.0, 0.22), (15.0, 0.16), (4.0, 0.12), (1.2, 0.10)):
-        cells = max(2, int(round(t / metres)))
-        if t / cells < 2 * texel:
-            continue
-        noise += weight * value_noise(px, cells, rng)
-    noise += 0.10 * rng.uniform(-1, 1, (px, px))
-    col = col * (1.0 + noise)[..., None]
-    # fade into forest towards the texture's edge, matching the terrain's outer material
-    edge = np.minimum(t / 2 - np.abs(x), t / 2 - np.abs(y))
-    f = _smooth(edge / (0.06 * t))[..., None]
-    forest = np.asarray(GROUND["forest"]) * (1 + 0.3 * value_noise(px, max(2, int(t / 6)), rng))[..., None]
-    col = f * col + (1 - f) * forest
-    return np.clip(col, 0.0, 1.0).astype(np.float32)
-
-
-def value_noise(px: int, cells: int, rng: np.random.Generator) -> np.ndarray:
-    """Smooth noise in [-1, 1] on a (px, px) image from a (cells+1)² random lattice."""
-    lattice = rng.uniform(-1, 1, (cells + 1, cells + 1))
-    u = (np.arange(px) + 0.5) / px * cells
-    i = np.minimum(u.astype(int), cells - 1)
-    f = _smooth(u - i)
-    rows = lattice[i] * (1 - f)[:, None] + lattice[i + 1] * f[:, None]
-    return rows[:, i] * (1 - f)[None, :] + rows[:, i + 1] * f[None, :]
-
-
-def _hash(*ints: np.ndarray) -> np.ndarray:
-    h = np.uint64(1469598103934665603)
-    out = np.full(np.broadcast(*ints).shape, h, np.uint64)
-    for a in ints:
-        out = (out ^ np.asarray(a).astype(np.int64).astype(np.uint64)) * np.uint64(1099511628211)
-        out ^= out >> np.uint64(29)
-    return out
-
-
-def _fields(layout: SiteLayout, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    block = 109.0  # one chō, the jōri land-division unit
-    ox, oy = layout.block_origin
-    bx, by = np.floor((x - ox) / block), np.floor((y - oy) / block)
-    lx, ly = (x - ox) - bx * block, (y - oy) - by * block
-    hb = _hash(bx, by, layout.field_hash)
-    along_x = (hb % np.uint64(2)) == 0
-    width = 8.0 + (hb >> np.uint64(3)) % np.uint64(14)
-    coord = np.where(along_x, ly, lx)
-    strip = np.floor(coord / width)
-    kind = (_hash(bx, by, strip, layout.field_hash + 1) % np.uint64(len(FIELD_CLASSES))).astype(int)
-    palette = np.array([GROUND[k] for k in FIELD_CLASSES])
-    col = palette[kind]
-    across = np.where(along_x, lx, ly)
-    rows = 0.5 + 0.5 * np.cos(2 * np.pi * across / 1.5)
-    is_row = np.isin(kind, (0, 2, 5))[..., None]
-    col = np.where(is_row, col * (0.8 + 0.35 * rows[..., None]), col)
-    levee = (coord - strip * width < 1.0) | (np.minimum(lx, block - lx) < 1.5) | (np.minimum(ly, block - ly) < 1.5)
-    col[levee] = GROUND["levee"]
-    return col
-
-
-def _paint_lines(layout: SiteLayout, x: np.ndarray, y: np.ndarray, col: np.ndarray) -> None:
-    """Monuments' gravel, the palace's marked footprint, pond, roads, railway (in place)."""
-    for zone in layout.flat_zones:
-        x0, y0, x1, y1 = zone
-        inside = (x > x0) & (x < x1) & (y > y0) & (y < y1)
-        col[inside] = GROUND["grass"]
-    cx0, cy0, cx1, cy1 = palace.COMPOUND
-    band = ((np.abs(x - cx0) < 5) | (np.abs(x - cx1) < 5)) & (y > cy0 - 5) & (y < cy1 + 5)
-    band |= ((np.abs(y - cy0) < 5) | (np.abs(y - cy1) < 5)) & (x > cx0 - 5) & (x < cx1 + 5)
-    col[band] = GROUND["hedge"]  # hedges mark the lost corridor, as on the real site
-    col[(np.abs(x) < 8) & (y > cy0 - 5) & (y < cy1)] = GROUND["gravel"]
-    col[(np.abs(x) < 26) & (np.abs(y - 75) < 13)] = GROUND["gravel"]
-    gx, gy = GATE_XY
-    col[(np.abs(x - gx) < 12) & (y < gy + 20)] = GROUND["gravel"]  # the avenue south of the gate
-    col[(np.abs(x - gx) < 22) & (np.abs(y - gy) < 12)] = GROUND["gravel"]
-    col[layout.in_pond(x, y, grow=2.0)] = GROUND["pond"]
-    for rx in layout.roads_x:
-        _road(col, np.abs(x - rx), y)
-    for ry in layout.roads_y:
-        _road(col, np.abs(y - ry), x)
-    d = np.abs(y - RAILWAY_Y)
-    col[d < 3.0] = GROUND["ballast"]
-    sleeper = (d < 1.3) & (np.mod(x, 0.65) < 0.25)
-    col[sleeper] = (0.12, 0.10, 0.08)
-    col[np.abs(d - 0.72) < 0.08] = GROUND["rail"]
-
-
-def _road(col: np.ndarray, dist: np.ndarray, along: np.ndarray) -> None:
-    col[dist < 4.0] = GROUND["asphalt"]
-    dash = (dist < 0.12) & (np.mod(along, 9.0) < 5.0)
-    col[dash] = GROUND["marking"]
-    col[(np.abs(dist - 3.6) < 0.1)] = GROUND["marking"]

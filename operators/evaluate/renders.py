@@ -40,7 +40,8 @@ def render_views(ctx, dataset: Path, views: list[View], width: int, height: int,
                  configs: list[str]) -> dict[str, dict[str, np.ndarray]]:
     """``{config: {view name: sRGB8 image}}`` of ``dataset`` seen from every view."""
     from online_viewer.dataset import ViewerDataset
-    from online_viewer.renderer import Renderer, offscreen_target, read_rgb
+    from online_viewer.gl import offscreen_target, read_rgb
+    from online_viewer.renderer import Renderer
 
     ds = ViewerDataset.open(dataset, validate="sync")
     target = offscreen_target(ctx, (width, height))

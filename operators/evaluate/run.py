@@ -26,11 +26,8 @@ from .viewpoints import make_views
 
 log = logging.getLogger("mrgrid.evaluate")
 
-
 #: The steps a study grid runs (the project's reconstruction and sky are shared).
 STUDY_STEPS = ("resample", "bake", "simplify", "package")
-
-
 REGIONS = ("all", "virtual", "real")
 
 

@@ -171,7 +171,7 @@ def build_texture(ctx, project: Project, views: list[tuple[np.ndarray, np.ndarra
 def render_textured_baseline(ctx, project: Project, views: list[View], options: EvaluateOptions,
                              out_dir: Path) -> dict[str, np.ndarray]:
     """``{view name: sRGB8}`` of the textured simplified mesh seen from each view."""
-    from online_viewer.renderer import offscreen_target, read_rgb
+    from online_viewer.gl import offscreen_target, read_rgb
 
     mr_views = load_mr_views(project)
     verts, faces, uv, tex = build_texture(ctx, project, mr_views, options.texture_size, out_dir)

@@ -8,11 +8,7 @@ from dataclasses import dataclass
 from mrgrid.errors import InputError
 
 STEP = "package"
-
-
 STATE_FILE = "package.json"
-
-
 #: Source folder role of each variant, and its label in the viewer.
 VARIANT_SOURCES = {"mr": ("mr_views", "Mixed reality"), "real": ("real_views", "Real only")}
 

@@ -84,10 +84,10 @@ def read_gps_csv(path: str | Path, captures: list[str] | None = None, min_fixes:
     capture paths the rows must refer to (None: not checked)."""
     path = Path(path)
     rows = read_csv_rows(path, REQUIRED_COLUMNS, "GPS", OPTIONAL_COLUMNS)
-    names = _name_index(captures)
+    names = name_index(captures)
     fixes, rejected, times, seen = [], {}, {}, {}
     for line, row in rows:
-        image = _resolve_image(path, line, row.get("image") or "", names)
+        image = resolve_image(path, line, row.get("image") or "", names)
         if image in seen:
             raise InputError(path, f"line {line}: {image!r} is listed again (first on line {seen[image]})", "image")
         seen[image] = line
@@ -133,7 +133,7 @@ def read_csv_rows(path: Path, columns: tuple[str, ...], what: str,
     return rows
 
 
-def _name_index(captures: list[str] | None) -> dict[str, str] | None:
+def name_index(captures: list[str] | None) -> dict[str, str] | None:
     """Project-relative path and bare file name → project-relative path."""
     if captures is None:
         return None
@@ -143,7 +143,7 @@ def _name_index(captures: list[str] | None) -> dict[str, str] | None:
     return index
 
 
-def _resolve_image(path: Path, line: int, image: str, names: dict[str, str] | None) -> str:
+def resolve_image(path: Path, line: int, image: str, names: dict[str, str] | None) -> str:
     if not image:
         raise InputError(path, f"line {line}: empty image name", "image")
     image = image.replace("\\", "/")

@@ -8,13 +8,9 @@ from typing import Any
 import numpy as np
 
 from operators.reconstruct.align import Alignment, Sim3
-from operators.reconstruct.colmap import (
-    PanoPoseSfm,
-)
-from operators.reconstruct.gcp import (
-    GcpFit,
-    Triangulated,
-)
+from operators.reconstruct.gcp import Triangulated
+from operators.reconstruct.gcp_fit import GcpFit
+from operators.reconstruct.models import PanoPoseSfm
 
 
 @dataclass

@@ -16,20 +16,10 @@ from operators.reconstruct.icp import MeshAlign
 from operators.reconstruct.mesh import MeshFrame
 
 STEP = "reconstruct"
-
-
 CAPTURE_SUFFIXES = (".png", ".jpg", ".jpeg")
-
-
 MESH_NAMES = ("real_mesh.ply", "real_mesh.obj", "real_mesh.glb", "real_mesh.gltf")
-
-
 GCP_FILE, GCP_OBS_FILE = "gcp.csv", "gcp_observations.csv"
-
-
 STATE_FILE = "state.json"
-
-
 #: Options that change the SfM model (the rest only change alignment, mesh and outputs).
 SFM_FIELDS = ("existing_model", "match_mode", "exhaustive_max_panoramas", "sequential_overlap",
               "spatial_max_distance_m", "mapper", "face_px", "max_features", "peak_threshold",

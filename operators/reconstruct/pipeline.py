@@ -21,17 +21,16 @@ from mrgrid.images import image_size
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from operators.reconstruct.align import Sim3
-from operators.reconstruct.colmap import (
-    largest_model,
+from operators.reconstruct.colmap import largest_model, run_sfm
+from operators.reconstruct.frames import cam_from_pano
+from operators.reconstruct.models import (
     mean_reprojection_error,
     model_kind,
     poses_from_cube_rig,
     poses_from_equirect,
     read_model,
-    run_sfm,
     to_pycolmap_sim3,
 )
-from operators.reconstruct.frames import cam_from_pano
 from operators.reconstruct.rig import (
     VIEW_PREFIX,
     CubeRig,

@@ -98,6 +98,7 @@ def _processor_class() -> type:
 _PROCESSOR: type | None = None
 
 
+# size: the class is defined inside this function so that pycolmap (its base class) is imported only when SfM runs
 def _define_processor() -> type:
     import pycolmap
     from pycolmap import panorama as pp

@@ -16,17 +16,13 @@ from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
 from operators.reconstruct.align import ransac_sim3
-from operators.reconstruct.colmap import (
-    PanoPoseSfm,
-)
-from operators.reconstruct.gcp import (
-    fit_with_gcps,
-    triangulate_gcps,
-)
+from operators.reconstruct.gcp import triangulate_gcps
+from operators.reconstruct.gcp_fit import fit_with_gcps
 from operators.reconstruct.icp import MeshAlign
 from operators.reconstruct.inputs import Inputs, check_names, fingerprints, load_inputs
 from operators.reconstruct.mesh import MeshFrame
 from operators.reconstruct.model import Aligned, Model
+from operators.reconstruct.models import PanoPoseSfm
 from operators.reconstruct.options import STATE_FILE, STEP, ReconstructOptions
 
 

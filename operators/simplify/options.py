@@ -14,11 +14,7 @@ if TYPE_CHECKING:
 
 
 STEP = "simplify"
-
-
 MESH_FILE = "mesh.glb"
-
-
 STATE_FILE = "simplify.json"
 
 

@@ -96,7 +96,7 @@ def run(argv: list[str]) -> int:
 
     from mrgrid.options import options_from_args, options_from_dict
     from mrgrid.progress import Progress
-    from operators.bake.blender import importer as bake_import
+    from operators.bake.blender import markers
     from operators.bake.blender import render as bake_render
     from operators.bake.blender import scene as bake_scene
     from operators.bake.options import BakeOptions
@@ -112,7 +112,7 @@ def run(argv: list[str]) -> int:
                 bake_scene.open_blend(target)
             else:
                 bake_scene.open_template()
-        report = bake_import.setup_project(bpy.context.scene, project, args.reimport, args.sun_strength)
+        report = markers.setup_project(bpy.context.scene, project, args.reimport, args.sun_strength)
         print(f"mrgrid setup: {report}")
         if args.save:
             print(f"mrgrid setup: saved {bake_scene.save_blend(project.root / 'project.blend')}")

@@ -11,30 +11,20 @@ from __future__ import annotations
 
 import contextlib
 from pathlib import Path
-from typing import Any
 
 import bpy
-import numpy as np
-from mathutils import Matrix
 
 from mrgrid.errors import InputError
-from mrgrid.grid import GridSpec
 from mrgrid.project import Project
 from operators.bake.blender.scene import (
-    CAPTURES,
     CATCHER_ALBEDO,
     CATCHER_MATERIAL,
-    GRID,
     REAL,
     ROLE,
     SOURCE,
     VIRTUAL,
-    _tag,
-    ensure_camera,
     ensure_collections,
-    real_meshes,
-    set_project,
-    setup_lighting,
+    tag,
 )
 
 REAL_MESH_SUFFIXES = (".ply", ".obj", ".glb", ".gltf", ".fbx", ".stl")
@@ -132,7 +122,7 @@ def has_geometry(objects) -> bool:
     return False
 
 
-def _remove_objects(objects) -> None:
+def remove_objects(objects) -> None:
     for ob in list(objects):
         data = ob.data
         bpy.data.objects.remove(ob, do_unlink=True)
@@ -157,7 +147,7 @@ def catcher_material(mesh: bpy.types.Mesh) -> bpy.types.Material:
     if mat is not None:
         return mat
     mat = bpy.data.materials.new(name)
-    _tag(mat, "material")
+    tag(mat, "material")
     if mat.node_tree is None:
         mat.use_nodes = True
     nt = mat.node_tree
@@ -179,13 +169,13 @@ def import_real_mesh(scene: bpy.types.Scene, path: Path, project: Project | None
     path = Path(path)
     col = ensure_collections(scene)[REAL]
     key = _source_key(path, project)
-    _remove_objects([ob for ob in col.all_objects if ob.get(ROLE) == "real_mesh" and ob.get(SOURCE) == key])
+    remove_objects([ob for ob in col.all_objects if ob.get(ROLE) == "real_mesh" and ob.get(SOURCE) == key])
     new = _import_into(col, path)
     if not has_geometry(new):
-        _remove_objects(new)
+        remove_objects(new)
         raise InputError(path, "has no geometry (no mesh with faces); the real mesh must be a surface")
     for ob in new:
-        _tag(ob, "real_mesh", key)
+        tag(ob, "real_mesh", key)
         if ob.type == "MESH":
             ob.is_shadow_catcher = True
             if len(ob.data.materials) == 0:
@@ -218,7 +208,7 @@ def _append_blend(path: Path, into: bpy.types.Collection) -> list[bpy.types.Obje
 def _remove_collection_tree(col: bpy.types.Collection) -> None:
     for child in list(col.children):
         _remove_collection_tree(child)
-    _remove_objects([ob for ob in col.objects if len(ob.users_collection) <= 1])
+    remove_objects([ob for ob in col.objects if len(ob.users_collection) <= 1])
     bpy.data.collections.remove(col)
 
 
@@ -239,7 +229,7 @@ def import_virtual(scene: bpy.types.Scene, path: Path, project: Project | None =
         if child.get(ROLE) == "virtual_import" and child.get(SOURCE) == key:
             _remove_collection_tree(child)
     col = bpy.data.collections.new(path.stem)
-    _tag(col, "virtual_import", key)
+    tag(col, "virtual_import", key)
     virtual.children.link(col)
     if path.suffix.lower() == ".blend":
         objects = _append_blend(path, col)
@@ -283,76 +273,6 @@ def virtual_sources(project: Project) -> list[Path]:
     return [best[k] for k in sorted(best)]
 
 
-# ----------------------------------------------------------------- markers
-def _replace_markers(col: bpy.types.Collection, role: str) -> None:
-    _remove_objects([ob for ob in col.objects if ob.get(ROLE) == role])
-
-
-def _empty(name: str, col: bpy.types.Collection, role: str, matrix: np.ndarray, display: str,
-           size: float) -> bpy.types.Object:
-    ob = bpy.data.objects.new(name, None)
-    ob.empty_display_type = display
-    ob.empty_display_size = size
-    ob.matrix_world = Matrix(np.asarray(matrix, float).tolist())
-    ob.hide_render = True
-    _tag(ob, role)
-    col.objects.link(ob)
-    return ob
-
-
-def show_grid(scene: bpy.types.Scene, grid: GridSpec) -> list[bpy.types.Object]:
-    """One sphere empty per grid point (``p00000`` …) in ``Grid``; replaces the previous markers."""
-    col = ensure_collections(scene)[GRID]
-    _replace_markers(col, "grid_point")
-    size = max(0.5, min(grid.spacing) / 20)
-    out = []
-    for n in range(grid.n_points):
-        m = np.eye(4)
-        m[:3, 3] = grid.position(n)
-        ob = _empty(f"p{n:05d}", col, "grid_point", m, "SPHERE", size)
-        ob["mrgrid_index"] = n
-        out.append(ob)
-    return out
-
-
-def import_poses(scene: bpy.types.Scene, poses_path: Path) -> list[bpy.types.Object]:
-    """The registered capture poses as arrow empties in ``Captures`` (pano frame axes)."""
-    from mrgrid.poses import PoseSet
-
-    poses = PoseSet.read(poses_path)
-    col = ensure_collections(scene)[CAPTURES]
-    _replace_markers(col, "capture_pose")
-    out = []
-    for p in poses.registered():
-        m = np.eye(4)
-        m[:3, :3], m[:3, 3] = p.rotation, p.centre
-        out.append(_empty(Path(p.image).stem, col, "capture_pose", m, "ARROWS", 2.0))
-    return out
-
-
-# ----------------------------------------------------------------- set-up
-def setup_project(scene: bpy.types.Scene, project: Project, reimport: bool = False,
-                  sun_strength: float = 0.0) -> dict[str, Any]:
-    """Make ``scene`` ready to bake ``project``: structure, imports, lighting, grid markers.
-
-    Imports run when their collection is empty, or with ``reimport`` (replacing only the
-    previous import of the same file). Lighting and everything else the artist made stay.
-    """
-    settings = project.load()
-    cols = ensure_collections(scene)
-    ensure_camera(scene)
-    set_project(scene, project)
-    report: dict[str, Any] = {"imported_real": [], "imported_virtual": []}
-    src = real_mesh_source(project)
-    if src is not None and (reimport or not real_meshes(cols[REAL])):
-        report["imported_real"] = [ob.name for ob in import_real_mesh(scene, src, project)]
-    virtual_empty = not any(True for _ in cols[VIRTUAL].all_objects)
-    if reimport or virtual_empty:
-        for p in virtual_sources(project):
-            report["imported_virtual"].append(import_virtual(scene, p, project).name)
-    report["lighting"] = setup_lighting(scene, project, sun_strength)
-    show_grid(scene, settings.grid)
-    poses = project.path("reconstruction", "poses.json")
-    if poses.is_file():
-        import_poses(scene, poses)
-    return report
+def real_meshes(col: bpy.types.Collection) -> list[bpy.types.Object]:
+    """The meshes with faces under ``col``."""
+    return [ob for ob in col.all_objects if ob.type == "MESH" and len(ob.data.polygons) > 0]

@@ -32,7 +32,7 @@ from mrgrid.project import Project
 from mrgrid.quiet import quiet
 from mrgrid.steps import StepResult
 from operators.bake import exr_io
-from operators.bake.blender import importer as bake_import
+from operators.bake.blender import markers
 from operators.bake.blender import scene as bake_scene
 from operators.bake.composite import differential_composite
 from operators.bake.options import BakeOptions
@@ -249,7 +249,7 @@ def open_for_bake(project: Project, options: BakeOptions) -> bool:
     if options.blend is not None and str(options.blend):
         raise InputError(blend, "the .blend given with --blend does not exist")
     bake_scene.open_template()
-    bake_import.setup_project(bpy.context.scene, project, sun_strength=options.sun_strength)
+    markers.setup_project(bpy.context.scene, project, sun_strength=options.sun_strength)
     return True
 
 

@@ -27,8 +27,6 @@ from pathlib import Path
 from typing import Any
 
 import bpy
-import numpy as np
-from mathutils import Vector
 
 from mrgrid.atomic import atomic_path
 from mrgrid.errors import InputError
@@ -43,7 +41,11 @@ CAMERA = "mrgrid_camera"
 CATCHER_MATERIAL = "mrgrid_real_catcher"
 #: Scene custom properties: the project folder, and "Lighting was set up once".
 PROJECT_PROP, LIGHTING_DONE_PROP = "mrgrid_project", "mrgrid_lighting_done"
+
+
 TEMPLATE = BLEND_TEMPLATE
+
+
 #: Grey albedo of a real mesh without colours (photographic mid-grey).
 CATCHER_ALBEDO = 0.18
 
@@ -78,7 +80,7 @@ def save_blend(path: Path) -> Path:
 
 
 # ----------------------------------------------------------------- structure
-def _tag(idblock: Any, role: str, source: str | None = None) -> None:
+def tag(idblock: Any, role: str, source: str | None = None) -> None:
     idblock[ROLE] = role
     if source is not None:
         idblock[SOURCE] = source
@@ -91,7 +93,7 @@ def ensure_collections(scene: bpy.types.Scene) -> dict[str, bpy.types.Collection
         col = bpy.data.collections.get(name)
         if col is None:
             col = bpy.data.collections.new(name)
-            _tag(col, "collection")
+            tag(col, "collection")
         if col not in _all_children(scene.collection):
             scene.collection.children.link(col)
         out[name] = col
@@ -115,7 +117,7 @@ def ensure_camera(scene: bpy.types.Scene) -> bpy.types.Object:
     cam = bpy.data.objects.get(CAMERA)
     if cam is None or cam.type != "CAMERA":
         cam = bpy.data.objects.new(CAMERA, bpy.data.cameras.new(CAMERA))
-        _tag(cam, "camera")
+        tag(cam, "camera")
         grid = collection(scene, GRID) or scene.collection
         grid.objects.link(cam)
     cam.data.type = "PERSP"
@@ -161,7 +163,7 @@ def _add_env_chain(nt: bpy.types.NodeTree, background) -> None:
 def new_world(strength: float = 1.0) -> bpy.types.World:
     """A world ``mrgrid_world`` with the environment chain at ``strength``."""
     w = bpy.data.worlds.new(WORLD)
-    _tag(w, "world")
+    tag(w, "world")
     nt = _node_tree(w)
     nt.nodes.clear()
     bg = nt.nodes.new("ShaderNodeBackground")
@@ -240,9 +242,6 @@ def build_template(scene: bpy.types.Scene, rename: bool = True) -> None:
 
 
 # ----------------------------------------------------------------- real meshes
-def real_meshes(col: bpy.types.Collection) -> list[bpy.types.Object]:
-    """The meshes with faces under ``col``."""
-    return [ob for ob in col.all_objects if ob.type == "MESH" and len(ob.data.polygons) > 0]
 
 
 def mark_shadow_catchers(col: bpy.types.Collection) -> list[bpy.types.Object]:
@@ -252,55 +251,6 @@ def mark_shadow_catchers(col: bpy.types.Collection) -> list[bpy.types.Object]:
         if not ob.is_shadow_catcher:
             ob.is_shadow_catcher = True
     return meshes
-
-
-# ----------------------------------------------------------------- lighting
-def solar_direction(project: Project) -> np.ndarray | None:
-    """Unit ENU vector towards the sun at the capture time, or None (no time, or pvlib missing)."""
-    s = project.load().site
-    if not s.capture_time_utc:
-        return None
-    try:
-        from mrgrid.solar import parse_time, solar_position
-
-        sp = solar_position(parse_time(s.capture_time_utc), s.lat_deg, s.lon_deg, s.height_m)
-    except ImportError:
-        return None
-    return sp.direction if sp.elevation > 0 else None
-
-
-def add_sun(col: bpy.types.Collection, direction: np.ndarray, strength: float) -> bpy.types.Object:
-    """A sun lamp shining from ``direction`` (unit ENU vector towards the sun)."""
-    light = bpy.data.lights.new("mrgrid_sun", "SUN")
-    light.energy = strength
-    light.angle = math.radians(0.53)
-    ob = bpy.data.objects.new("mrgrid_sun", light)
-    ob.rotation_mode = "QUATERNION"
-    ob.rotation_quaternion = Vector(direction.tolist()).to_track_quat("Z", "Y")  # lamp shines along -Z
-    _tag(ob, "sun")
-    col.objects.link(ob)
-    return ob
-
-
-def setup_lighting(scene: bpy.types.Scene, project: Project | None = None, sun_strength: float = 0.0,
-                   world_strength: float = 1.0) -> dict[str, Any]:
-    """The world's environment chain (if missing) and, once, a sun at the capture time.
-
-    The sun is added only the first time lighting is set up in this scene and only when
-    ``sun_strength`` > 0 (the paper's artists added lights because the completed skies
-    were too dark, §4.4, §7.5.2). Afterwards Lighting belongs to the artist.
-    """
-    had_env = find_env_node(scene.world) is not None
-    ensure_world(scene, world_strength)
-    lighting = ensure_collections(scene)[LIGHTING]
-    added = []
-    if not scene.get(LIGHTING_DONE_PROP):
-        if sun_strength > 0 and project is not None:
-            d = solar_direction(project)
-            if d is not None:
-                added.append(add_sun(lighting, d, sun_strength).name)
-        scene[LIGHTING_DONE_PROP] = True
-    return {"world": scene.world.name, "world_created": not had_env, "lights_added": added}
 
 
 # ----------------------------------------------------------------- set-up

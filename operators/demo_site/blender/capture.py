@@ -11,7 +11,7 @@ import numpy as np
 from mrgrid.conventions import encode_srgb8, equirect_world_from_cam
 from mrgrid.project import Project
 from operators.demo_site import figures, flight, gcp
-from operators.demo_site.blender import scene
+from operators.demo_site.blender import materials, scene
 
 PALACE_COLLECTION = "palace"
 
@@ -37,7 +37,7 @@ def build_site(project: Project, plan) -> tuple[dict, list[Path]]:
     scene.reset()
     scene.configure_render(o.samples, o.threads, o.seed, o.width, o.height)
     truth = project.path("truth")
-    scene.world_from_sky(truth / "sky.exr")
+    materials.world_from_sky(truth / "sky.exr")
     meshes = scene.build_real(plan.layout, o.terrain_cell_m, truth / "terrain_albedo.png", gate_detail=0.5,
                                eye_z=o.altitude_m)
     if o.n_gcps:

@@ -1,0 +1,91 @@
+"""The similarity ENU ← SfM fitted to the triangulated GCPs and the GPS fixes, weighted by their σ (``fit_with_gcps``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from operators.reconstruct.align import Sim3, collinearity
+from operators.reconstruct.gcp import Triangulated
+
+
+def weighted_umeyama(src: np.ndarray, dst: np.ndarray, weights: np.ndarray) -> Sim3:
+    """Weighted least-squares similarity: min Σ wᵢ |dstᵢ − (s R srcᵢ + t)|² (Umeyama with weights)."""
+    src, dst = np.asarray(src, float), np.asarray(dst, float)
+    w = np.asarray(weights, float).reshape(-1)
+    if src.shape != dst.shape or src.ndim != 2 or src.shape[1] != 3 or len(src) < 3 or len(w) != len(src):
+        raise ValueError(f"{src.shape=} {dst.shape=} {w.shape=} but expected (N≥3, 3), (N≥3, 3), (N,).")
+    if np.any(w < 0) or w.sum() <= 0:
+        raise ValueError("weights must be ≥ 0 and not all 0")
+    w = w / w.sum()
+    mu_s, mu_d = w @ src, w @ dst
+    xs, xd = src - mu_s, dst - mu_d
+    var_s = float(w @ (xs**2).sum(1))
+    if var_s <= 0:
+        raise ValueError("all source points coincide.")
+    u, sig, vt = np.linalg.svd((xd * w[:, None]).T @ xs)
+    d = np.ones(3)
+    d[2] = np.sign(np.linalg.det(u) * np.linalg.det(vt)) or 1.0
+    rot = u @ np.diag(d) @ vt
+    scale = float((sig * d).sum() / var_s)
+    return Sim3(scale, rot, mu_d - scale * rot @ mu_s)
+
+
+@dataclass
+class GcpFit:
+    """The weighted fit over GCPs and GPS inliers, and how every GCP fared."""
+
+    sim3: Sim3 | None
+    """ENU from SfM; None when no GCP survived (the GPS fit stays)."""
+    used: list[str]
+    """GCPs in the fit."""
+    residuals_m: dict[str, float]
+    """Used GCP → |fit(triangulated) − surveyed|, metres."""
+    check_residuals_m: dict[str, float]
+    """Check point (held out) → residual, metres."""
+    rejected: dict[str, str]
+    """GCP → why it left the fit (residual beyond max_gcp_error_m)."""
+    sigmas_m: dict[str, float]
+    """GCP → the σ it was weighted with."""
+    src: np.ndarray
+    """(k, 3) the used GCPs in the SfM frame."""
+    dst: np.ndarray
+    """(k, 3) their surveyed ENU positions."""
+
+
+def fit_with_gcps(tri: list[Triangulated], surveyed: dict[str, np.ndarray], gps_src: np.ndarray,
+                  gps_dst: np.ndarray, initial: Sim3, sigma_gcp_m: float, sigma_gps_m: float,
+                  max_gcp_error_m: float, check: set[str] | None = None) -> GcpFit:
+    """The similarity ENU ← SfM fitted to GCPs and GPS inliers (module docstring); ``sim3`` None when no
+    GCP survives.
+
+    ``initial`` (the GPS fit) converts the triangulation residuals to metres for the GCPs' σ."""
+    check = check or set()
+    ok = [t for t in tri if t.point is not None]
+    cand = [t for t in ok if t.name not in check]
+    sig = {}
+    for t in ok:
+        r = t.ray_residuals * initial.scale
+        var_tri = float(np.mean(r**2)) / max(len(r), 1)
+        sig[t.name] = float(math.sqrt(sigma_gcp_m**2 + var_tri))
+    rejected: dict[str, str] = {}
+    while cand:
+        src = np.concatenate([np.array([t.point for t in cand]), gps_src]).reshape(-1, 3)
+        dst = np.concatenate([np.array([surveyed[t.name] for t in cand]), gps_dst]).reshape(-1, 3)
+        w = np.concatenate([[sig[t.name] ** -2 for t in cand], np.full(len(gps_src), sigma_gps_m ** -2)])
+        if len(src) < 3 or collinearity(dst) < 1e-6:
+            break
+        sim3 = weighted_umeyama(src, dst, w)
+        res = {t.name: float(np.linalg.norm(sim3.apply(t.point) - surveyed[t.name])) for t in cand}
+        worst = max(res, key=res.get)
+        if res[worst] > max_gcp_error_m:
+            rejected[worst] = f"residual {res[worst]:.2f} m > max_gcp_error_m {max_gcp_error_m:g} m"
+            cand = [t for t in cand if t.name != worst]
+            continue
+        checks = {t.name: float(np.linalg.norm(sim3.apply(t.point) - surveyed[t.name])) for t in ok
+                  if t.name in check}
+        return GcpFit(sim3, [t.name for t in cand], res, checks, rejected, sig,
+                      np.array([t.point for t in cand]), np.array([surveyed[t.name] for t in cand]))
+    return GcpFit(None, [], {}, {}, rejected, sig, np.zeros((0, 3)), np.zeros((0, 3)))
