@@ -3,6 +3,7 @@
 #
 #   ./bootstrap.sh demo   install everything into .venv/, then run the main job on the bundled demo site
 #   ./bootstrap.sh test   install everything into .venv/, then run the default test suite (what CI runs)
+#   ./bootstrap.sh install  install everything into .venv/ and stop (scripts/gpu_check.sh uses it)
 #
 # Needs Python 3.11 (bpy 5.0.1 exists only for 3.11): set PYTHON=/path/to/python3.11 if it
 # is not on PATH as python3.11. Versions are pinned by constraints.txt so a fresh machine
@@ -12,7 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 verb="${1:-}"
-case "$verb" in demo|test) shift ;; *) echo "usage: ./bootstrap.sh demo|test [args...]" >&2; exit 2 ;; esac
+case "$verb" in demo|test|install) shift ;; *) echo "usage: ./bootstrap.sh demo|test|install [args...]" >&2; exit 2 ;; esac
 
 PY="${PYTHON:-python3.11}"
 if ! command -v "$PY" >/dev/null 2>&1; then
@@ -46,13 +47,14 @@ if [ -n "$missing" ]; then
     echo "bootstrap: missing system packages:$missing" >&2
     echo "bootstrap: install them (Debian/Ubuntu: sudo apt-get install$missing; elsewhere: EGL with Mesa," >&2
     echo "bootstrap: the X11 client libraries, Xvfb and xdotool), then run this again" >&2
-    [ "$verb" = test ] && exit 1
+    [ "$verb" != demo ] && exit 1
   fi
 elif ! command -v dpkg-query >/dev/null 2>&1; then
   echo "bootstrap: not Debian/Ubuntu: make sure EGL with Mesa, the X11 client libraries, Xvfb and xdotool are installed" >&2
 fi
 
 case "$verb" in
+  install) exit 0 ;;
   demo) exec .venv/bin/mrgrid demo "$@" ;;
   test) exec .venv/bin/python -m pytest "$@" ;;  # the default suite: pyproject.toml deselects slow tests
 esac

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from mrgrid.atomic import write_json
 from mrgrid.metrics import flip_map
 from mrgrid.progress import Progress
 from mrgrid.project import Project
@@ -127,7 +128,8 @@ def _bake_copy(src: Project, work: Path, name: str, options: BakeOptions) -> tup
         if s.exists():
             (shutil.copytree if s.is_dir() else shutil.copy2)(s, root / item)
     proj = Project(root)
-    run_bake_headless(proj, options, Progress.silent("bake"))
+    result = run_bake_headless(proj, options, Progress.silent("bake"))
+    write_json(proj.report_path("bake"), {"step": "bake", **result.report})  # as `mrgrid bake` does
     first, steady = _steady_seconds(proj)
     return proj, first, steady
 
@@ -164,6 +166,25 @@ def time_vs_flip(project: Project, points: str, work: Path, configs=CONFIGS,
     return rows
 
 
+def _report_device(project: Project) -> str | None:
+    rep = project.report_path("bake")
+    return json.loads(rep.read_text()).get("cycles_device") if rep.is_file() else None
+
+
+def compare_devices(baked: Project, src: Project, work: Path, other: BakeOptions) -> dict[str, Any]:
+    """Bake ``src`` again with ``other`` (another device): its seconds, and FLIP against ``baked``'s views."""
+    from mrgrid.point_ranges import parse_points
+    from mrgrid.views import view_filename
+
+    proj, first, sec = _bake_copy(src, work, f"device-{other.device}", other)
+    pts = parse_points(other.points, src.load().grid.n_points)
+    size = json.loads((baked.path("mr_views") / "views.json").read_text())["face_size"]
+    flips = [float(flip_map(view_srgb8(baked.path("mr_views") / view_filename(n), 4 * size),
+                            view_srgb8(proj.path("mr_views") / view_filename(n), 4 * size)).mean()) for n in pts]
+    return {"device": str(other.device), "cycles_device": _report_device(proj), "seconds_per_point": sec,
+            "first_point_seconds": first, "flip_mean": float(np.mean(flips)), "flip_per_point": flips}
+
+
 def choose_defaults(rows: list[dict[str, Any]], flip_budget: float) -> dict[str, Any]:
     """The fastest configuration whose ``flip_virtual`` is within ``flip_budget`` (else the most accurate)."""
     cands = [r for r in rows if not r.get("reference")]
@@ -180,6 +201,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-table", action="store_true", help="only seconds per point at the default quality")
     p.add_argument("--flip-budget", type=float, default=0.05,
                    help="mean FLIP over the virtual objects' pixels allowed when choosing defaults")
+    p.add_argument("--device", default="cpu", help="Cycles device of the bake (cpu, cuda, optix, hip, oneapi, metal, auto)")
+    p.add_argument("--compare-device", metavar="DEVICE",
+                   help="bake the same points on this device too: seconds per point of both and FLIP between them")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--keep", action="store_true", help="keep the scratch folder")
 
@@ -236,14 +260,17 @@ def _measure(args: argparse.Namespace, work: Path) -> dict[str, Any]:
     reference_real_views(project, args.face_size, points=parse_points(args.points, project.load().grid.n_points))
     real_s = time.perf_counter() - t0
     artist_blend(project)
-    defaults = BakeOptions(points=args.points)
-    _, first, sec = _bake_copy(project, work, "defaults", defaults)
+    defaults = BakeOptions(points=args.points, device=args.device)
+    proj, first, sec = _bake_copy(project, work, "defaults", defaults)
     out: dict[str, Any] = {
         "site": str(args.project or "demo-site --size tiny"), "face_size": args.face_size,
         "points": args.points, "machine": f"{os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}",
         "defaults": {"samples": defaults.samples, "adaptive": defaults.adaptive, "denoise": defaults.denoise},
         "seconds_per_point": sec, "first_point_seconds": first, "real_views_seconds": real_s,
+        "device": args.device, "cycles_device": _report_device(proj),
     }
+    if args.compare_device:
+        out["compare"] = compare_devices(proj, project, work, dataclasses.replace(defaults, device=args.compare_device))
     if not args.no_table:
         rows = time_vs_flip(project, args.points, work)
         out["reference_spp"] = REFERENCE_SPP

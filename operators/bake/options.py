@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -9,6 +10,25 @@ from mrgrid.errors import InputError
 
 #: The artist's scene, beside ``project.json`` (``blender -b PROJECT/project.blend ...``).
 BLEND_NAME = "project.blend"
+
+
+class Device(enum.StrEnum):
+    """Where Cycles renders (``operators.bake.blender.device``)."""
+
+    AUTO = "auto"
+    """The best GPU backend with a device (OptiX, CUDA, HIP, oneAPI, Metal), else the CPU."""
+    CPU = "cpu"
+    """The CPU (``threads`` of it)."""
+    CUDA = "cuda"
+    """NVIDIA GPUs through CUDA."""
+    OPTIX = "optix"
+    """NVIDIA RTX GPUs through OptiX (hardware ray tracing)."""
+    HIP = "hip"
+    """AMD GPUs through HIP."""
+    ONEAPI = "oneapi"
+    """Intel GPUs through oneAPI."""
+    METAL = "metal"
+    """Apple GPUs through Metal."""
 
 
 @dataclass(kw_only=True)
@@ -25,6 +45,9 @@ class BakeOptions:
     """Noise threshold of adaptive sampling (Cycles' default is 0.01; larger is faster, noisier)."""
     denoise: bool = True
     """Denoise the combined and shadow-catcher passes with OpenImageDenoise."""
+    device: Device = Device.CPU
+    """Cycles device: cpu, a GPU backend (cuda, optix, hip, oneapi, metal: an error when this Blender has no
+    such device), or auto (the best GPU backend with a device, else the CPU)."""
     threads: int = 0
     """CPU threads for Cycles; 0 = all cores."""
     seed: int = 0

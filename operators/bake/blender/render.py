@@ -34,6 +34,7 @@ from mrgrid.steps import StepResult
 from operators.bake import exr_io
 from operators.bake.blender import markers
 from operators.bake.blender import scene as bake_scene
+from operators.bake.blender.device import configure_device, describe
 from operators.bake.composite import differential_composite
 from operators.bake.options import BakeOptions
 from operators.bake.plan import BakePlan, blend_path, plan_bake, record_point, report_dict
@@ -61,7 +62,7 @@ def configure_render(scene: bpy.types.Scene, options: BakeOptions, face_size: in
     """The render settings the bake owns: engine, sampling, passes, film, output."""
     r, c = scene.render, scene.cycles
     r.engine = "CYCLES"
-    c.device = "CPU"
+    configure_device(scene, options.device)
     c.samples = options.samples
     c.use_adaptive_sampling = options.adaptive
     c.adaptive_threshold = options.adaptive_threshold
@@ -265,7 +266,7 @@ def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOpt
     for _ in bake_steps(scene, project, options, progress, plan, seconds):
         pass
     baked = [n for n in plan.todo if n in plan.mr.points]
-    report = report_dict(plan, baked, seconds, options, blender_version())
+    report = {**report_dict(plan, baked, seconds, options, blender_version()), "cycles_device": describe(scene)}
     return StepResult("bake", outputs=[plan.mr.path(n) for n in plan.selected if n in plan.mr.points],
                       report=report, seconds=time.perf_counter() - t0)
 
