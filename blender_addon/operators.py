@@ -35,13 +35,15 @@ class MRGRID_OT_setup_project(Reporting, bpy.types.Operator):
 
         s = settings(context)
         project = project_from(context)
-        reimport, save, sun, folder = s.reimport, s.save_blend, s.sun_strength, s.project_dir
+        reimport, save, folder = s.reimport, s.save_blend, s.project_dir
         folder = folder or str(project.root)
         scene = context.scene
         if bake_scene.collection(scene, bake_scene.REAL) is None:
             bake_scene.build_template(scene, rename=False)  # first set-up: the template's content, in place
         scene.mrgrid.project_dir = folder
-        report = markers.setup_project(scene, project, reimport=reimport, sun_strength=sun)
+        sun = _sun(context, project)
+        report = markers.setup_project(scene, project, reimport=reimport, sun_strength=sun.strength,
+                                       sun_colour=sun.colour, sun_direction=sun.direction)
         saved = project.settings_file.parent / "project.blend"
         if save:
             bake_scene.save_blend(saved)
@@ -49,6 +51,13 @@ class MRGRID_OT_setup_project(Reporting, bpy.types.Operator):
         self.report({"INFO"}, f"set up {project.root}: real {report['imported_real'] or 'kept'}, virtual "
                     f"{report['imported_virtual'] or 'kept'}" + (f"; saved {saved}" if save else ""))
         return {"FINISHED"}
+
+
+def _sun(context, project: Project):
+    """The sun lamp of the Bake options' sun strength and colour (empty = the estimate, ``sky/sun.json``)."""
+    from operators.bake.plan import resolve_sun
+
+    return resolve_sun(project, settings(context).bake.to_options())
 
 
 def load_step_options(s, project: Project) -> None:
@@ -188,7 +197,9 @@ class MRGRID_OT_setup_lighting(Reporting, bpy.types.Operator):
         from operators.bake.blender import lighting
 
         project = project_from(context)
-        r = lighting.setup_lighting(context.scene, project, settings(context).sun_strength)
+        sun = _sun(context, project)
+        r = lighting.setup_lighting(context.scene, project, sun.strength, sun_colour=sun.colour,
+                                    sun_direction=sun.direction)
         self.report({"INFO"}, f"world {r['world']}" + (" created" if r["world_created"] else " kept")
                     + (f"; added {', '.join(r['lights_added'])}" if r["lights_added"] else ""))
         return {"FINISHED"}

@@ -52,11 +52,10 @@ def _property(cls: type, f: dataclasses.Field, doc: str):
         items = [(m.value, m.name.replace("_", " ").title(), "") for m in tp]
         return bpy.props.EnumProperty(items=items, default=(default or next(iter(tp))).value, **common)
     if tp in (int, float) and optional:  # a number or empty (None)
-        return bpy.props.StringProperty(default="" if default is None else str(default),
-                                        **{**common, "description": f"{doc} (empty = none)"})
+        return bpy.props.StringProperty(default="" if default is None else str(default), **common)
     if typing.get_origin(tp) is tuple:
         text = ", ".join(str(x) for x in (default or ()))
-        return bpy.props.StringProperty(default=text, **{**common, "description": f"{doc} (comma-separated)"})
+        return bpy.props.StringProperty(default=text, **{**common, "name": f"{common['name']} (a, b, …)"})
     if tp in (str, Path):
         subtype = "FILE_PATH" if tp is Path else "NONE"
         return bpy.props.StringProperty(default="" if default is None else str(default), subtype=subtype, **common)
@@ -143,9 +142,6 @@ class MRGRID_PG_settings(bpy.types.PropertyGroup):
         name="Point", min=0, default=0, description="Grid point index to preview")
     preview_samples: bpy.props.IntProperty(
         name="Preview samples", min=1, default=8, description="Cycles samples of the preview renders")
-    sun_strength: bpy.props.FloatProperty(
-        name="Sun strength", min=0.0, default=0.0,
-        description="First lighting set-up only: add a sun at the capture time with this strength (0 = none)")
     reimport: bpy.props.BoolProperty(
         name="Re-import", default=False,
         description="Set up imports the real mesh and virtual models again (replacing only mrgrid's imports)")

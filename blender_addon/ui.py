@@ -40,7 +40,8 @@ class MRGRID_PT_lighting(_Panel, bpy.types.Panel):
     def draw(self, context):
         s = context.scene.mrgrid
         col = self.layout.column(align=True)
-        col.prop(s, "sun_strength")
+        col.prop(s.bake, "sun_strength", text="Sun strength (empty = estimated)")
+        col.prop(s.bake, "sun_colour", text="Sun colour (empty = estimated)")
         col.operator("mrgrid.setup_lighting", icon="LIGHT_SUN")
         world = context.scene.world
         nodes = world.node_tree.nodes if world is not None and world.node_tree is not None else {}

@@ -93,10 +93,12 @@ def test_cli_options_and_worker_flags():
     assert (w.opt_samples, w.opt_denoise, w.opt_threads) == (3, False, 0)
     from mrgrid.options import options_from_args
 
-    full = BakeOptions(samples=3, adaptive=True, seed=7, blend=Path("x.blend"), points="1", force=True)
+    full = BakeOptions(samples=3, adaptive=True, seed=7, blend=Path("x.blend"), points="1", force=True,
+                       sun_strength=2.5, sun_colour=(1.0, 0.5, 0.25))
     passed = options_from_args(BakeOptions, worker_parser().parse_args(["--project", "P", "--stage", "S",
                                                                         *bake_args(full)]))
-    assert passed == BakeOptions(samples=3, adaptive=True, seed=7, blend=Path("x.blend"))  # all but points/force
+    assert passed == BakeOptions(samples=3, adaptive=True, seed=7, blend=Path("x.blend"), sun_strength=2.5,
+                                 sun_colour=(1.0, 0.5, 0.25))  # all but points/force
     with pytest.raises(Exception, match="chunk"):
         FarmOptions(chunk=0).check()
 

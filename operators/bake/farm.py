@@ -129,6 +129,8 @@ def bake_args(options: BakeOptions) -> list[str]:
         flag = flag_name(f.name)
         if isinstance(v, bool):
             out.append(flag if v else "--no-" + flag[2:])
+        elif isinstance(v, tuple):
+            out += [flag, *map(str, v)] if v else []
         else:
             out.append(f"{flag}={getattr(v, 'value', v)}")
     return out

@@ -58,10 +58,13 @@ class BakeOptions:
     """Save the .blend after the bake (never done unless asked; the artist's file stays as it was)."""
     force: bool = False
     """Bake again the points already baked and valid (otherwise a re-run resumes)."""
-    sun_strength: float = 0.0
-    """Irradiance (W/m²) of a sun lamp added at the capture time's solar position when the
-    scene is set up from the template (no project .blend); 0 = none. A .blend of the artist's
-    is used as it is."""
+    sun_strength: float | None = None
+    """Strength (irradiance) of a sun lamp added at the capture time's solar position when the scene
+    is set up from the template (no project .blend): empty = the one complete-sky estimated from the
+    captures' shadows (``sky/sun.json``; no sun when there is none), 0 = no sun. A .blend of the
+    artist's is used as it is."""
+    sun_colour: tuple[float, ...] = ()
+    """Linear RGB colour of that sun lamp; empty = the estimated colour (white without an estimate)."""
 
     def check(self, source: str | Path | None = None) -> None:
         """Raise ``InputError`` naming the field for any value that cannot work."""
@@ -71,3 +74,8 @@ class BakeOptions:
             raise InputError(source, f"must be in (0, 1), got {self.adaptive_threshold}", "adaptive_threshold")
         if self.threads < 0:
             raise InputError(source, f"must be ≥ 0 (0 = all cores), got {self.threads}", "threads")
+        if self.sun_strength is not None and not self.sun_strength >= 0:
+            raise InputError(source, f"must be ≥ 0 (0 = no sun, empty = estimated), got {self.sun_strength}",
+                             "sun_strength")
+        if self.sun_colour and (len(self.sun_colour) != 3 or min(self.sun_colour) < 0):
+            raise InputError(source, f"expected 3 non-negative numbers (R, G, B), got {self.sun_colour}", "sun_colour")

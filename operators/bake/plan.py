@@ -7,6 +7,7 @@ point in ``mr_views/views.json``; ``report_dict`` is the step report.
 
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,8 @@ from mrgrid.point_ranges import format_points, parse_points
 from mrgrid.project import Project
 from mrgrid.views import INDEX_FILE, ViewIndex
 from operators.bake.options import BLEND_NAME, BakeOptions
+
+log = logging.getLogger("mrgrid.bake")
 
 
 @dataclass
@@ -127,6 +130,37 @@ def record_point(mr: ViewIndex, n: int, **meta: Any) -> None:
         fresh = ViewIndex.open(mr.folder, mr.kind, mr.grid, mr.face_size)
         mr.points = {**fresh.points, **{k: v for k, v in mr.points.items() if k not in fresh.points}}
         mr.record(n, **meta)
+
+
+@dataclass(frozen=True)
+class SunLamp:
+    """The sun lamp a bake set up from the template adds (``resolve_sun``)."""
+
+    strength: float
+    """Blender sun strength (irradiance); 0 = no sun."""
+    colour: tuple[float, float, float]
+    """Linear RGB."""
+    direction: tuple[float, float, float] | None
+    """Unit ENU vector towards the sun from the estimate; None = the solar position at the capture time."""
+    source: str
+    """Where it came from, for the report."""
+
+
+def resolve_sun(project: Project, options: BakeOptions) -> SunLamp:
+    """The sun of ``options``: the artist's strength and colour where set, else ``sky/sun.json``'s estimate."""
+    path = project.path("sky", "sun.json")
+    est = read_json(path) if path.is_file() else None
+    has = bool(est and est.get("irradiance_rgb"))
+    colour = tuple(options.sun_colour) if options.sun_colour else tuple(est["colour"]) if has else (1.0, 1.0, 1.0)
+    direction = tuple(est["direction"]) if est and est.get("direction") else None
+    if options.sun_strength is not None:
+        src = "none (sun_strength 0)" if options.sun_strength == 0 else "sun_strength option"
+        return SunLamp(float(options.sun_strength), colour, direction, src)
+    if not has:
+        why = "no sky/sun.json (run complete-sky)" if est is None else f"too few shadow pairs ({est.get('pairs', 0)})"
+        log.warning("bake: no estimated sun: %s; baking without a sun lamp (set sun_strength to add one)", why)
+        return SunLamp(0.0, colour, direction, f"none: {why}")
+    return SunLamp(float(est["strength"]), colour, direction, f"estimated from the captures ({path})")
 
 
 def report_dict(plan: BakePlan, baked: list[int], seconds: list[float], options: BakeOptions,

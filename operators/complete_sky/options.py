@@ -12,6 +12,8 @@ STEP = "complete-sky"
 #: EXR header attribute holding a pasted capture's fingerprint and statistics.
 EXR_ATTR = "mrgrid_complete_sky"
 STATE_FILE = "completion.json"
+#: The sun estimate, beside the sky images (``operators.complete_sky.sun``).
+SUN_FILE = "sun.json"
 
 
 @dataclass(kw_only=True)
@@ -46,6 +48,15 @@ class CompleteSkyOptions:
     """Leave out captures without a pose (listed in the report) instead of stopping with an error."""
     half_float: bool = True
     """Write the completed captures as 16-bit float EXR (sky images are always 32-bit)."""
+    estimate_sun: bool = True
+    """Estimate the sun's irradiance and colour from the captures' shadows on the real mesh (``sky/sun.json``;
+    the bake's sun lamp unless the artist overrides it)."""
+    sun_samples: int = 20_000
+    """Capture pixels cast onto the mesh per capture for the sun estimate."""
+    sun_pair_radius_m: float = 3.0
+    """A shadowed point is compared with lit points of the same capture within this distance, metres."""
+    sun_margin_deg: float = 1.0
+    """Points whose sun rays within this angle of the sun disagree (penumbra, mesh error) are left out, degrees."""
 
     def validate(self) -> None:
         """Raise InputError naming the option when a value is out of range."""
@@ -60,6 +71,9 @@ class CompleteSkyOptions:
             ("saturation_code", 1 <= self.saturation_code <= 256, "expected 1 … 256 (256: nothing is saturated)"),
             ("min_fit_elevation_deg", -90 <= self.min_fit_elevation_deg < 90, "expected −90 … 90"),
             ("fit_max_pixels", self.fit_max_pixels >= 100, "expected at least 100"),
+            ("sun_samples", self.sun_samples >= 100, "expected at least 100"),
+            ("sun_pair_radius_m", 0 < self.sun_pair_radius_m <= 100, "expected 0 < metres ≤ 100"),
+            ("sun_margin_deg", 0 <= self.sun_margin_deg <= 10, "expected 0 … 10"),
         ]
         for name, ok, what in checks:
             if not ok:

@@ -24,7 +24,7 @@ from operators.complete_sky.complete import (
     complete_sky,
 )
 from operators.complete_sky.inputs import SkyInputs, load_inputs, read_capture
-from operators.complete_sky.options import STATE_FILE, STEP, CompleteSkyOptions
+from operators.complete_sky.options import STATE_FILE, STEP, SUN_FILE, CompleteSkyOptions
 from operators.complete_sky.outputs import (
     capture_stats,
     load_completed,
@@ -38,11 +38,56 @@ def fingerprint(inputs: SkyInputs, options: CompleteSkyOptions) -> str:
     """SHA-256 over the options and every input file: outputs with another fingerprint are stale."""
     from mrgrid.atomic import sha256_file
 
-    h = hashlib.sha256(json.dumps(options_to_dict(options), sort_keys=True).encode())
+    opts = {k: v for k, v in options_to_dict(options).items() if k not in SUN_OPTIONS}
+    h = hashlib.sha256(json.dumps(opts, sort_keys=True).encode())
     for f in inputs.files:
         h.update(f.name.encode() + sha256_file(f).encode())
     h.update(json.dumps(inputs.sun.to_dict(), sort_keys=True).encode())
     return h.hexdigest()
+
+
+#: Options of the sun estimate only: they change no sky pixel (left out of the sky's fingerprint).
+SUN_OPTIONS = ("estimate_sun", "sun_samples", "sun_pair_radius_m", "sun_margin_deg")
+
+
+def sun_key(project: Project, fp: str, options: CompleteSkyOptions) -> str:
+    """What the sun estimate depends on: the sky's fingerprint, the real mesh and the sun options."""
+    from mrgrid.atomic import sha256_file
+    from mrgrid.meshes import real_mesh_path
+    from operators.complete_sky.sun import METHOD_VERSION
+
+    opts = {k: getattr(options, k) for k in SUN_OPTIONS}
+    try:
+        mesh = sha256_file(real_mesh_path(project))
+    except InputError:
+        mesh = "no mesh"
+    blob = [fp, mesh, opts, METHOD_VERSION]
+    return hashlib.sha256(json.dumps(blob).encode()).hexdigest()
+
+
+def sun_current(project: Project, key: str) -> dict[str, Any] | None:
+    """``sky/sun.json`` when it was made from ``key``'s inputs, else None."""
+    state = _read_state(project.path("sky", SUN_FILE))
+    return state if state is not None and state.get("key") == key else None
+
+
+def _sun(project: Project, inputs: SkyInputs, options: CompleteSkyOptions, grid: SkyGrid, fp: str,
+         sky_rgb: Any) -> dict[str, Any] | None:
+    """The sun estimate (``operators.complete_sky.sun``), made or reused, written to ``sky/sun.json``."""
+    if not options.estimate_sun:
+        return None
+    key = sun_key(project, fp, options)
+    if (state := sun_current(project, key)) is not None:
+        return state
+    from operators.complete_sky.sun import estimate_sun
+
+    t0 = time.monotonic()
+    est = estimate_sun(project, inputs, grid, sky_rgb, samples_per_capture=options.sun_samples,
+                       pair_radius_m=options.sun_pair_radius_m, jitter_deg=options.sun_margin_deg)
+    state = {"key": key, **est.to_dict(), "strength": est.strength, "colour": est.colour,
+             "seconds": round(time.monotonic() - t0, 2)}
+    write_json(project.path("sky", SUN_FILE), state)
+    return state
 
 
 def _read_state(path: Path) -> dict[str, Any] | None:
@@ -75,6 +120,8 @@ def complete_sky_status(project: Project, options: CompleteSkyOptions) -> StepSt
     fp = fingerprint(inputs, options)
     if _sky_current(project.path("sky"), fp) is None:
         return StepStatus(False, "sky images missing or stale")
+    if options.estimate_sun and sun_current(project, sun_key(project, fp, options)) is None:
+        return StepStatus(False, "sun estimate missing or stale")
     done = sum(capture_stats(c.output, fp) is not None for c in inputs.captures)
     n = len(inputs.captures)
     return StepStatus(done == n, f"{done}/{n} captures completed")
@@ -97,7 +144,8 @@ def run_complete_sky(project: Project, options: CompleteSkyOptions, progress: Pr
         progress.advance(len(inputs.captures), note="sky images up to date")
     sky_rgb, sky_model = load_completed(sky_dir / "completed.exr", grid)
     per_capture = paste_all(inputs, options, grid, fp, sky_rgb, sky_model, progress, timings)
-    report = _report(inputs, options, state, per_capture, timings, sky_dir)
+    sun = _sun(project, inputs, options, grid, fp, sky_rgb)
+    report = {**_report(inputs, options, state, per_capture, timings, sky_dir), "sun": sun}
     outputs = [sky_dir / "unified.exr", sky_dir / "completed.exr", *(c.output for c in inputs.captures)]
     return StepResult(STEP, outputs=outputs, report=report)
 

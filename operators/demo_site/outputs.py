@@ -27,9 +27,9 @@ def write_pure_outputs(project: Project, plan: Plan) -> list[Path]:
         name=f"demo site (seed {o.seed})",
         site=Site(o.lat_deg, o.lon_deg, o.height_m, sun.iso_utc(plan.alignment.time_utc)),
         grid=plan.grid,
-        steps={"resample": {"face_size": o.view_face_size},
-               # the sun a cube view cannot carry comes from a lamp, as the paper's artists did
-               "bake": {"samples": o.bake_samples, "sun_strength": round(sun.sun_irradiance(plan.sky), 3)}},
+        # nothing here comes from the truth: the bake's sun lamp is the one complete-sky estimates
+        # from the captures' shadows (sky/sun.json); truth/site.json keeps the true one to compare
+        steps={"resample": {"face_size": o.view_face_size}, "bake": {"samples": o.bake_samples}},
     )
     project.create(settings, overwrite=True)
     truth = project.path("truth")

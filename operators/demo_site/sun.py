@@ -78,17 +78,23 @@ def elevation_azimuth(d: np.ndarray) -> tuple[float, float]:
     return float(np.arctan2(d[2], np.hypot(d[0], d[1]))), float(np.mod(np.arctan2(d[0], d[1]), 2 * np.pi))
 
 
-def sun_irradiance(sky: np.ndarray, threshold: float = 0.25) -> float:
-    """Irradiance normal to the sun of an equirect sky (linear RGB, world convention):
-    the solid-angle integral of the mean RGB over the sun's disc (texels ≥ ``threshold``
-    × the brightest). A bake's sun lamp at this strength stands in for the sun that a
-    cube view cannot carry (paper §4.4: the artist's lights)."""
-    lum = np.asarray(sky, np.float64).mean(-1)
+def sun_irradiance_rgb(sky: np.ndarray, threshold: float = 0.25) -> np.ndarray:
+    """Irradiance normal to the sun of an equirect sky (linear RGB, world convention), per
+    channel: the solid-angle integral over the sun's disc (texels whose mean RGB is ≥
+    ``threshold`` × the brightest). The true sun a bake's sun lamp stands in for (the
+    evaluation compares complete-sky's estimate with it; nothing in the pipeline reads it)."""
+    rgb = np.asarray(sky, np.float64)[..., :3]
+    lum = rgb.mean(-1)
     h, w = lum.shape
     lat = np.arcsin(np.clip(equirect_dirs(w, h)[..., 2], -1, 1))
     d_omega = (2 * np.pi / w) * (np.pi / h) * np.cos(lat)
     disc = lum >= threshold * lum.max()
-    return float((lum * d_omega)[disc].sum())
+    return (rgb * d_omega[..., None])[disc].sum(0)
+
+
+def sun_irradiance(sky: np.ndarray, threshold: float = 0.25) -> float:
+    """The mean over the channels of ``sun_irradiance_rgb``."""
+    return float(sun_irradiance_rgb(sky, threshold).mean())
 
 
 def horizontal_irradiance(sky: np.ndarray) -> float:

@@ -13,6 +13,8 @@
 - ``viewer_fps``: Table II on this machine (``mrgrid bench viewer``, shortened);
 - ``data_amounts``: the project's dataset per point, and the paper's 400 m × 400 m
   area at each spacing (``mrgrid info``'s table);
+- ``sun``: complete-sky's sun estimate against the true sun and the captured against the
+  true sky irradiance (``operators.evaluate.sun``);
 - ``views``: every view's camera and per-label metrics; ``options``; ``seconds``.
 
 Means are over views; a region's mean is over the views where that region has pixels.
@@ -31,6 +33,7 @@ from mrgrid.atomic import atomic_path, write_json, write_text
 from mrgrid.options import options_to_dict
 
 from .options import DIRECTIONS
+from .sun import sun_check
 
 if TYPE_CHECKING:
     from operators.evaluate.evaluation import Evaluation
@@ -94,6 +97,7 @@ def write_report(ev: Evaluation) -> Path:
                          "paper_area_table": own["table"]},
         "views": [{**v.to_dict(), "metrics": {label: ev.per_view[label][v.name] for label in ev.per_view}}
                   for v in ev.views],
+        "sun": sun_check(ev.project),
         "options": options_to_dict(ev.options), "seconds": ev.seconds,
     }
     report = _finite(report)

@@ -66,8 +66,9 @@ def build_parser():
         c.add_argument("--project", help="the project folder (default: recorded in the .blend, or its folder)")
         if name == "setup":
             c.add_argument("--reimport", action="store_true", help="import the real mesh and virtual models again")
-            c.add_argument("--sun-strength", type=float, default=0.0,
-                           help="first set-up only: add a sun at the capture time with this strength (0 = none)")
+            c.add_argument("--sun-strength", type=float, default=None,
+                           help="first set-up only: the sun lamp's strength (default: the estimate in sky/sun.json; "
+                                "0 = no sun)")
             c.add_argument("--save", action="store_true", help="save PROJECT/project.blend afterwards")
         else:
             add_options_arguments(c, BakeOptions)
@@ -100,7 +101,7 @@ def run(argv: list[str]) -> int:
     from operators.bake.blender import render as bake_render
     from operators.bake.blender import scene as bake_scene
     from operators.bake.options import BakeOptions
-    from operators.bake.plan import blend_path
+    from operators.bake.plan import blend_path, resolve_sun
     from operators.bake.step import bake_status
 
     args = build_parser().parse_args(argv)
@@ -112,7 +113,8 @@ def run(argv: list[str]) -> int:
                 bake_scene.open_blend(target)
             else:
                 bake_scene.open_template()
-        report = markers.setup_project(bpy.context.scene, project, args.reimport, args.sun_strength)
+        sun = resolve_sun(project, BakeOptions(sun_strength=args.sun_strength))
+        report = markers.setup_project(bpy.context.scene, project, args.reimport, sun.strength, sun.colour, sun.direction)
         print(f"mrgrid setup: {report}")
         if args.save:
             print(f"mrgrid setup: saved {bake_scene.save_blend(project.root / 'project.blend')}")

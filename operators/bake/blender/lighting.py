@@ -9,6 +9,7 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+from mrgrid.errors import InputError
 from mrgrid.project import Project
 from operators.bake.blender.scene import (
     LIGHTING,
@@ -35,10 +36,12 @@ def solar_direction(project: Project) -> np.ndarray | None:
     return sp.direction if sp.elevation > 0 else None
 
 
-def add_sun(col: bpy.types.Collection, direction: np.ndarray, strength: float) -> bpy.types.Object:
+def add_sun(col: bpy.types.Collection, direction: np.ndarray, strength: float,
+            colour: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> bpy.types.Object:
     """A sun lamp shining from ``direction`` (unit ENU vector towards the sun)."""
     light = bpy.data.lights.new("mrgrid_sun", "SUN")
     light.energy = strength
+    light.color = tuple(float(c) for c in colour)
     light.angle = math.radians(0.53)
     ob = bpy.data.objects.new("mrgrid_sun", light)
     ob.rotation_mode = "QUATERNION"
@@ -49,7 +52,8 @@ def add_sun(col: bpy.types.Collection, direction: np.ndarray, strength: float) -
 
 
 def setup_lighting(scene: bpy.types.Scene, project: Project | None = None, sun_strength: float = 0.0,
-                   world_strength: float = 1.0) -> dict[str, Any]:
+                   world_strength: float = 1.0, sun_colour: tuple[float, float, float] = (1.0, 1.0, 1.0),
+                   sun_direction: tuple[float, float, float] | None = None) -> dict[str, Any]:
     """The world's environment chain (if missing) and, once, a sun at the capture time.
 
     The sun is added only the first time lighting is set up in this scene and only when
@@ -62,8 +66,11 @@ def setup_lighting(scene: bpy.types.Scene, project: Project | None = None, sun_s
     added = []
     if not scene.get(LIGHTING_DONE_PROP):
         if sun_strength > 0 and project is not None:
-            d = solar_direction(project)
-            if d is not None:
-                added.append(add_sun(lighting, d, sun_strength).name)
+            d = np.asarray(sun_direction, float) if sun_direction is not None else solar_direction(project)
+            if d is None:
+                raise InputError(project.settings_file, "cannot place the sun: no sky/sun.json from complete-sky, and no "
+                                 "capture time (site.capture_time_utc), no solar-position library (pvlib) here, or "
+                                 "the sun below the horizon; set sun_strength 0 for no sun")
+            added.append(add_sun(lighting, d, sun_strength, sun_colour).name)
         scene[LIGHTING_DONE_PROP] = True
     return {"world": scene.world.name, "world_created": not had_env, "lights_added": added}

@@ -82,7 +82,8 @@ def import_poses(scene: bpy.types.Scene, poses_path: Path) -> list[bpy.types.Obj
 
 # ----------------------------------------------------------------- set-up
 def setup_project(scene: bpy.types.Scene, project: Project, reimport: bool = False,
-                  sun_strength: float = 0.0) -> dict[str, Any]:
+                  sun_strength: float = 0.0, sun_colour: tuple[float, float, float] = (1.0, 1.0, 1.0),
+                  sun_direction: tuple[float, float, float] | None = None) -> dict[str, Any]:
     """Make ``scene`` ready to bake ``project``: structure, imports, lighting, grid markers.
 
     Imports run when their collection is empty, or with ``reimport`` (replacing only the
@@ -100,7 +101,8 @@ def setup_project(scene: bpy.types.Scene, project: Project, reimport: bool = Fal
     if reimport or virtual_empty:
         for p in virtual_sources(project):
             report["imported_virtual"].append(import_virtual(scene, p, project).name)
-    report["lighting"] = setup_lighting(scene, project, sun_strength)
+    report["lighting"] = setup_lighting(scene, project, sun_strength, sun_colour=sun_colour,
+                                        sun_direction=sun_direction)
     show_grid(scene, settings.grid)
     poses = project.path("reconstruction", "poses.json")
     if poses.is_file():

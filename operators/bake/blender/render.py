@@ -37,7 +37,14 @@ from operators.bake.blender import scene as bake_scene
 from operators.bake.blender.device import configure_device, describe
 from operators.bake.composite import differential_composite
 from operators.bake.options import BakeOptions
-from operators.bake.plan import BakePlan, blend_path, plan_bake, record_point, report_dict
+from operators.bake.plan import (
+    BakePlan,
+    blend_path,
+    plan_bake,
+    record_point,
+    report_dict,
+    resolve_sun,
+)
 
 ENV_IMAGE = "mrgrid_real_view"
 #: Equirect width of the world light per cube-face texel (4 S × 2 S keeps the cube's angular resolution).
@@ -250,7 +257,9 @@ def open_for_bake(project: Project, options: BakeOptions) -> bool:
     if options.blend is not None and str(options.blend):
         raise InputError(blend, "the .blend given with --blend does not exist")
     bake_scene.open_template()
-    markers.setup_project(bpy.context.scene, project, sun_strength=options.sun_strength)
+    sun = resolve_sun(project, options)
+    markers.setup_project(bpy.context.scene, project, sun_strength=sun.strength, sun_colour=sun.colour,
+                          sun_direction=sun.direction)
     return True
 
 
@@ -274,8 +283,11 @@ def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOpt
 def run_bake_headless(project: Project, options: BakeOptions, progress: Progress) -> StepResult:
     """``mrgrid bake PROJECT``: open the .blend (or the template, set up in memory) and bake."""
     plan_bake(project, options)  # fail on bad input before loading anything
-    open_for_bake(project, options)
+    from_template = open_for_bake(project, options)
     result = run_bake_in_scene(bpy.context.scene, project, options, progress)
+    sun = resolve_sun(project, options)
+    result.report["sun"] = {"strength": sun.strength, "colour": list(sun.colour), "source": sun.source} \
+        if from_template else {"source": f"the artist's scene ({blend_path(project, options).name}): its own lights"}
     if options.save_blend:
         bake_scene.save_blend(blend_path(project, options))
     return result

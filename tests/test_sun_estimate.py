@@ -1,0 +1,136 @@
+"""The sun estimated from the captures' shadows (``operators.complete_sky.sun``), the bake's use of
+it, and the whole pipeline on the tiny demo site with ``truth/`` moved out of the project.
+
+The synthetic test renders a capture of a ground with fields of two albedos and a building,
+lit by a known coloured sun and a uniform blue sky (the image formation model of the module
+docstring, per pixel, with the real visibilities), and checks the estimator recovers the sun.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("embreex")
+trimesh = pytest.importorskip("trimesh")
+
+from mrgrid.conventions import equirect_dirs  # noqa: E402
+from operators.complete_sky import sun as S  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+E_SUN = np.array([6.0, 5.0, 3.0])  # a low, orange sun
+SKY_L = np.array([0.2, 0.3, 0.5])  # uniform blue sky radiance
+
+
+def _scene():
+    ground = trimesh.creation.box(extents=(200.0, 200.0, 1.0))
+    ground.apply_translation((0, 0, -0.5))
+    house = trimesh.creation.box(extents=(12.0, 8.0, 10.0))
+    house.apply_translation((10.0, 0.0, 5.0))
+    trees = [trimesh.creation.box(extents=(3.0, 3.0, 8.0)) for _ in range(6)]
+    for k, t in enumerate(trees):
+        t.apply_translation((-30.0 + 9 * k, 25.0 - 7 * k, 4.0))
+    mesh = trimesh.util.concatenate([ground, house, *trees])
+    return trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)
+
+
+def _render(mesh, rays, sky, s, centre, w=1024):
+    """A 360° capture at ``centre`` by the module's image formation model (white = missing)."""
+    h = w // 2
+    d = equirect_dirs(w, h).reshape(-1, 3)
+    img = np.ones((h * w, 3))
+    loc, ray, tri = rays.intersects_location(np.tile(centre, (len(d), 1)), d, multiple_hits=False)
+    n = mesh.face_normals[tri]
+    n = np.where(((n * d[ray]).sum(-1) > 0)[:, None], -n, n)
+    field = (np.floor(loc[:, 0] / 20.0) + np.floor(loc[:, 1] / 20.0)) % 2
+    albedo = np.where(field[:, None] > 0, [0.35, 0.3, 0.2], [0.15, 0.25, 0.1])
+    lit = ~rays.intersects_any(loc + S.EPS_M * n, np.tile(s, (len(loc), 1)))
+    e = np.clip(n @ s, 0, None)[:, None] * lit[:, None] * E_SUN + sky.irradiance(loc, n)
+    img[ray] = albedo / np.pi * e
+    return img.reshape(h, w, 3).astype(np.float32)
+
+
+def test_estimator_recovers_a_known_sun_from_a_synthetic_capture():
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    mesh = _scene()
+    rays = RayMeshIntersector(mesh)
+    s = np.array([np.cos(np.radians(25)), 0.0, np.sin(np.radians(25))])
+    sky = S.SkyLight(np.tile(SKY_L, (64, 64, 1)), np.pi / 2, rays)
+    centre = np.array([0.0, -5.0, 40.0])
+    img = _render(mesh, rays, sky, s, centre)
+    pts = S.cast_capture(rays, mesh.face_normals, centre, np.eye(3), img, np.ones(img.shape[:2], bool), 2)
+    label = S.classify(rays, pts, S.sun_ring(s, 1.0), 0.05)
+    assert (label == 1).sum() > 1000 and (label == 0).sum() > 100
+    u, v = S.find_pairs(pts, label, 3.0)
+    est, spread = S.summarise(S.pair_estimates(pts, u, v, sky.irradiance(pts["x"], pts["n"]), s), 30)
+    assert est is not None and len(u) > 100
+    np.testing.assert_allclose(est, E_SUN, rtol=0.08)
+    assert max(spread) < 0.5
+
+
+def test_summarise_needs_enough_pairs_and_drops_non_finite():
+    assert S.summarise(np.ones((5, 3)), 30) == (None, None)
+    est, spread = S.summarise(np.vstack([np.full((40, 3), 2.0), [[np.inf, 1, 1]]]), 30)
+    assert est == [2.0, 2.0, 2.0] and spread == [0.0, 0.0, 0.0]
+    e = S.SunEstimate([0, 0, 1], 90.0, [4.0, 2.0, 1.0], [0.1] * 3, 50, {})
+    assert e.strength == 4.0 and e.colour == [1.0, 0.5, 0.25]
+    assert S.SunEstimate([0, 0, 1], 90.0, None, None, 0, {}).colour == [1.0, 1.0, 1.0]
+
+
+def test_bake_resolves_the_estimated_sun_unless_the_artist_sets_one(tmp_path):
+    from mrgrid.grid import GridSpec
+    from mrgrid.project import Project, ProjectSettings, Site
+    from operators.bake.options import BakeOptions
+    from operators.bake.plan import resolve_sun
+
+    p = Project(tmp_path / "p").create(ProjectSettings("t", Site(34.7, 135.8, 0.0, None), GridSpec.centred((10, 10), 1, 5.0)))
+    none = resolve_sun(p, BakeOptions())
+    assert none.strength == 0 and "no sky/sun.json" in none.source
+    p.path("sky").mkdir(exist_ok=True)
+    p.path("sky", "sun.json").write_text(json.dumps({"direction": [0, 0.6, 0.8], "irradiance_rgb": [6.0, 5.0, 3.0],
+                                                     "strength": 6.0, "colour": [1.0, 5 / 6, 0.5], "pairs": 99}))
+    est = resolve_sun(p, BakeOptions())
+    assert est.strength == 6.0 and est.colour == (1.0, 5 / 6, 0.5) and est.direction == (0, 0.6, 0.8)
+    assert "estimated" in est.source
+    art = resolve_sun(p, BakeOptions(sun_strength=2.0, sun_colour=(1.0, 1.0, 1.0)))
+    assert (art.strength, art.colour) == (2.0, (1.0, 1.0, 1.0))
+    assert resolve_sun(p, BakeOptions(sun_strength=0.0)).strength == 0.0
+
+
+@pytest.mark.blender
+@pytest.mark.gl
+def test_whole_pipeline_without_truth_estimates_the_sun_and_bakes_with_it(tiny_project, tmp_path):
+    """No pipeline step reads ``truth/``: with it moved out of the project, every step runs, the
+    bake's sun comes from the captures, and the estimate compares with the truth as the captured
+    sky does (the evaluation's ``sun_check``, with ``truth/`` put back)."""
+    settings = json.loads((tiny_project / "project.json").read_text())
+    assert "sun_strength" not in json.dumps(settings), "the demo must not write the true sun into project.json"
+    shutil.move(str(tiny_project / "truth"), str(tmp_path / "truth"))
+    r = subprocess.run([sys.executable, "-m", "mrgrid.cli", "run", str(tiny_project), "--progress", "none"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "unavailable" not in r.stdout and r.stdout.count(" ran ") == 6, r.stdout
+    sun = json.loads((tiny_project / "sky" / "sun.json").read_text())
+    assert sun["irradiance_rgb"] and sun["pairs"] >= 30
+    bake = json.loads((tiny_project / "reports" / "bake.json").read_text())
+    assert bake["sun"]["strength"] == pytest.approx(sun["strength"]) and "estimated" in bake["sun"]["source"]
+    assert subprocess.run([sys.executable, "-m", "mrgrid.cli", "validate", str(tiny_project / "online")],
+                          cwd=ROOT, capture_output=True).returncode == 0
+
+    from mrgrid.project import Project
+    from operators.evaluate.sun import sun_check
+
+    shutil.move(str(tmp_path / "truth"), str(tiny_project / "truth"))
+    check = sun_check(Project(tiny_project))
+    print(json.dumps(check, indent=1))
+    truth = np.asarray(check["truth_rgb"])
+    assert np.argmax(truth) == np.argmax(sun["irradiance_rgb"])  # the same dominant colour
+    ratio, sky_ratio = np.asarray(check["ratio_rgb"]), np.asarray(check["sky_ratio_rgb"])
+    np.testing.assert_allclose(ratio, sky_ratio, rtol=0.35)
