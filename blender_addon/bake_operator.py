@@ -45,7 +45,9 @@ class MRGRID_OT_bake(Reporting, bpy.types.Operator):
 
             project = project_from(context)
             options = settings(context).bake.to_options()
-            plan = plan_bake(project, options)
+            from operators.bake.blender.signature import scene_signature
+
+            plan = plan_bake(project, options, scene_key=scene_signature(context.scene))
             self._progress = Progress("bake", 0, mode="none")
             self._steps = bake_render.bake_steps(context.scene, project, options, self._progress, plan)
             self._total = max(1, 7 * len(plan.todo))
@@ -91,6 +93,30 @@ class MRGRID_OT_bake(Reporting, bpy.types.Operator):
             self._steps.close()
 
 
-classes = (MRGRID_OT_bake,)
+class MRGRID_OT_check_bake(Reporting, bpy.types.Operator):
+    """Which grid points are baked and current, and why the others must be baked (the live scene, the inputs, the options)"""
+
+    bl_idname = "mrgrid.check_bake"
+    bl_label = "Check Stale Points"
+    bl_options = {"REGISTER"}
+
+    def run(self, context):
+        from operators.bake.blender.signature import scene_signature
+        from operators.bake.plan import plan_bake
+        from operators.bake.step import why_listing
+
+        plan = plan_bake(project_from(context), settings(context).bake.to_options(), for_writing=False,
+                         scene_key=scene_signature(context.scene))
+        text = f"{len(plan.done)}/{len(plan.selected)} current"
+        if plan.todo:
+            text += "; stale: " + why_listing(plan.reasons)
+        if plan.no_real:
+            text += f"; {len(plan.no_real)} without a real view"
+        settings(context).bake_check = text
+        self.report({"INFO"}, text)
+        return {"FINISHED"}
+
+
+classes = (MRGRID_OT_bake, MRGRID_OT_check_bake)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

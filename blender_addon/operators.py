@@ -55,7 +55,7 @@ class MRGRID_OT_setup_project(Reporting, bpy.types.Operator):
 
 def _sun(context, project: Project):
     """The sun lamp of the Bake options' sun strength and colour (empty = the estimate, ``sky/sun.json``)."""
-    from operators.bake.plan import resolve_sun
+    from operators.bake.sun import resolve_sun
 
     return resolve_sun(project, settings(context).bake.to_options())
 
@@ -142,10 +142,11 @@ class MRGRID_OT_import_real(_FileOperator, bpy.types.Operator):
     bl_label = "Import Real Mesh"
 
     def run(self, context):
+        from operators.bake import sources
         from operators.bake.blender import importer as bake_import
 
         project = project_from(context)
-        path = Path(bpy.path.abspath(self.filepath)) if self.filepath else bake_import.real_mesh_source(project)
+        path = Path(bpy.path.abspath(self.filepath)) if self.filepath else sources.real_mesh_source(project)
         if path is None:
             raise InputError(project.path("inputs"), "no real_mesh.ply/.obj/.glb/.gltf/.fbx/.stl")
         obs = bake_import.import_real_mesh(context.scene, path, project)
@@ -160,10 +161,11 @@ class MRGRID_OT_import_virtual(_FileOperator, bpy.types.Operator):
     bl_label = "Import Virtual Model"
 
     def run(self, context):
+        from operators.bake import sources
         from operators.bake.blender import importer as bake_import
 
         project = project_from(context)
-        paths = [Path(bpy.path.abspath(self.filepath))] if self.filepath else bake_import.virtual_sources(project)
+        paths = [Path(bpy.path.abspath(self.filepath))] if self.filepath else sources.virtual_sources(project)
         if not paths:
             raise InputError(project.path("virtual"), "no virtual model (.blend, .glb, .gltf, .fbx, .obj)")
         names = [bake_import.import_virtual(context.scene, p, project).name for p in paths]

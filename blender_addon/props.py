@@ -149,6 +149,8 @@ class MRGRID_PG_settings(bpy.types.PropertyGroup):
         name="Save project.blend", default=False,
         description="Set up saves the file as PROJECT/project.blend afterwards")
     bake: bpy.props.PointerProperty(type=MRGRID_PG_bake)
+    bake_check: bpy.props.StringProperty(
+        name="Stale points", description="What Check Stale Points found (which points are current, and why not)")
     steps: bpy.props.PointerProperty(type=MRGRID_PG_steps)
 
 

@@ -71,6 +71,10 @@ class MRGRID_PT_bake(_Panel, bpy.types.Panel):
         row.prop(s, "preview_point")
         row.prop(s, "preview_samples", text="spp")
         col.operator("mrgrid.preview_point", icon="RENDER_STILL")
+        row = col.row(align=True)
+        row.operator("mrgrid.check_bake", icon="VIEWZOOM")
+        if s.bake_check:
+            col.label(text=s.bake_check)
         col.operator("mrgrid.bake", icon="RENDER_ANIMATION")
         col.separator()
         col.operator("mrgrid.export", icon="EXPORT")

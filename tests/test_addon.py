@@ -129,8 +129,13 @@ def test_every_operator_runs_in_background_mode(bpy, project):
     assert bpy.ops.mrgrid.preview_point() == {"FINISHED"}
     assert tuple(bpy.data.images["mrgrid_preview"].size) == (4 * S, 2 * S)
     assert not project.path("mr_views", "p00000.exr").exists()  # a preview writes nothing
+    assert bpy.ops.mrgrid.check_bake() == {"FINISHED"} and "0/2 current; stale: p 0-1 (never baked)" in \
+        scene.mrgrid.bake_check, scene.mrgrid.bake_check
     assert bpy.ops.mrgrid.bake() == {"FINISHED"}
     assert project.path("mr_views", "p00001.exr").is_file()
+    assert bpy.ops.mrgrid.check_bake() == {"FINISHED"} and scene.mrgrid.bake_check == "2/2 current"
+    scene.world.node_tree.nodes["mrgrid_background"].inputs["Strength"].default_value = 1.5  # an unsaved edit
+    assert bpy.ops.mrgrid.check_bake() == {"FINISHED"} and "p 0-1 (scene changed)" in scene.mrgrid.bake_check
     try:
         assert bpy.ops.mrgrid.export() == {"FINISHED"}
     except RuntimeError as exc:  # a later step may refuse this tiny project: a report, not a crash

@@ -149,7 +149,7 @@ def _fake_bake(project: Project, n: int) -> None:
     plan = plan_bake(project, BakeOptions(points=str(n), force=True))
     rgb, depth, _ = read_view(plan.real.path(n))
     write_view(plan.mr.path(n), rgb, depth)
-    plan.mr.record(n, real_sha256=plan.real.points[n]["sha256"])
+    plan.mr.record(n, real_sha256=plan.real.points[n]["sha256"], deps={**plan.deps, "real": plan.real.points[n]["sha256"]})
 
 
 def test_plan_resumes_and_redoes_invalid_or_stale_points(synth):
@@ -169,10 +169,16 @@ def test_plan_resumes_and_redoes_invalid_or_stale_points(synth):
     rgb, depth, _ = read_view(real.path(0))
     write_view(real.path(0), rgb * 2, depth)  # resample re-made point 0
     real.record(0)
-    assert plan_bake(synth, opts).todo == [0]
+    stale = plan_bake(synth, opts)
+    assert stale.todo == [0] and stale.reasons[0] == ["real"]
     assert plan_bake(synth, dataclasses.replace(opts, force=True)).todo == [0, 1]
     st_ = bake_status(synth, opts)
-    assert not st_.complete and "1/2" in st_.detail
+    assert not st_.complete and "1/2" in st_.detail and "p 0 (real changed)" in st_.detail
+    # every dependency named: the samples, a virtual model
+    changed = plan_bake(synth, dataclasses.replace(opts, samples=opts.samples + 1))
+    assert changed.reasons == {0: ["real", "options"], 1: ["options"]}
+    (synth.path("virtual") / "box.obj").write_text((synth.path("virtual") / "box.obj").read_text() + "\n")
+    assert plan_bake(synth, opts).reasons[1] == ["virtual"]
 
 
 def test_bad_input_names_the_file_or_field(synth, tmp_path):
@@ -211,7 +217,8 @@ def test_concurrent_workers_keep_each_others_records(synth):
     for plan, n in ((a, 0), (b, 1)):
         rgb, depth, _ = read_view(plan.real.path(n))
         write_view(plan.mr.path(n), rgb, depth)
-        record_point(plan.mr, n, real_sha256=plan.real.points[n]["sha256"])
+        record_point(plan.mr, n, real_sha256=plan.real.points[n]["sha256"],
+                     deps={**plan.deps, "real": plan.real.points[n]["sha256"]})
     assert plan_bake(synth, BakeOptions()).done == [0, 1]
 
 
@@ -232,3 +239,16 @@ def test_exr_helper_process_round_trips_views_and_errors(synth, tmp_path):
             worker.read_view(tmp_path / "missing.exr")
     finally:
         worker.close()
+
+
+def test_dry_run_says_what_would_be_baked_and_why(synth, capsys):
+    from mrgrid.cli import main
+
+    assert main(["bake", str(synth.root), "--dry-run"]) == 0
+    assert "bake: would run: 0/2 grid points baked and current; to bake: p 0-1 (never baked)" in capsys.readouterr().out
+    _fake_bake(synth, 0)
+    _fake_bake(synth, 1)
+    assert main(["bake", str(synth.root), "--dry-run"]) == 0
+    assert "bake: nothing to do: 2/2 grid points baked and current" in capsys.readouterr().out
+    assert main(["bake", str(synth.root), "--dry-run", "--samples", "5"]) == 0
+    assert "to bake: p 0-1 (options changed)" in capsys.readouterr().out

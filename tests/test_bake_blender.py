@@ -223,7 +223,7 @@ def test_batch_script_in_a_blender_binary(baked, tmp_path):
 def test_options_reach_cycles(baked):
     import bpy
 
-    from operators.bake.blender.render import configure_render
+    from operators.bake.blender.render_settings import configure_render
     from operators.bake.options import BakeOptions
 
     opts = dataclasses.replace(BakeOptions(), samples=5, adaptive=True, adaptive_threshold=0.05, denoise=False,
@@ -234,3 +234,69 @@ def test_options_reach_cycles(baked):
     assert (c.samples, c.use_adaptive_sampling, c.use_denoising, sc.render.threads) == (5, True, False, 1)
     assert abs(c.adaptive_threshold - 0.05) < 1e-6 and sc.render.film_transparent and sc.render.use_persistent_data
     assert all(vl.cycles.use_pass_shadow_catcher and vl.use_pass_z for vl in sc.view_layers)
+
+
+def test_an_edit_makes_exactly_the_points_it_affects_stale(tmp_path):
+    """A light edit, a world-strength edit, a moved virtual object and a changed sample count each
+    make the points stale, naming what changed; nothing changed → nothing baked (inside Blender,
+    the live scene; outside, the .blend file and the inputs)."""
+    import bpy
+    from helpers.bake_synth import make_project
+
+    from operators.bake.blender import markers
+    from operators.bake.blender import scene as bake_scene
+    from operators.bake.blender.render import run_bake_in_scene
+    from operators.bake.blender.signature import scene_signature
+    from operators.bake.options import BakeOptions
+    from operators.bake.plan import plan_bake
+    from operators.bake.step import bake_status
+
+    project = make_project(tmp_path / "stale", size=16)
+    bake_scene.open_template()
+    markers.setup_project(bpy.context.scene, project)
+    bake_scene.save_blend(project.root / "project.blend")
+    opts = BakeOptions(points="0-1", samples=2)
+    scene = bpy.context.scene
+    assert run_bake_in_scene(scene, project, opts, Progress.silent()).report["points_baked"] == "0-1"
+
+    def why(o=opts):
+        plan = plan_bake(project, o, scene_key=scene_signature(bpy.context.scene))
+        return plan.todo, {plan.reasons[n][0] for n in plan.todo}
+
+    assert why() == ([], set())
+    again = run_bake_in_scene(scene, project, opts, Progress.silent())
+    assert again.report["points_baked"] == "" and again.report["points_already_done"] == "0-1"
+    assert bake_status(project, opts).complete  # outside Blender: the .blend and inputs unchanged
+    assert why(BakeOptions(points="0-1", samples=3)) == ([0, 1], {"options"})
+    assert why(BakeOptions(points="0-1", samples=2, threads=1)) == ([], set())  # no pixel changes
+
+    lamp = bpy.data.objects.new("artist_lamp", bpy.data.lights.new("artist_lamp", "POINT"))
+    bpy.data.collections["Lighting"].objects.link(lamp)
+    assert why() == ([0, 1], {"scene"})
+    lamp.data.energy = 10.0 if lamp.data.energy != 10.0 else 20.0
+    sig_energy = scene_signature(scene)
+    bpy.data.objects.remove(lamp)
+    assert why() == ([], set()) and sig_energy != scene_signature(scene)
+
+    bg = scene.world.node_tree.nodes["mrgrid_background"]
+    bg.inputs["Strength"].default_value = 1.7
+    assert why() == ([0, 1], {"scene"})
+    bg.inputs["Strength"].default_value = 1.0
+
+    box = next(ob for ob in bpy.data.collections["Virtual"].all_objects if ob.type == "MESH")
+    box.location.x += 0.5
+    bpy.context.view_layer.update()
+    assert why() == ([0, 1], {"scene"})
+    box.location.x -= 0.5
+    bpy.context.view_layer.update()
+    assert why() == ([], set())
+
+    # outside Blender: a saved edit of the .blend makes every point stale, named
+    bg.inputs["Strength"].default_value = 1.3
+    bake_scene.save_blend(project.root / "project.blend")
+    st = bake_status(project, opts)
+    assert not st.complete and "scene_file changed" in st.detail, st.detail
+    # and a new real mesh too
+    mesh = project.path("inputs", "real_mesh.ply")
+    mesh.write_bytes(mesh.read_bytes() + b"\n")
+    assert plan_bake(project, opts).reasons[0] == ["mesh", "scene_file"]

@@ -88,7 +88,7 @@ def test_bake_resolves_the_estimated_sun_unless_the_artist_sets_one(tmp_path):
     from mrgrid.grid import GridSpec
     from mrgrid.project import Project, ProjectSettings, Site
     from operators.bake.options import BakeOptions
-    from operators.bake.plan import resolve_sun
+    from operators.bake.sun import resolve_sun
 
     p = Project(tmp_path / "p").create(ProjectSettings("t", Site(34.7, 135.8, 0.0, None), GridSpec.centred((10, 10), 1, 5.0)))
     none = resolve_sun(p, BakeOptions())

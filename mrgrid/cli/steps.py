@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         except ImportError as exc:  # one broken or missing step must not break the whole CLI
             p.set_defaults(func=lambda args, info=info, exc=exc: _unavailable(info, exc))
             continue
+        p.add_argument("--dry-run", action="store_true",
+                       help="say whether the step would run and what it would redo (and why), and stop")
         add_options_arguments(p, options_cls)
         p.set_defaults(func=lambda args, info=info: _run_one(info, args))
 
@@ -38,6 +40,10 @@ def _unavailable(info: StepInfo, exc: ImportError) -> int:
 def _run_one(info: StepInfo, args: argparse.Namespace) -> int:
     project = Project(args.project)
     opts = options_from_args(info.load("options"), args, base=info.options_for(project))
+    if args.dry_run:
+        st = info.load("status")(project, opts)
+        print(f"{info.name}: {'nothing to do' if st.complete else 'would run'}: {st.detail}")
+        return 0
     with Progress(info.name, 0, mode=args.progress) as prog:
         result = run_step(info, project, opts, prog)
     print(f"{info.name}: done in {result.seconds:.1f} s")

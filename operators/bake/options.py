@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mrgrid.errors import InputError
+from mrgrid.project import Project
 
 #: The artist's scene, beside ``project.json`` (``blender -b PROJECT/project.blend ...``).
 BLEND_NAME = "project.blend"
@@ -79,3 +80,11 @@ class BakeOptions:
                              "sun_strength")
         if self.sun_colour and (len(self.sun_colour) != 3 or min(self.sun_colour) < 0):
             raise InputError(source, f"expected 3 non-negative numbers (R, G, B), got {self.sun_colour}", "sun_colour")
+
+
+def blend_path(project: Project, options: BakeOptions) -> Path:
+    """The .blend a headless bake opens (it may not exist: then the template is used)."""
+    if options.blend is not None and str(options.blend):
+        p = Path(options.blend)
+        return p if p.is_absolute() else project.root / p
+    return project.root / BLEND_NAME

@@ -7,7 +7,6 @@ point in ``mr_views/views.json``; ``report_dict`` is the step report.
 
 from __future__ import annotations
 
-import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,9 +18,7 @@ from mrgrid.jsonio import read_json
 from mrgrid.point_ranges import format_points, parse_points
 from mrgrid.project import Project
 from mrgrid.views import INDEX_FILE, ViewIndex
-from operators.bake.options import BLEND_NAME, BakeOptions
-
-log = logging.getLogger("mrgrid.bake")
+from operators.bake.options import BakeOptions
 
 
 @dataclass
@@ -42,18 +39,16 @@ class BakePlan:
     """Selected points already baked from the current real view."""
     no_real: list[int] = field(default_factory=list)
     """Selected points whose real view is missing (resample them first)."""
+    reasons: dict[int, list[str]] = field(default_factory=dict)
+    """Why each point to bake is to be baked (``operators.bake.staleness``: what changed, or "forced")."""
+    deps: dict[str, str] = field(default_factory=dict)
+    """The dependencies every point baked now records (``real`` added per point)."""
 
     @property
     def face_size(self) -> int:
         return self.real.face_size
 
 
-def blend_path(project: Project, options: BakeOptions) -> Path:
-    """The .blend a headless bake opens (it may not exist: then the template is used)."""
-    if options.blend is not None and str(options.blend):
-        p = Path(options.blend)
-        return p if p.is_absolute() else project.root / p
-    return project.root / BLEND_NAME
 
 
 def open_real_index(project: Project, grid: GridSpec) -> ViewIndex:
@@ -77,17 +72,27 @@ def check_writable(folder: Path) -> None:
         raise InputError(folder, f"cannot write the output folder ({exc.strerror or exc})") from None
 
 
-def is_current(plan_real: ViewIndex, mr: ViewIndex, n: int) -> bool:
-    """Point ``n``'s MR view exists, matches its digest, and was baked from the current real view."""
-    rec = mr.points.get(n)
-    real_rec = plan_real.points.get(n)
-    if rec is None or real_rec is None or not mr.is_done(n):
-        return False
-    return rec.get("real_sha256") == real_rec.get("sha256")
+def point_reasons(plan: BakePlan, n: int, compare: tuple[str, ...]) -> list[str]:
+    """Why point ``n`` must be baked ([] = its MR view is current): missing or changed file, or a
+    dependency changed (``operators.bake.staleness``)."""
+    from operators.bake.staleness import stale_reasons
+
+    if n not in plan.mr.points:
+        return ["never baked"]
+    if not plan.mr.is_done(n):
+        return ["MR view missing or not the one recorded"]
+    want = {**plan.deps, "real": plan.real.points[n]["sha256"]}
+    return stale_reasons(plan.mr.points[n], want, compare)
 
 
-def plan_bake(project: Project, options: BakeOptions, for_writing: bool = True) -> BakePlan:
-    """Which points to bake; every input problem is an ``InputError`` naming file and field."""
+def plan_bake(project: Project, options: BakeOptions, for_writing: bool = True,
+              scene_key: str | None = None) -> BakePlan:
+    """Which points to bake and why; every input problem is an ``InputError`` naming file and field.
+
+    Outside Blender the scene is judged by its file (``scene_file``); inside it, pass the live
+    scene's signature as ``scene_key`` (``operators.bake.blender.signature``)."""
+    from operators.bake.staleness import INSIDE, OUTSIDE, dependencies
+
     options.check(project.settings_file)
     settings = project.load()
     grid = settings.grid
@@ -100,14 +105,20 @@ def plan_bake(project: Project, options: BakeOptions, for_writing: bool = True) 
     if for_writing:
         check_writable(out)
     mr = ViewIndex.open(out, "mr", grid, real.face_size)
-    plan = BakePlan(grid, real, mr, selected)
+    plan = BakePlan(grid, real, mr, selected, deps=dependencies(project, options))
+    compare = OUTSIDE
+    if scene_key is not None:
+        plan.deps["scene"], compare = scene_key, INSIDE
     for n in selected:
         if not real.is_done(n):
             plan.no_real.append(n)
-        elif not options.force and is_current(real, mr, n):
-            plan.done.append(n)
-        else:
+            continue
+        why = ["forced"] if options.force else point_reasons(plan, n, compare)
+        if why:
             plan.todo.append(n)
+            plan.reasons[n] = why
+        else:
+            plan.done.append(n)
     return plan
 
 
@@ -130,37 +141,6 @@ def record_point(mr: ViewIndex, n: int, **meta: Any) -> None:
         fresh = ViewIndex.open(mr.folder, mr.kind, mr.grid, mr.face_size)
         mr.points = {**fresh.points, **{k: v for k, v in mr.points.items() if k not in fresh.points}}
         mr.record(n, **meta)
-
-
-@dataclass(frozen=True)
-class SunLamp:
-    """The sun lamp a bake set up from the template adds (``resolve_sun``)."""
-
-    strength: float
-    """Blender sun strength (irradiance); 0 = no sun."""
-    colour: tuple[float, float, float]
-    """Linear RGB."""
-    direction: tuple[float, float, float] | None
-    """Unit ENU vector towards the sun from the estimate; None = the solar position at the capture time."""
-    source: str
-    """Where it came from, for the report."""
-
-
-def resolve_sun(project: Project, options: BakeOptions) -> SunLamp:
-    """The sun of ``options``: the artist's strength and colour where set, else ``sky/sun.json``'s estimate."""
-    path = project.path("sky", "sun.json")
-    est = read_json(path) if path.is_file() else None
-    has = bool(est and est.get("irradiance_rgb"))
-    colour = tuple(options.sun_colour) if options.sun_colour else tuple(est["colour"]) if has else (1.0, 1.0, 1.0)
-    direction = tuple(est["direction"]) if est and est.get("direction") else None
-    if options.sun_strength is not None:
-        src = "none (sun_strength 0)" if options.sun_strength == 0 else "sun_strength option"
-        return SunLamp(float(options.sun_strength), colour, direction, src)
-    if not has:
-        why = "no sky/sun.json (run complete-sky)" if est is None else f"too few shadow pairs ({est.get('pairs', 0)})"
-        log.warning("bake: no estimated sun: %s; baking without a sun lamp (set sun_strength to add one)", why)
-        return SunLamp(0.0, colour, direction, f"none: {why}")
-    return SunLamp(float(est["strength"]), colour, direction, f"estimated from the captures ({path})")
 
 
 def report_dict(plan: BakePlan, baked: list[int], seconds: list[float], options: BakeOptions,

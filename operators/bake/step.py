@@ -14,6 +14,9 @@ from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
 from operators.bake.options import BakeOptions
 from operators.bake.plan import plan_bake
+from operators.bake.staleness import INSIDE, OUTSIDE
+
+DEP_NAMES = set(INSIDE) | set(OUTSIDE)
 
 
 def bake_status(project: Project, options: BakeOptions) -> StepStatus:
@@ -23,10 +26,21 @@ def bake_status(project: Project, options: BakeOptions) -> StepStatus:
     except InputError as exc:
         return StepStatus(False, str(exc))
     n = len(plan.selected)
-    detail = f"{len(plan.done)}/{n} grid points baked"
+    detail = f"{len(plan.done)}/{n} grid points baked and current"
+    if plan.todo:
+        detail += "; to bake: " + why_listing(plan.reasons)
     if plan.no_real:
         detail += f"; no real view for {format_points(plan.no_real)}"
     return StepStatus(not plan.todo and not plan.no_real, detail)
+
+
+def why_listing(reasons: dict[int, list[str]]) -> str:
+    """``p 0-3, 7 (mesh, options); p 5 (never baked)``: points grouped by why they are to be baked."""
+    groups: dict[tuple[str, ...], list[int]] = {}
+    for n, why in sorted(reasons.items()):
+        groups.setdefault(tuple(why), []).append(n)
+    return "; ".join(f"p {format_points(pts)} ({', '.join(why)} changed)" if why and why[0] in DEP_NAMES
+                     else f"p {format_points(pts)} ({', '.join(why)})" for why, pts in groups.items())
 
 
 def run_bake(project: Project, options: BakeOptions, progress: Progress) -> StepResult:

@@ -100,9 +100,9 @@ def run(argv: list[str]) -> int:
     from operators.bake.blender import markers
     from operators.bake.blender import render as bake_render
     from operators.bake.blender import scene as bake_scene
-    from operators.bake.options import BakeOptions
-    from operators.bake.plan import blend_path, resolve_sun
+    from operators.bake.options import BakeOptions, blend_path
     from operators.bake.step import bake_status
+    from operators.bake.sun import resolve_sun
 
     args = build_parser().parse_args(argv)
     project = _project(args)

@@ -14,10 +14,8 @@ from mrgrid.project import Project
 from operators.bake.blender.importer import (
     import_real_mesh,
     import_virtual,
-    real_mesh_source,
     real_meshes,
     remove_objects,
-    virtual_sources,
 )
 from operators.bake.blender.lighting import setup_lighting
 from operators.bake.blender.scene import (
@@ -31,6 +29,7 @@ from operators.bake.blender.scene import (
     set_project,
     tag,
 )
+from operators.bake.sources import real_mesh_source, virtual_sources
 
 
 # ----------------------------------------------------------------- markers

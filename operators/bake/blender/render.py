@@ -9,6 +9,7 @@ cancelling or a crash loses at most the point in hand, and a re-run resumes.
 
 from __future__ import annotations
 
+import logging
 import tempfile
 import time
 from collections.abc import Iterator
@@ -34,25 +35,22 @@ from mrgrid.steps import StepResult
 from operators.bake import exr_io
 from operators.bake.blender import markers
 from operators.bake.blender import scene as bake_scene
-from operators.bake.blender.device import configure_device, describe
+from operators.bake.blender.device import describe
+from operators.bake.blender.render_settings import blender_version, configure_render
+from operators.bake.blender.signature import scene_signature
 from operators.bake.composite import differential_composite
-from operators.bake.options import BakeOptions
-from operators.bake.plan import (
-    BakePlan,
-    blend_path,
-    plan_bake,
-    record_point,
-    report_dict,
-    resolve_sun,
-)
+from operators.bake.options import BakeOptions, blend_path
+from operators.bake.plan import BakePlan, plan_bake, record_point, report_dict
+from operators.bake.sun import resolve_sun
 
 ENV_IMAGE = "mrgrid_real_view"
 #: Equirect width of the world light per cube-face texel (4 S × 2 S keeps the cube's angular resolution).
 ENV_WIDTH_PER_FACE_TEXEL = 4
 
 
-def blender_version() -> str:
-    return f"Blender {bpy.app.version_string}" + (" (bpy module)" if bpy.app.binary_path == "" else "")
+log = logging.getLogger("mrgrid.bake")
+
+
 
 
 def set_linear(img: bpy.types.Image) -> None:
@@ -63,44 +61,6 @@ def set_linear(img: bpy.types.Image) -> None:
             return
         except TypeError:
             continue
-
-
-def configure_render(scene: bpy.types.Scene, options: BakeOptions, face_size: int) -> None:
-    """The render settings the bake owns: engine, sampling, passes, film, output."""
-    r, c = scene.render, scene.cycles
-    r.engine = "CYCLES"
-    configure_device(scene, options.device)
-    c.samples = options.samples
-    c.use_adaptive_sampling = options.adaptive
-    c.adaptive_threshold = options.adaptive_threshold
-    c.use_denoising = options.denoise
-    if options.denoise:
-        try:
-            c.denoiser = "OPENIMAGEDENOISE"
-        except TypeError:  # a build without it (Debian's Blender 3.4): the enum has no such item
-            raise InputError(None, f"{blender_version()} has no OpenImageDenoise; bake with --no-denoise "
-                             "(and more samples) or use an official Blender build", "denoise") from None
-        c.denoising_input_passes = "RGB_ALBEDO_NORMAL"
-    c.seed = options.seed
-    c.use_animated_seed = False
-    r.threads_mode = "FIXED" if options.threads else "AUTO"
-    if options.threads:
-        r.threads = options.threads
-    r.film_transparent = True
-    r.use_persistent_data = True
-    r.resolution_x = r.resolution_y = face_size
-    r.resolution_percentage = 100
-    r.pixel_aspect_x = r.pixel_aspect_y = 1.0
-    r.use_border = False
-    for vl in scene.view_layers:
-        vl.use_pass_z = True
-        vl.cycles.use_pass_shadow_catcher = True
-    im = r.image_settings
-    if hasattr(im, "media_type"):  # Blender 5: set before the file format
-        im.media_type = "MULTI_LAYER_IMAGE"
-    im.file_format = "OPEN_EXR_MULTILAYER"
-    im.color_depth = "32"
-    im.exr_codec = "ZIP"
 
 
 @dataclass
@@ -217,7 +177,8 @@ class BakeEvent:
 def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, progress: Progress,
                plan: BakePlan | None = None, seconds: list[float] | None = None) -> Iterator[BakeEvent]:
     """Bake ``plan.todo`` in ``scene``, one face per step; see the module docstring."""
-    plan = plan or plan_bake(project, options)
+    plan = plan or plan_bake(project, options, scene_key=scene_signature(scene))
+    plan.deps.setdefault("scene", scene_signature(scene))  # before the bake sets its camera and world image
     bake_scene.check_scene(scene)
     progress.set_total(len(plan.todo))
     if not plan.todo:
@@ -239,7 +200,9 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
                        header={"mrgrid": f"MR view of grid point {n} (bake, {blender})"})
             dt = time.perf_counter() - t0
             record_point(plan.mr, n, real_sha256=plan.real.points[n]["sha256"], seconds=round(dt, 3),
-                         samples=options.samples, adaptive=options.adaptive, denoise=options.denoise)
+                         samples=options.samples, adaptive=options.adaptive, denoise=options.denoise,
+                         deps={**plan.deps, "real": plan.real.points[n]["sha256"]},
+                         baked_because=plan.reasons.get(n, []))
             if seconds is not None:
                 seconds.append(dt)
             yield BakeEvent(n, 6, k, len(plan.todo))
@@ -258,6 +221,9 @@ def open_for_bake(project: Project, options: BakeOptions) -> bool:
         raise InputError(blend, "the .blend given with --blend does not exist")
     bake_scene.open_template()
     sun = resolve_sun(project, options)
+    if sun.strength == 0 and sun.source.startswith("none:"):
+        log.warning("bake: no estimated sun (%s); baking without a sun lamp (set sun_strength to add one)",
+                    sun.source[6:])
     markers.setup_project(bpy.context.scene, project, sun_strength=sun.strength, sun_colour=sun.colour,
                           sun_direction=sun.direction)
     return True
@@ -266,7 +232,7 @@ def open_for_bake(project: Project, options: BakeOptions) -> bool:
 def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOptions,
                       progress: Progress) -> StepResult:
     """Bake in the current file's ``scene`` (batch script, add-on's background execute)."""
-    plan = plan_bake(project, options)
+    plan = plan_bake(project, options, scene_key=scene_signature(scene))
     if not plan.todo and not plan.done:
         raise InputError(project.path("real_views"), "no real view for any selected point "
                          f"({options.points or 'all'}); run `mrgrid resample` first")
@@ -293,5 +259,5 @@ def run_bake_headless(project: Project, options: BakeOptions, progress: Progress
     return result
 
 
-__all__ = ["FaceRenderer", "bake_steps", "composite_point", "configure_render", "run_bake_headless",
+__all__ = ["FaceRenderer", "bake_steps", "composite_point", "run_bake_headless",
            "run_bake_in_scene"]
