@@ -66,11 +66,11 @@ def test_promote_records_once_and_rejects_bad_files(tmp_path, monkeypatch):
         rgb, depth, _ = read_view(plan.real.path(n))
         stage.mkdir(parents=True, exist_ok=True)
         write_view(staged.path(n), rgb, depth)
-        staged.record(n, real_sha256=plan.real.points[n]["sha256"])
+        staged.record(n, real_sha256=plan.real.points[n]["sha256"], deps={**plan.deps, "real": plan.real.points[n]["sha256"]})
     rec = lambda n, **kw: {**staged.points[n], "farm_run": "r1", **kw}  # noqa: E731
     assert promote_point(plan.mr, plan.real, stage, 0, rec(0)) == "recorded"
     write_view(staged.path(0), *read_view(plan.real.path(0))[:2])  # a duplicate task's copy
-    staged.record(0, real_sha256=plan.real.points[0]["sha256"])
+    staged.record(0, real_sha256=plan.real.points[0]["sha256"], deps={**plan.deps, "real": plan.real.points[0]["sha256"]})
     assert promote_point(plan.mr, plan.real, stage, 0, rec(0)) == "duplicate"
     bad = staged.path(1)
     bad.write_bytes(bad.read_bytes()[:-4] + b"oops")
