@@ -24,13 +24,16 @@ class MRGRID_OT_bake(Reporting, bpy.types.Operator):
     _timer = None
     _steps = None
     _progress: Progress | None = None
+    _lock = None
 
     def run(self, context):
+        from mrgrid.lock import project_lock
         from operators.bake.blender import render as bake_render
 
         progress = Progress("bake", 0, mode="none")
-        res = bake_render.run_bake_in_scene(context.scene, project_from(context), settings(context).bake.to_options(),
-                                            progress)
+        project = project_from(context)
+        with project_lock(project.root, "Blender panel: Bake Grid"):
+            res = bake_render.run_bake_in_scene(context.scene, project, settings(context).bake.to_options(), progress)
         r = res.report
         self.report({"INFO"}, f"baked {r['points_baked'] or 'nothing'} (already done: "
                     f"{r['points_already_done'] or 'none'}) in {res.seconds:.1f} s")
@@ -39,19 +42,26 @@ class MRGRID_OT_bake(Reporting, bpy.types.Operator):
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
-        try:
-            from operators.bake.blender import render as bake_render
-            from operators.bake.plan import plan_bake
+        from mrgrid import lock
+        from operators.bake.blender import render as bake_render
+        from operators.bake.blender.signature import scene_signature
+        from operators.bake.plan import plan_bake
 
+        try:
             project = project_from(context)
             options = settings(context).bake.to_options()
-            from operators.bake.blender.signature import scene_signature
-
+            self._lock = lock.acquire(project.root, "Blender panel: Bake Grid")  # until _finish
+        except MrgridError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        try:
             plan = plan_bake(project, options, scene_key=scene_signature(context.scene))
             self._progress = Progress("bake", 0, mode="none")
             self._steps = bake_render.bake_steps(context.scene, project, options, self._progress, plan)
             self._total = max(1, 7 * len(plan.todo))
         except MrgridError as exc:
+            lock.release(self._lock)
+            self._lock = None
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         self._t0, self._done = time.monotonic(), 0
@@ -91,6 +101,11 @@ class MRGRID_OT_bake(Reporting, bpy.types.Operator):
         context.workspace.status_text_set(None)
         if self._steps is not None:
             self._steps.close()
+        if self._lock is not None:
+            from mrgrid import lock
+
+            lock.release(self._lock)
+            self._lock = None
 
 
 class MRGRID_OT_check_bake(Reporting, bpy.types.Operator):

@@ -139,10 +139,12 @@ def step(name: str) -> StepInfo:
 def run_step(info: StepInfo, project: Project, options: Any, progress: Progress | None = None) -> StepResult:
     """Run one step and write its report (``reports/<name>.json``) atomically."""
     from .atomic import write_json
+    from .lock import project_lock
 
     t0 = time.monotonic()
     fn = info.load("run")
-    result: StepResult = fn(project, options, progress or Progress.silent(info.name))
+    with project_lock(project.root, f"mrgrid {info.name}"):
+        result: StepResult = fn(project, options, progress or Progress.silent(info.name))
     result.seconds = result.seconds or time.monotonic() - t0
     if result.report:
         write_json(project.report_path(info.name), {"step": info.name, "seconds": result.seconds, **result.report})
@@ -169,7 +171,14 @@ def run_pipeline(
     ``only`` restricts to the named steps; ``force`` re-runs complete steps too (each
     step still resumes per unit, so ``force`` re-validates rather than redoes work).
     """
+    from .lock import project_lock
+
     project.load()  # fail early, naming project.json, before any step runs
+    with project_lock(project.root, "mrgrid run"):
+        return _run_steps(project, only, force, progress_mode)
+
+
+def _run_steps(project: Project, only: list[str] | None, force: bool, progress_mode: str) -> list[PipelineEvent]:
     events = []
     for info in STEPS:
         if only and info.name not in only:

@@ -162,7 +162,14 @@ def farm_line(run: FarmRun, running: int, t0: float, per_point: list[float], wor
 
 def run_farm_bake(project: Project, options: BakeOptions, farm: FarmOptions, progress: Progress) -> StepResult:
     """Bake the selected points on the farm; see the module docstring."""
+    from mrgrid.lock import project_lock
+
     farm.check()
+    with project_lock(project.root, "mrgrid farm bake"):
+        return _farm_bake(project, options, farm, progress)
+
+
+def _farm_bake(project: Project, options: BakeOptions, farm: FarmOptions, progress: Progress) -> StepResult:
     plan = plan_bake(project, options)
     if not plan.todo and not plan.done:
         raise InputError(project.path("real_views"), f"no real view for any selected point ({options.points or 'all'})")

@@ -126,7 +126,10 @@ def run(argv: list[str]) -> int:
         st = bake_status(project, options)
         print(f"mrgrid bake status: {'complete' if st.complete else 'incomplete'}: {st.detail}")
         return 0 if st.complete else 3
-    with Progress("bake", 0, mode="lines", stream=sys.stderr) as progress:
+    from mrgrid.lock import project_lock
+
+    with project_lock(project.root, "blender -b batch.py bake"), \
+            Progress("bake", 0, mode="lines", stream=sys.stderr) as progress:
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: progress.cancel_event.set())
         if bpy.data.filepath:

@@ -1,0 +1,69 @@
+"""One writer per project (``mrgrid.lock``): a second writer is refused at once naming the holder,
+a lock whose process is gone is taken over with a warning, readers take no lock, the lock is
+re-entrant within a process and gone after the writer ends."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mrgrid import lock
+from mrgrid.grid import GridSpec
+from mrgrid.project import Project, ProjectSettings, Site
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def project(tmp_path):
+    return Project(tmp_path / "p").create(ProjectSettings("t", Site(34.7, 135.8, 0.0, None), GridSpec.centred((10, 10), 1, 5.0)))
+
+
+def _mrgrid(*args):
+    return subprocess.run([sys.executable, "-m", "mrgrid.cli", *map(str, args)], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_a_second_writer_is_refused_naming_the_holder_and_readers_are_not(project):
+    with lock.project_lock(project.root, "mrgrid bake (test)"):
+        held = json.loads((project.root / lock.LOCK_FILE).read_text())
+        assert held["pid"] == os.getpid() and held["command"] == "mrgrid bake (test)"
+        r = _mrgrid("simplify", project.root)  # another process: refused at once
+        assert r.returncode == 1
+        line = r.stderr.strip().splitlines()[-1]
+        assert line.startswith("mrgrid: error: ") and "in use by mrgrid bake (test)" in line
+        assert f"pid {os.getpid()}" in line and held["host"] in line and held["since"] in line
+        assert "Traceback" not in r.stderr
+        r = _mrgrid("run", project.root)
+        assert r.returncode == 1 and "in use by mrgrid bake (test)" in r.stderr
+        assert "in use" not in _mrgrid("bake", project.root, "--dry-run").stderr  # a reader
+        with lock.project_lock(project.root, "nested"):  # re-entrant in the holder
+            pass
+        assert (project.root / lock.LOCK_FILE).is_file()
+    assert not (project.root / lock.LOCK_FILE).exists()
+
+
+def test_a_stale_lock_is_taken_over_with_a_warning(project, caplog):
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    stale = {"command": "mrgrid bake (killed)", "pid": gone.pid, "host": __import__("socket").gethostname(),
+             "since": "2026-01-01T00:00:00Z", "token": "old"}
+    (project.root / lock.LOCK_FILE).write_text(json.dumps(stale))
+    with caplog.at_level("WARNING", logger="mrgrid.lock"), lock.project_lock(project.root, "mrgrid run"):
+        assert json.loads((project.root / lock.LOCK_FILE).read_text())["command"] == "mrgrid run"
+    assert "took over the lock of mrgrid bake (killed)" in caplog.text
+    assert not (project.root / lock.LOCK_FILE).exists() and not list(project.root.glob(".mrgrid-lock*"))
+
+
+def test_a_recycled_pid_or_another_host_is_not_a_live_holder(project):
+    mine = {"pid": os.getpid(), "pid_start": "not my start time", "host": "here"}
+    assert lock._start_time(os.getpid()) is None or not lock._alive(mine)
+    other = {"command": "mrgrid bake", "pid": 1, "host": "another-host", "since": "x", "token": "t"}
+    (project.root / lock.LOCK_FILE).write_text(json.dumps(other))
+    with pytest.raises(lock.ProjectLocked, match=r"in use by mrgrid bake \(pid 1 on another-host.*delete .*\.mrgrid-lock"):
+        lock.acquire(project.root, "mrgrid run")
