@@ -15,7 +15,7 @@ import numpy as np
 
 from mrgrid.conventions import decode_srgb8
 from mrgrid.errors import InputError
-from mrgrid.images import read_mask
+from mrgrid.images import EXPOSURE_FILE, read_exposures, read_mask
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 from mrgrid.solar import SolarPosition, parse_time, solar_position
@@ -35,6 +35,8 @@ class Capture:
     """(3, 3) rotation."""
     output: Path
     """Its completed EXR."""
+    stops: float = 0.0
+    """Its exposure (``inputs/exposure.csv``): linear pixel = radiance × 2^stops."""
 
 
 @dataclass
@@ -78,6 +80,8 @@ def load_inputs(project: Project, skip_unregistered: bool = False) -> SkyInputs:
         settings.site.lat_deg, settings.site.lon_deg, settings.site.height_m,
     )
     files = [project.settings_file, poses_path, mask_path, *(c.path for c in captures)]
+    if (exposure := project.path("inputs", EXPOSURE_FILE)).is_file():
+        files.append(exposure)
     return SkyInputs(captures, unregistered, mask_path, missing, sun, files)
 
 
@@ -104,6 +108,10 @@ def _match_captures(
             f"{len(unposed)} capture(s) have no pose: {', '.join(unposed[:5])}{' …' if len(unposed) > 5 else ''} "
             "(re-run `mrgrid reconstruct`, or pass --skip-unregistered to leave them out)",
         )
+    exposure_file = project.path("inputs", EXPOSURE_FILE)
+    exposures = read_exposures(exposure_file)
+    if unknown := sorted(set(exposures) - set(files)):
+        raise InputError(exposure_file, f"{unknown[0]!r} is not a capture in {project.path('captures')}", "image")
     captures, stems = [], set()
     for pano in poses.registered():
         stem = Path(pano.image).stem
@@ -111,7 +119,8 @@ def _match_captures(
             raise InputError(files[pano.image], f"two captures share the name {stem!r}; outputs would collide")
         stems.add(stem)
         out = completed_capture_path(project, pano.image)
-        captures.append(Capture(pano.image, files[pano.image], np.asarray(pano.rotation, float), out))
+        captures.append(Capture(pano.image, files[pano.image], np.asarray(pano.rotation, float), out,
+                                exposures.get(pano.image, 0.0)))
     if not captures:
         raise InputError(poses_path, "no registered panorama: nothing to complete")
     return captures, unposed
@@ -160,8 +169,8 @@ def _capture_time(project: Project, site_time: str | None, poses: PoseSet) -> da
     return parsed[len(parsed) // 2]
 
 
-def read_capture(path: Path, saturation_code: int) -> tuple[np.ndarray, np.ndarray]:
-    """(linear float32 RGB (H, W, 3), saturated (H, W) bool) of an 8-bit sRGB capture."""
+def read_capture(path: Path, saturation_code: int, stops: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(radiance: linear float32 RGB (H, W, 3) over 2^``stops``, saturated (H, W) bool) of an 8-bit sRGB capture."""
     from PIL import Image, UnidentifiedImageError
 
     try:
@@ -171,4 +180,4 @@ def read_capture(path: Path, saturation_code: int) -> tuple[np.ndarray, np.ndarr
             codes = np.asarray(im.convert("RGB"))
     except (UnidentifiedImageError, OSError) as exc:
         raise InputError(path, f"not a readable image ({exc})") from None
-    return decode_srgb8(codes), codes.max(axis=-1) >= saturation_code
+    return decode_srgb8(codes) * np.float32(2.0 ** -stops), codes.max(axis=-1) >= saturation_code

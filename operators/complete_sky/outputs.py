@@ -80,7 +80,7 @@ def paste_all(
         stats = capture_stats(cap.output, fp)
         if stats is None:
             t0 = time.monotonic()
-            rgb, _ = read_capture(cap.path, options.saturation_code)
+            rgb, _ = read_capture(cap.path, options.saturation_code, cap.stops)
             res = paste_sky(rgb, inputs.missing, weight, cap.world_from_pano, sky_rgb, sky_model, grid.max_zenith)
             stats = res.stats
             meta = json.dumps({"fingerprint": fp, "stats": stats})

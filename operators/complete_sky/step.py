@@ -157,7 +157,7 @@ def _build_sky(
     acc = SkyAccumulator(grid)
     t0 = time.monotonic()
     for cap in inputs.captures:
-        rgb, sat = read_capture(cap.path, options.saturation_code)
+        rgb, sat = read_capture(cap.path, options.saturation_code, cap.stops)
         acc.add(capture_to_sky(rgb, inputs.missing, sat, cap.world_from_pano, grid))
         progress.advance(note=Path(cap.image).name)
     unified = acc.result()

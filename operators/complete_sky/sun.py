@@ -215,7 +215,7 @@ def estimate_sun(project: Any, inputs: Any, grid: Any, sky_rgb: np.ndarray, *, s
     centres = {p.image: np.asarray(p.centre, float) for p in poses}
     found = []
     for cap in inputs.captures:
-        rgb, saturated = read_capture(cap.path, 250)
+        rgb, saturated = read_capture(cap.path, 250, cap.stops)
         h, w = rgb.shape[:2]
         step = max(1, int(np.sqrt(h * w / 2 / samples_per_capture)))
         pts = cast_capture(rays, mesh.face_normals, centres[cap.image], cap.world_from_pano, rgb,

@@ -96,6 +96,10 @@ class DemoSiteOptions:
     """Fly in the afternoon instead of the morning (the sun elevation is met twice a day)."""
     hdri: str = "sunrise"
     """Which HDRI bundled with bpy lights the site (its sun sets the capture time)."""
+    auto_exposure: bool = True
+    """Expose each capture, in whole stops, so that its sky does not clip (as a camera's auto exposure
+    would), and record the stops in ``inputs/exposure.csv``; off = every capture at 0 stops (a bright
+    sky clips at 1.0 and the pipeline sees less light than there was)."""
     threads: int = 2
     """Cycles render threads (fixed, for reproducible renders)."""
     view_face_size: int = 64

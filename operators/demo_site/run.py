@@ -20,8 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from mrgrid.atomic import sha256_file, write_json
+from mrgrid.atomic import sha256_file, write_json, write_text
 from mrgrid.errors import InputError
+from mrgrid.images import EXPOSURE_FILE
 from mrgrid.options import options_to_dict
 from mrgrid.progress import Progress
 from mrgrid.project import Project
@@ -104,9 +105,14 @@ def run_demo_site(out_dir: str | Path, options: DemoSiteOptions | None = None, p
         outputs += gcp_files
     progress.advance(note="site")
     with _timed(timings, "captures_s"):
+        stops = []
         for i, image in enumerate(plan.images):
-            outputs.append(capture.render_capture(project, plan, i, image))
+            path, s = capture.render_capture(project, plan, i, image)
+            outputs.append(path)
+            stops.append(s)
             progress.advance(note=Path(image).name)
+        rows = "".join(f"{image},{s:g}\n" for image, s in zip(plan.images, stops, strict=True))
+        outputs.append(write_text(project.path("inputs", EXPOSURE_FILE), "image,exposure_stops\n" + rows))
     with _timed(timings, "figures_s"):
         outputs += _write_figures(project, plan)
     progress.advance(note="figures")

@@ -24,7 +24,7 @@ import numpy as np
 from mrgrid.conventions import decode_srgb8, equirect_dirs
 from mrgrid.errors import InputError
 from mrgrid.exr import read_exr_rgb
-from mrgrid.images import image_size, read_mask, read_rgb8
+from mrgrid.images import EXPOSURE_FILE, image_size, read_exposures, read_mask, read_rgb8
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 from operators.complete_sky.inputs import completed_capture_path
@@ -53,6 +53,8 @@ class CaptureRef:
     """(3, 3) rotation."""
     centre: np.ndarray
     """(3,) ENU metres."""
+    stops: float = 0.0
+    """Exposure of a raw capture (``inputs/exposure.csv``): linear pixel = radiance × 2^stops (0 for completed EXRs)."""
 
 
 @dataclass
@@ -90,6 +92,8 @@ def resolve_captures(project: Project, source: CaptureSource) -> CaptureSet:
         left = [p.image for p in poses.panoramas if not p.registered]
         warnings.append(f"{len(left)} unregistered capture(s) left out: {', '.join(left[:5])}")
     source = _resolve_source(project, [p.image for p in regs], source, warnings)
+    exposure_file = project.path("inputs", EXPOSURE_FILE)
+    exposures = read_exposures(exposure_file) if source == CaptureSource.RAW else {}
     refs = []
     for n, p in enumerate(regs):
         path = completed_capture_path(project, p.image) if source == CaptureSource.COMPLETED else project.root / p.image
@@ -97,13 +101,16 @@ def resolve_captures(project: Project, source: CaptureSource) -> CaptureSet:
             hint = "re-run `mrgrid complete-sky`, or pass --source raw" if source == CaptureSource.COMPLETED \
                 else f"listed in {poses_path} (panoramas[{n}].image) but missing"
             raise InputError(path, f"capture image not found ({hint})")
-        refs.append(CaptureRef(p.image, path, np.asarray(p.rotation, float), np.asarray(p.centre, float)))
+        refs.append(CaptureRef(p.image, path, np.asarray(p.rotation, float), np.asarray(p.centre, float),
+                               exposures.get(p.image, 0.0)))
     size = _common_size(refs)
     mask_path = project.path("inputs", "mask.png")
     mask = _read_mask(mask_path, size) if mask_path.is_file() else None
     if mask is None:
         warnings.append("no inputs/mask.png: every capture pixel is taken as a real view")
     files = [poses_path, *(r.path for r in refs), *([mask_path] if mask is not None else [])]
+    if exposures:
+        files.append(exposure_file)
     return CaptureSet(refs, source, size, mask, warnings, files)
 
 
@@ -157,7 +164,7 @@ def load_capture(ref: CaptureRef, captures: CaptureSet, width: int) -> np.ndarra
     if ref.path.suffix.lower() == ".exr":
         rgb = read_exr_rgb(ref.path)
     else:
-        rgb = _read_srgb8(ref.path)
+        rgb = _read_srgb8(ref.path) * np.float32(2.0 ** -ref.stops)
     if not np.all(np.isfinite(rgb)):
         rgb = np.nan_to_num(rgb, nan=0.0, posinf=65504.0, neginf=0.0)
     alpha = np.ones(rgb.shape[:2], np.float32)

@@ -69,17 +69,27 @@ def render_linear_capture(world_from_pano: np.ndarray, centre: np.ndarray, name:
     return scene.render_exr(_tmp() / f"{name}.exr")["rgba"][..., :3]
 
 
-def finish_capture(linear: np.ndarray, mask_elevation_deg: float) -> np.ndarray:
-    """The 8-bit sRGB capture: the vehicle painted over its mask, then ``encode_srgb8``."""
+def finish_capture(linear: np.ndarray, mask_elevation_deg: float, stops: float = 0.0) -> np.ndarray:
+    """The 8-bit sRGB capture at ``stops`` of exposure: the vehicle painted over its mask, then ``encode_srgb8``."""
     h, w = linear.shape[:2]
     mask = flight.vehicle_mask(w, h, mask_elevation_deg)
-    return encode_srgb8(flight.paint_vehicle(linear, mask, mask_elevation_deg))
+    return encode_srgb8(flight.paint_vehicle(np.asarray(linear) * 2.0 ** stops, mask, mask_elevation_deg))
 
 
-def render_capture(project: Project, plan, i: int, image: str) -> Path:
-    """Render capture ``i`` and write it to ``image`` (project-relative PNG path)."""
+def auto_stops(linear: np.ndarray, percentile: float = 95.0, white: float = 0.95) -> float:
+    """Whole stops (≤ 0) that bring the ``percentile`` of the upper half's brightest channel to at most
+    ``white``: a camera's auto exposure that keeps the sky from clipping (the sun's disc still does)."""
+    sky = np.asarray(linear)[: linear.shape[0] // 2].max(axis=-1)
+    q = float(np.percentile(sky, percentile))
+    return float(min(0, np.floor(np.log2(white / q)))) if q > white else 0.0
+
+
+def render_capture(project: Project, plan, i: int, image: str) -> tuple[Path, float]:
+    """Render capture ``i`` and write it to ``image`` (project-relative PNG path); returns it and its stops."""
     lin = render_linear_capture(plan.flight.world_from_pano[i], plan.flight.centres[i], f"c{i:03d}")
-    return figures.write_png(project.root / image, finish_capture(lin, plan.options.mask_elevation_deg))
+    stops = auto_stops(lin) if plan.options.auto_exposure else 0.0
+    png = finish_capture(lin, plan.options.mask_elevation_deg, stops)
+    return figures.write_png(project.root / image, png), stops
 
 
 def render_top_view(half: float, px: int, samples: int = 16) -> np.ndarray:
