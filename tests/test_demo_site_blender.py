@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from mrgrid.conventions import decode_srgb8, equirect_dirs, sample_equirect
+from mrgrid.images import read_exposures
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 
@@ -109,7 +110,8 @@ def test_truth_poses_mean_what_poses_py_says(tiny_site):
 
     root = tiny_site.root
     pose = PoseSet.read(root / "truth" / "poses.json").panoramas[3]
-    capture = decode_srgb8(_png(root / pose.image))
+    stops = read_exposures(root / "inputs" / "exposure.csv").get(pose.image, 0.0)
+    capture = decode_srgb8(_png(root / pose.image)) * 2.0 ** -stops  # radiance, as the pipeline reads it
     from PIL import Image
 
     with Image.open(root / "inputs" / "mask.png") as im:
@@ -171,8 +173,9 @@ def test_gcp_targets_are_surveyed_and_clicked_where_they_show(tiny_site):
     obs = list(csv.DictReader((root / "inputs" / "gcp_observations.csv").open()))
     assert len(obs) == site["gcp"]["observations"] >= 30
     contrast = []
+    stops = read_exposures(root / "inputs" / "exposure.csv")
     for r in obs:
-        img = decode_srgb8(_png(root / r["image"])).mean(-1)
+        img = decode_srgb8(_png(root / r["image"])).mean(-1) * 2.0 ** -stops.get(r["image"], 0.0)
         x, y = int(float(r["x_px"])), int(float(r["y_px"]))
         patch = img[max(y - 2, 0):y + 3, x - 2:x + 3]
         ring = np.concatenate([img[max(y - 6, 0):y + 7, x - 6], img[max(y - 6, 0):y + 7, (x + 6) % img.shape[1]]])
