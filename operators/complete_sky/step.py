@@ -83,7 +83,8 @@ def _sun(project: Project, inputs: SkyInputs, options: CompleteSkyOptions, grid:
 
     t0 = time.monotonic()
     est = estimate_sun(project, inputs, grid, sky_rgb, samples_per_capture=options.sun_samples,
-                       pair_radius_m=options.sun_pair_radius_m, jitter_deg=options.sun_margin_deg)
+                       pair_radius_m=options.sun_pair_radius_m, jitter_deg=options.sun_margin_deg,
+                       saturation_code=options.saturation_code)
     state = {"key": key, **est.to_dict(), "strength": est.strength, "colour": est.colour,
              "seconds": round(time.monotonic() - t0, 2)}
     write_json(project.path("sky", SUN_FILE), state)

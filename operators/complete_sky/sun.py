@@ -185,7 +185,7 @@ def summarise(estimates: np.ndarray, min_pairs: int) -> tuple[list[float] | None
 
 def estimate_sun(project: Any, inputs: Any, grid: Any, sky_rgb: np.ndarray, *, samples_per_capture: int = 20000,
                  pair_radius_m: float = 3.0, jitter_deg: float = 1.0, min_cos: float = 0.05,
-                 min_pairs: int = 30) -> SunEstimate:
+                 min_pairs: int = 30, saturation_code: int = 250) -> SunEstimate:
     """The sun of ``project`` from its captures (``inputs``: the step's ``SkyInputs``), its real mesh
     and poses, and the completed sky (``sky_rgb`` on ``grid``)."""
     import trimesh
@@ -215,7 +215,7 @@ def estimate_sun(project: Any, inputs: Any, grid: Any, sky_rgb: np.ndarray, *, s
     centres = {p.image: np.asarray(p.centre, float) for p in poses}
     found = []
     for cap in inputs.captures:
-        rgb, saturated = read_capture(cap.path, 250, cap.stops)
+        rgb, saturated = read_capture(cap.path, saturation_code, cap.stops)
         h, w = rgb.shape[:2]
         step = max(1, int(np.sqrt(h * w / 2 / samples_per_capture)))
         pts = cast_capture(rays, mesh.face_normals, centres[cap.image], cap.world_from_pano, rgb,
