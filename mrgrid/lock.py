@@ -78,7 +78,8 @@ class _Held:
 _HELD: dict[Path, _Held] = {}
 
 
-def _read(path: Path) -> dict | None:
+def read_holder(path: Path) -> dict | None:
+    """The lock file's record (None when there is none)."""
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -114,7 +115,7 @@ def acquire(root: str | Path, command: str) -> _Held:
         if _create(path, record):
             _HELD[root] = _Held(path, record["token"])
             return _HELD[root]
-        holder = _read(path)
+        holder = read_holder(path)
         if holder is None:
             continue  # released in between
         if holder.get("host") != record["host"] or _alive(holder):
@@ -135,7 +136,7 @@ def release(held: _Held) -> None:
     if held.depth > 0:
         return
     _HELD.pop(held.path.parent, None)
-    current = _read(held.path)
+    current = read_holder(held.path)
     if current is not None and current.get("token") == held.token:
         with contextlib.suppress(FileNotFoundError):
             held.path.unlink()

@@ -67,3 +67,16 @@ def test_a_recycled_pid_or_another_host_is_not_a_live_holder(project):
     (project.root / lock.LOCK_FILE).write_text(json.dumps(other))
     with pytest.raises(lock.ProjectLocked, match=r"in use by mrgrid bake \(pid 1 on another-host.*delete .*\.mrgrid-lock"):
         lock.acquire(project.root, "mrgrid run")
+
+
+def test_status_reads_every_step_and_the_holder_without_locking(project):
+    from mrgrid import steps
+
+    with lock.project_lock(project.root, "mrgrid bake (test)"):
+        r = _mrgrid("status", project.root)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith(f"project {project.root.resolve()}: in use by mrgrid bake (test) (pid {os.getpid()}")
+    assert [ln.split()[0] for ln in lines[1:]] == [s.name for s in steps.STEPS]
+    assert all(" to do " in ln or " unavailable " in ln for ln in lines[1:])  # an empty project: nothing done
+    assert "not in use" in _mrgrid("status", project.root).stdout.splitlines()[0]

@@ -25,6 +25,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mrgrid.cli.demo",
     "mrgrid.cli.init",
     "mrgrid.cli.run",
+    "mrgrid.cli.status",
     "mrgrid.cli.steps",
     "mrgrid.cli.validate",
     "mrgrid.cli.info",
