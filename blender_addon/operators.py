@@ -83,28 +83,30 @@ def _run_step(context, name: str) -> str:
     return f"{name} ({res.seconds:.1f} s)"
 
 
-class MRGRID_OT_run_step(Reporting, bpy.types.Operator):
+class _StepOperator(Reporting):
+    """An operator on one pipeline step, named by its ``step`` property."""
+
+    bl_options = {"REGISTER"}
+
+    step: bpy.props.StringProperty(name="Step", description="The step's name (mrgrid steps)")
+
+
+class MRGRID_OT_run_step(_StepOperator, bpy.types.Operator):
     """Run one pipeline step on the project with the options shown in the panel (blocks until done)"""
 
     bl_idname = "mrgrid.run_step"
     bl_label = "Run Step"
-    bl_options = {"REGISTER"}
-
-    step: bpy.props.StringProperty(name="Step", description="The step's name (mrgrid steps)")
 
     def run(self, context):
         self.report({"INFO"}, f"ran {_run_step(context, self.step)}")
         return {"FINISHED"}
 
 
-class MRGRID_OT_save_step_options(Reporting, bpy.types.Operator):
+class MRGRID_OT_save_step_options(_StepOperator, bpy.types.Operator):
     """Write the panel's options of a step into project.json, where mrgrid run and blender -b read them"""
 
     bl_idname = "mrgrid.save_step_options"
     bl_label = "Save to project.json"
-    bl_options = {"REGISTER"}
-
-    step: bpy.props.StringProperty(name="Step", description="The step's name (mrgrid steps)")
 
     def run(self, context):
         from mrgrid import steps

@@ -22,7 +22,9 @@ from typing import Any
 
 import bpy
 
+from mrgrid.errors import InputError
 from mrgrid.options import field_docs, field_type, options_from_dict, options_to_dict
+from mrgrid.point_ranges import expand_ranges
 from mrgrid.steps import STEPS
 
 
@@ -75,8 +77,8 @@ def options_property_group(cls: type, name: str) -> type:
             v = getattr(self, f.name)
             tp, optional = field_type(cls, f.name)
             if typing.get_origin(tp) is tuple:
-                v = _tuple_items(v, typing.get_args(tp)[0])
-            elif optional and v.strip() == "" if isinstance(v, str) else False:
+                v = _tuple_items(v, typing.get_args(tp)[0], f.name)
+            elif optional and isinstance(v, str) and not v.strip():
                 v = None
             elif isinstance(v, float):  # Blender stores float32: 0.01 comes back as 0.009999999776
                 v = float(f"{v:.7g}")
@@ -101,16 +103,14 @@ def options_property_group(cls: type, name: str) -> type:
     })
 
 
-def _tuple_items(text: str, inner: type) -> list:
-    """``"1, 4-6"`` → ``[1, 4, 5, 6]`` for integers; comma-separated values otherwise."""
-    out: list = []
-    for part in (p.strip() for p in text.split(",")):
-        lo, dash, hi = part.partition("-")
-        if inner is int and dash and lo.strip().isdigit() and hi.strip().isdigit():
-            out.extend(range(int(lo), int(hi) + 1))
-        elif part:
-            out.append(part)
-    return out
+def _tuple_items(text: str, inner: type, name: str) -> list:
+    """``"1, 4-6"`` → ``[1, 4, 5, 6]`` for integers (``mrgrid.point_ranges``); comma-separated values otherwise."""
+    if inner is not int:
+        return [part for part in (p.strip() for p in text.split(",")) if part]
+    try:
+        return expand_ranges(text)
+    except ValueError as exc:
+        raise InputError("the add-on's panel", str(exc), name) from None
 
 
 def _group_name(step: str) -> str:

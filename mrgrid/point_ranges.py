@@ -2,6 +2,29 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
+
+def _ranges(spec: str) -> Iterator[tuple[str, int, int]]:
+    """(token, first, last) of each inclusive range of ``spec``; ``ValueError`` naming a bad or reversed one."""
+    for token in spec.replace(" ", "").split(","):
+        lo, sep, hi = token.partition("-")
+        try:
+            a = int(lo)
+            b = int(hi) if sep else a
+        except ValueError:
+            raise ValueError(f"bad point range {token!r} in {spec!r}; expected e.g. '0-20,25'") from None
+        if b < a:
+            raise ValueError(f"reversed point range {token!r} in {spec!r}")
+        yield token, a, b
+
+
+def expand_ranges(spec: str) -> list[int]:
+    """The sorted indices of a range list such as ``"1, 4-6"`` (no grid to bound them; ``""`` = none)."""
+    if not spec.strip():
+        return []
+    return sorted({n for _, a, b in _ranges(spec) for n in range(a, b + 1)})
+
 
 def parse_points(spec: str | None, n_points: int) -> list[int]:
     """Grid point indices from a range list such as ``"0-20,25"`` (inclusive ranges), sorted.
@@ -14,15 +37,7 @@ def parse_points(spec: str | None, n_points: int) -> list[int]:
     if spec is None or spec.strip() in ("", "all"):
         return list(range(n_points))
     chosen: set[int] = set()
-    for token in spec.replace(" ", "").split(","):
-        lo, sep, hi = token.partition("-")
-        try:
-            a = int(lo)
-            b = int(hi) if sep else a
-        except ValueError:
-            raise ValueError(f"bad point range {token!r} in {spec!r}; expected e.g. '0-20,25'") from None
-        if b < a:
-            raise ValueError(f"reversed point range {token!r} in {spec!r}")
+    for token, a, b in _ranges(spec):
         if a < 0 or b >= n_points:
             raise ValueError(f"point range {token!r} outside the grid's points 0-{n_points - 1}")
         chosen.update(range(a, b + 1))

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from mrgrid.errors import InputError
 from mrgrid.options import field_docs
-from mrgrid.point_ranges import format_points, parse_points
+from mrgrid.point_ranges import expand_ranges, format_points, parse_points
 from mrgrid.project import Project
 from mrgrid.views import read_view, write_view
 from operators.bake import composite as mc
@@ -93,6 +93,13 @@ def test_parse_points():
     with pytest.raises(ValueError, match="0 points"):
         parse_points(None, 0)
 
+
+
+def test_expand_ranges_has_no_grid_to_bound_it():
+    assert expand_ranges("1, 4-6,2") == [1, 2, 4, 5, 6] and expand_ranges(" ") == []
+    for bad in ("x", "6-4", "1,,2"):
+        with pytest.raises(ValueError):
+            expand_ranges(bad)
 
 @given(st.sets(st.integers(0, 60), min_size=1))
 def test_format_points_round_trips(points):

@@ -188,7 +188,6 @@ def estimate_sun(project: Any, inputs: Any, grid: Any, sky_rgb: np.ndarray, *, s
                  min_pairs: int = 30, saturation_code: int = 250) -> SunEstimate:
     """The sun of ``project`` from its captures (``inputs``: the step's ``SkyInputs``), its real mesh
     and poses, and the completed sky (``sky_rgb`` on ``grid``)."""
-    import trimesh
     from trimesh.ray.ray_pyembree import RayMeshIntersector
 
     from mrgrid.meshes import load_mesh, real_mesh_path
@@ -207,7 +206,6 @@ def estimate_sun(project: Any, inputs: Any, grid: Any, sky_rgb: np.ndarray, *, s
         result.note = f"no real mesh to cast shadows on ({exc})"
         return result
     mesh = load_mesh(mesh_path)
-    mesh = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), process=False)
     rays = RayMeshIntersector(mesh)
     sky = SkyLight(sky_rgb if sky_rgb.ndim == 3 else grid.to_image(sky_rgb), grid.max_zenith, rays)
     ring = sun_ring(s, jitter_deg)

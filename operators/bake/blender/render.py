@@ -41,7 +41,7 @@ from operators.bake.blender.signature import scene_signature
 from operators.bake.composite import differential_composite
 from operators.bake.options import BakeOptions, blend_path
 from operators.bake.plan import BakePlan, plan_bake, record_point, report_dict
-from operators.bake.sun import resolve_sun
+from operators.bake.sun import SunLamp, resolve_sun
 
 ENV_IMAGE = "mrgrid_real_view"
 #: Equirect width of the world light per cube-face texel (4 S × 2 S keeps the cube's angular resolution).
@@ -178,7 +178,8 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
                plan: BakePlan | None = None, seconds: list[float] | None = None) -> Iterator[BakeEvent]:
     """Bake ``plan.todo`` in ``scene``, one face per step; see the module docstring."""
     plan = plan or plan_bake(project, options, scene_key=scene_signature(scene))
-    plan.deps.setdefault("scene", scene_signature(scene))  # before the bake sets its camera and world image
+    if "scene" not in plan.deps:  # before the bake sets its camera and world image
+        plan.deps["scene"] = scene_signature(scene)
     bake_scene.check_scene(scene)
     progress.set_total(len(plan.todo))
     if not plan.todo:
@@ -211,12 +212,12 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
         renderer.close()
 
 
-def open_for_bake(project: Project, options: BakeOptions) -> bool:
-    """Open the project's .blend, or the template set up in memory; True when from the template."""
+def open_for_bake(project: Project, options: BakeOptions) -> SunLamp | None:
+    """Open the project's .blend (None), or the template set up in memory (the sun lamp it was given)."""
     blend = blend_path(project, options)
     if blend.is_file():
         bake_scene.open_blend(blend)
-        return False
+        return None
     if options.blend is not None and str(options.blend):
         raise InputError(blend, "the .blend given with --blend does not exist")
     bake_scene.open_template()
@@ -226,7 +227,7 @@ def open_for_bake(project: Project, options: BakeOptions) -> bool:
                     sun.source[6:])
     markers.setup_project(bpy.context.scene, project, sun_strength=sun.strength, sun_colour=sun.colour,
                           sun_direction=sun.direction)
-    return True
+    return sun
 
 
 def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOptions,
@@ -249,11 +250,10 @@ def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOpt
 def run_bake_headless(project: Project, options: BakeOptions, progress: Progress) -> StepResult:
     """``mrgrid bake PROJECT``: open the .blend (or the template, set up in memory) and bake."""
     plan_bake(project, options)  # fail on bad input before loading anything
-    from_template = open_for_bake(project, options)
+    sun = open_for_bake(project, options)
     result = run_bake_in_scene(bpy.context.scene, project, options, progress)
-    sun = resolve_sun(project, options)
     result.report["sun"] = {"strength": sun.strength, "colour": list(sun.colour), "source": sun.source} \
-        if from_template else {"source": f"the artist's scene ({blend_path(project, options).name}): its own lights"}
+        if sun is not None else {"source": f"the artist's scene ({blend_path(project, options).name}): its own lights"}
     if options.save_blend:
         bake_scene.save_blend(blend_path(project, options))
     return result
