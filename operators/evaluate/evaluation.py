@@ -32,6 +32,10 @@ class Evaluation:
     """One record per study spacing (grid, points, seconds, dataset)."""
     stage_seconds: dict[str, Any] = field(default_factory=dict)
     viewer_fps: dict[str, Any] | None = None
+    budget: dict[str, Any] | None = None
+    """The error budget (``operators.evaluate.budget``), when asked for."""
+    budget_images: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    """``{strip name: {row: sRGB8}}``: the budget's image strips."""
     seconds: dict[str, float] = field(default_factory=dict)
 
 

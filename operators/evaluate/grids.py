@@ -29,7 +29,7 @@ from mrgrid.jsonio import read_json
 from mrgrid.point_ranges import format_points
 from mrgrid.project import PROJECT_FILE
 
-__all__ = ["format_points", "make_subproject", "needed_points", "study_grid", "subproject_name"]
+__all__ = ["artist_blend", "format_points", "make_subproject", "needed_points", "study_grid", "subproject_name"]
 
 #: Project folders the sub-projects share with the project (links).
 SHARED = ("inputs", "reconstruction", "sky", "truth")
@@ -60,8 +60,12 @@ def subproject_name(spacing: float) -> str:
     return f"s{spacing:05.1f}m".replace(".", "_") if spacing != int(spacing) else f"s{int(spacing):03d}m"
 
 
-def make_subproject(parent: Path, folder: Path, grid: GridSpec, steps: dict) -> Path:
-    """Write (or refresh) the sub-project at ``folder``: project.json with ``grid`` and ``steps``, links."""
+def make_subproject(parent: Path, folder: Path, grid: GridSpec, steps: dict,
+                    links: dict[str, Path | None] | None = None) -> Path:
+    """Write (or refresh) the sub-project at ``folder``: project.json with ``grid`` and ``steps``, links.
+
+    Each folder of ``SHARED`` links to the project's; ``links`` overrides or adds entries by
+    path relative to ``folder``: a Path links there, None makes a real folder (to fill)."""
     folder.mkdir(parents=True, exist_ok=True)
     settings = copy.deepcopy(read_json(parent / PROJECT_FILE))
     settings["name"] = f"{settings.get('name', parent.name)} — grid study {grid.spacing[0]:g} m"
@@ -70,17 +74,40 @@ def make_subproject(parent: Path, folder: Path, grid: GridSpec, steps: dict) -> 
     for name, values in steps.items():
         merged.setdefault(name, {}).update(values)
     settings["steps"] = merged
-    for name in SHARED:
-        src, link = (parent / name).resolve(), folder / name
-        if not src.exists():
-            continue
-        if link.is_symlink() and Path(os.readlink(link)) == src:
-            continue
-        if link.is_symlink() or link.is_file():
-            link.unlink()
-        elif link.exists():
-            raise FileExistsError(f"{link} exists and is not the link to {src} this study makes")
-        link.symlink_to(src, target_is_directory=True)
+    wanted: dict[str, Path | None] = {name: parent / name for name in SHARED}
+    wanted.update(links or {})
+    for name, src in wanted.items():
+        link = folder / name
+        if src is None:
+            if link.is_symlink():
+                link.unlink()
+            link.mkdir(parents=True, exist_ok=True)
+        elif src.exists():
+            link.parent.mkdir(parents=True, exist_ok=True)
+            _link(link, src.resolve())
     if not (folder / PROJECT_FILE).is_file() or read_json(folder / PROJECT_FILE) != settings:
         write_json(folder / PROJECT_FILE, settings)
     return folder
+
+
+def _link(link: Path, src: Path) -> None:
+    if link.is_symlink() and Path(os.readlink(link)) == src:
+        return
+    if link.is_symlink() or link.is_file():
+        link.unlink()
+    elif link.exists():
+        raise FileExistsError(f"{link} exists and is not the link to {src} this study makes")
+    link.symlink_to(src, target_is_directory=src.is_dir())
+
+
+def artist_blend(project) -> Path | None:
+    """The .blend the project's bake uses (absolute), or None for the template.
+
+    ``steps.bake.blend`` when set (relative paths are the project's, so they are made absolute
+    for the sub-projects), else PROJECT/project.blend when there is one."""
+    given = project.load().steps.get("bake", {}).get("blend")
+    if given:
+        p = Path(given)
+        return p if p.is_absolute() else project.root / p
+    own = project.root / "project.blend"
+    return own if own.is_file() else None

@@ -52,6 +52,12 @@ class EvaluateOptions:
     """Measure the viewer's frame rates (Table II) on the project's dataset for the report."""
     fps_frames: int = 24
     """Frames per configuration of that measurement (the bench's full run uses 120)."""
+    budget: bool = False
+    """Also measure the error budget: one row per pipeline stage substituted by the truth (docs/evaluate.md)."""
+    budget_spacings_m: tuple[float, ...] = ()
+    """Grid spacings of the error budget, metres; empty = the project's spacing and 20 m."""
+    budget_samples: int | None = None
+    """Cycles samples of the budget's truth cube maps; None = reference_samples."""
     out: Path | None = None
     """Folder of the evaluation; None = PROJECT/evaluation."""
     force: bool = False
@@ -73,6 +79,9 @@ class EvaluateOptions:
             ("fov_y_deg", 5.0 <= self.fov_y_deg <= 150.0, "expected 5 … 150 degrees"),
             ("reference_samples", self.reference_samples >= 1, "at least 1 sample"),
             ("face_size", self.face_size is None or self.face_size >= 8, "at least 8 texels"),
+            ("budget_spacings_m", all(math.isfinite(s) and s > 0 for s in self.budget_spacings_m),
+             "spacings must be finite and > 0"),
+            ("budget_samples", self.budget_samples is None or self.budget_samples >= 1, "at least 1 sample"),
             ("bake_samples", self.bake_samples is None or self.bake_samples >= 1, "at least 1 sample"),
             ("texture_size", self.texture_size >= 64, "at least 64 texels"),
             ("fps_frames", self.fps_frames >= 1, "at least 1 frame"),

@@ -94,6 +94,39 @@ def render_references(project_root: Path, views: list[View], options: EvaluateOp
     return out
 
 
+def render_noise_twins(project_root: Path, views: list[View], options: EvaluateOptions, folder: Path,
+                       progress: Progress) -> dict[str, np.ndarray]:
+    """Each view's MR reference rendered again with another Cycles seed (the truth scene's + 1), sRGB8.
+
+    The reference's own noise floor (the error budget's row R0); cached like the references."""
+    scene_sha = sha256_file(truth_blend(project_root))
+    site = json.loads((project_root / "truth" / "site.json").read_text(encoding="utf-8"))
+    seed = int(site.get("options", {}).get("seed", 0)) + 1
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for view in views:
+        progress.check()
+        path, key = folder / f"{view.name}.npz", view_key(view, options, f"{scene_sha}:seed{seed}")
+        rgb = None
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                rgb = z["rgb"] if str(z["key"]) == key else None
+        except (OSError, KeyError, ValueError):
+            pass
+        if rgb is None:
+            from operators.demo_site.blender.reference import render_reference
+
+            rgb, _ = render_reference(project_root, view.position, what="mr", samples=options.reference_samples,
+                                      layout="pinhole", size=(options.width, options.height), direction=view.forward,
+                                      fov_deg=horizontal_fov_deg(options.fov_y_deg, options.width, options.height),
+                                      seed=seed)
+            rgb = np.asarray(rgb, np.float32)
+            with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+                np.savez_compressed(fh, key=np.array(key), rgb=rgb)
+        out[view.name] = np.round(display_srgb(rgb) * 255.0).astype(np.uint8)
+    return out
+
+
 def render_one(project_root: Path, view: View, options: EvaluateOptions) -> Reference:
     """Render the MR reference and the virtual region of ``view`` (Cycles through bpy)."""
     from operators.demo_site.blender.reference import render_reference

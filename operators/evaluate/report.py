@@ -98,13 +98,20 @@ def write_report(ev: Evaluation) -> Path:
         "views": [{**v.to_dict(), "metrics": {label: ev.per_view[label][v.name] for label in ev.per_view}}
                   for v in ev.views],
         "sun": sun_check(ev.project),
+        "budget": ev.budget,
         "options": options_to_dict(ev.options), "seconds": ev.seconds,
     }
     report = _finite(report)
     write_json(ev.out / "report.json", report)
     plots = _plots(ev.out, study)
     strips = _strips(ev)
-    write_text(ev.out / "report.md", markdown(report, plots, strips))
+    md = markdown(report, plots, strips)
+    if ev.budget is not None:
+        from .budget_report import budget_markdown, budget_plot, budget_strips
+
+        md += "\n" + "\n".join(budget_markdown(report["budget"], budget_plot(ev.out, report["budget"]),
+                                                 budget_strips(ev.out, ev.budget_images)))
+    write_text(ev.out / "report.md", md)
     return ev.out / "report.json"
 
 

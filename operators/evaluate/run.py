@@ -18,7 +18,7 @@ from mrgrid.project import Project
 from mrgrid.steps import STEPS, run_pipeline, run_step, step
 from operators.evaluate.evaluation import Evaluation, evaluation_folder
 
-from .grids import make_subproject, needed_points, study_grid, subproject_name
+from .grids import artist_blend, make_subproject, needed_points, study_grid, subproject_name
 from .options import EvaluateOptions
 from .reference import render_references, truth_blend
 from .renders import render_views
@@ -57,7 +57,12 @@ def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress)
     ev.views = make_views(grid, virtual_target(project), options)
     study = [study_grid(grid, s) for s in options.spacings_m]
     needed = [needed_points(g, np.array([v.position for v in ev.views])) for g in study]
-    progress.set_total(1 + len(ev.views) + sum(len(STUDY_STEPS) for _ in study) + 3)
+    budget_units = 0
+    if options.budget:
+        from .budget import ROWS, budget_spacings
+
+        budget_units = len(ROWS) * len(budget_spacings(ev))
+    progress.set_total(1 + len(ev.views) + sum(len(STUDY_STEPS) for _ in study) + 3 + budget_units)
 
     t = time.monotonic()
     run_pipeline(project, progress_mode="none")
@@ -79,6 +84,12 @@ def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress)
         t = time.monotonic()
         _baselines(ev, ctx, progress)
         ev.seconds["baselines"] = time.monotonic() - t
+        if options.budget:
+            from .budget import run_budget
+
+            t = time.monotonic()
+            ev.budget = run_budget(ev, ctx, progress)
+            ev.seconds["budget"] = time.monotonic() - t
     finally:
         ctx.release()
     ev.stage_seconds = stage_seconds(project)
@@ -128,19 +139,6 @@ def _study_one(ev: Evaluation, ctx, g: GridSpec, pts: list[int], progress: Progr
     return {"label": label, "spacing_m": float(g.spacing[0]), "grid": g.to_dict(), "points_in_grid": g.n_points,
             "points_rendered": len(pts), "folder": str(folder), "seconds": seconds,
             "dataset": str(sub.path("online"))}
-
-
-def artist_blend(project: Project) -> Path | None:
-    """The .blend the project's bake uses (absolute), or None for the template.
-
-    ``steps.bake.blend`` when set (relative paths are the project's, so they are made absolute
-    for the sub-projects), else PROJECT/project.blend when there is one."""
-    given = project.load().steps.get("bake", {}).get("blend")
-    if given:
-        p = Path(given)
-        return p if p.is_absolute() else project.root / p
-    own = project.root / "project.blend"
-    return own if own.is_file() else None
 
 
 def _baselines(ev: Evaluation, ctx, progress: Progress) -> None:

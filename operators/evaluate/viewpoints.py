@@ -11,6 +11,7 @@ share every pixel's ray. Pure numpy.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -37,10 +38,12 @@ class View:
     """Heading of ``forward``, degrees clockwise from north."""
     pitch_deg: float
     """Pitch of ``forward``, degrees above the horizon."""
+    tag: str = ""
+    """Set on derived views (``@40m``: the viewpoint moved onto the nearest point of the 40 m grid)."""
 
     @property
     def name(self) -> str:
-        return f"v{self.viewpoint:02d}-{self.direction}"
+        return f"v{self.viewpoint:02d}{self.tag}-{self.direction}"
 
     def world_from_cam(self) -> np.ndarray:
         """(3, 3) rotation, columns = right, up, backward (image top towards +Z)."""
@@ -51,8 +54,14 @@ class View:
         return np.stack([right, up, -fwd], axis=-1)
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "viewpoint": self.viewpoint, "direction": self.direction,
-                "position": list(self.position), "heading_deg": self.heading_deg, "pitch_deg": self.pitch_deg}
+        d = {"name": self.name, "viewpoint": self.viewpoint, "direction": self.direction,
+             "position": list(self.position), "heading_deg": self.heading_deg, "pitch_deg": self.pitch_deg}
+        return {**d, "tag": self.tag} if self.tag else d
+
+    def at_grid_point(self, grid: GridSpec) -> View:
+        """The same view seen from the grid point of ``grid`` nearest to it (no interpolation there)."""
+        p = grid.position(grid.nearest(self.position))
+        return dataclasses.replace(self, position=tuple(float(x) for x in p), tag=f"@{grid.spacing[0]:g}m")
 
 
 def horizontal_fov_deg(fov_y_deg: float, width: int, height: int) -> float:

@@ -31,6 +31,8 @@ class DepthChoice(enum.StrEnum):
     """16-bit PNG linear in d between near and far."""
     LINEAR8 = "png8-linear"
     """8-bit PNG linear in d (the paper's 8-bit depth)."""
+    FLOAT32 = "exr-float32"
+    """float32 OpenEXR: the views' depth unquantised (large; for measuring what the others lose)."""
 
 
 class MissingPolicy(enum.StrEnum):

@@ -90,6 +90,8 @@ def depth_range(sources: Sources, points: list[int], cache: dict[str, Any]) -> t
 
 def depth_params(options: PackageOptions, lo: float, hi: float) -> dict[str, float]:
     """The manifest's depth.params from the options or the measured depth range."""
+    if options.depth_encoding == "exr-float32":
+        return {}
     near = options.near_m if options.near_m is not None else _round_down(0.9 * lo)
     if options.depth_encoding == "png16-inverse":
         return {"near_m": near}

@@ -90,8 +90,10 @@ def _depth(z: np.ndarray, dirs_in_cam: np.ndarray | None) -> np.ndarray:
 def render_reference(project_root: str | Path, position, what: str = "mr", layout: str = "cube",
                      size: int | tuple[int, int] = 256, samples: int = 128, direction=(1.0, 0.0, 0.0),
                      up=(0.0, 0.0, 1.0), fov_deg: float = 90.0, denoise: bool = True,
-                     threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(rgb_linear float32, radial_depth float32) of the truth scene seen from ``position`` (ENU metres)."""
+                     threads: int | None = None, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(rgb_linear float32, radial_depth float32) of the truth scene seen from ``position`` (ENU metres).
+
+    ``seed``: Cycles' sampling seed (None keeps the scene's); two seeds give the render's own noise."""
     if what not in WHAT:
         raise ValueError(f"{what=} but expected one of {WHAT}")
     if layout not in LAYOUTS:
@@ -102,6 +104,8 @@ def render_reference(project_root: str | Path, position, what: str = "mr", layou
     sc = bpy.context.scene
     sc.cycles.samples = int(samples)
     sc.cycles.use_denoising = bool(denoise)
+    if seed is not None:
+        sc.cycles.seed = int(seed)
     if threads is not None:
         sc.render.threads_mode, sc.render.threads = "FIXED", int(threads)
     bpy.context.view_layer.use_pass_z = True
