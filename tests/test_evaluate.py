@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -258,3 +259,66 @@ def test_the_study_bakes_with_the_projects_blend_made_absolute(tmp_path):
     project.save(ProjectSettings(name="x", site=Site(34.0, 135.0), grid=GRID,
                                  steps={"bake": {"blend": "scenes/artist.blend"}}), overwrite=True)
     assert artist_blend(Project(root)) == root / "scenes" / "artist.blend"
+
+
+def test_sub_project_links_can_be_overridden_per_file(tmp_path):
+    from mrgrid.project import Project, ProjectSettings, Site
+
+    root = tmp_path / "p"
+    Project(root).create(ProjectSettings(name="x", site=Site(34.0, 135.0), grid=GRID))
+    for name in ("inputs", "reconstruction", "sky", "truth"):
+        (root / name).mkdir(exist_ok=True)
+    (root / "truth" / "poses.json").write_text("{}")
+    sub = make_subproject(root, tmp_path / "sub", study_grid(GRID, 20.0), {},
+                          {"reconstruction": None, "reconstruction/poses.json": root / "truth" / "poses.json"})
+    assert (sub / "inputs").is_symlink() and (sub / "sky").is_symlink()
+    assert not (sub / "reconstruction").is_symlink() and (sub / "reconstruction").is_dir()
+    assert (sub / "reconstruction" / "poses.json").resolve() == (root / "truth" / "poses.json").resolve()
+    make_subproject(root, tmp_path / "sub", study_grid(GRID, 20.0), {}, {"reconstruction": None, "sky": None})
+    assert (sub / "sky").is_dir() and not (sub / "sky").is_symlink()  # a link became a folder
+    with pytest.raises(FileExistsError, match="is not the link"):  # a folder is never replaced by a link
+        make_subproject(root, tmp_path / "sub", study_grid(GRID, 20.0), {})
+
+
+def test_a_view_moved_onto_its_nearest_grid_point_keeps_its_direction():
+    view = make_views(GRID, np.array([0.0, 40.0, 10.0]), EvaluateOptions(viewpoints=1))[0]
+    g = study_grid(GRID, 20.0)
+    at = view.at_grid_point(g)
+    assert at.forward == view.forward and at.direction == view.direction
+    assert np.allclose(at.position, g.position(g.nearest(view.position)))
+    assert at.name == f"v00@20m-{view.direction}" and at.name != view.name
+    assert np.linalg.norm(np.subtract(at.position, view.position)[:2]) <= 20.0 * math.sqrt(0.5) + 1e-9
+
+
+@pytest.mark.blender
+def test_the_error_budget_on_the_tiny_demo_site(tiny_project):
+    """``evaluate --budget``: every row computed, rows differ where their stages differ, and at the
+    grid points the all-truth row T0 has the smallest error of the T rows (only R0, the reference's
+    own noise, is below it)."""
+    from mrgrid.cli import main
+
+    args = ["evaluate", str(tiny_project), "--progress", "none", "--viewpoints", "1", "--directions", "downward",
+            "--spacings-m", "40", "--baselines", "nearest", "--no-viewer-fps", "--width", "96", "--height", "64",
+            "--reference-samples", "16", "--budget", "--budget-spacings-m", "40"]
+    assert main(args) == 0
+    out = tiny_project / "evaluation"
+    budget = json.loads((out / "report.json").read_text())["budget"]
+    (sp,) = budget["spacings"]
+    rows = {r["name"]: r for r in sp["rows"]}
+    assert list(rows) == ["R0", "T0", "T1", "T2", "T3", "T4", "T5", "T6", "T7"]
+    flip = {s: {n: r[s]["flip_mean"] for n, r in rows.items()} for s in ("inside", "at_points")}
+    names = list(rows)[1:]
+    for a, b in itertools.pairwise(names):
+        assert flip["inside"][a] != pytest.approx(flip["inside"][b], abs=1e-6), (a, b)
+        assert rows[b]["delta"]["inside"]["flip_mean"] == pytest.approx(flip["inside"][b] - flip["inside"][a])
+    at = flip["at_points"]
+    assert at["T0"] <= min(at[n] for n in names) + 1e-9
+    assert at["T0"] == pytest.approx(at["T1"], abs=1e-6)  # at a grid point the proxy does not matter
+    assert flip["inside"]["R0"] < flip["inside"]["T0"] and at["R0"] < at["T0"]
+    assert flip["inside"]["T0"] < flip["inside"]["T7"]
+    md = (out / "report.md").read_text()
+    assert "Error budget" in md and "+ reconstructed poses (today)" in md
+    for name in ("budget_waterfall.png", "budget_40m_v00-downward.png", "budget_40m_v00_at40m-downward.png"):
+        assert (out / name).stat().st_size > 100, name
+    for row in ("T0", "T3", "T7"):
+        assert (out / "budget" / "s040m" / row / "online" / "manifest.json").is_file()
