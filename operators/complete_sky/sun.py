@@ -17,7 +17,9 @@ mesh (Embree through trimesh); a point is lit when none of 5 rays towards the su
 the completed sky image with visibility from ``SKY_RAYS`` rays per point; pairs are an
 umbra point and its lit neighbours within ``pair_radius_m`` with nearly the same normal,
 in the same capture (same exposure); clipped pixels, the vehicle mask and grazing surfaces
-are left out. The estimate is the per-channel median over the pairs, ``spread`` its
+are left out. A sky direction the mesh blocks is not dark: it adds the radiance of the
+surface that blocks it, read from the same capture where it sees that surface (one
+interreflection; without it, light bounced into the shadows reads as a weaker sun). The estimate is the per-channel median over the pairs, ``spread`` its
 interquartile range over the median. Units: those of the captures' linear values times
 steradians, which is what a Blender sun lamp's strength means next to a world lit by the
 real view at strength 1 (``operators.bake``).
@@ -34,7 +36,7 @@ from mrgrid.conventions import equirect_dirs, skyimg_px_from_dirs
 from mrgrid.errors import InputError
 
 #: Bumped whenever the estimator changes what it computes: an estimate of another version is stale.
-METHOD_VERSION = 3
+METHOD_VERSION = 4
 #: Sky directions sampled per point for E_sky (Fibonacci upper hemisphere).
 SKY_RAYS = 96
 #: Rays towards the sun per point: its centre and four around it.
@@ -108,14 +110,53 @@ class SkyLight:
         self.d_omega = 2.0 * np.pi / SKY_RAYS
         self.rays = intersector
 
-    def irradiance(self, x: np.ndarray, n: np.ndarray) -> np.ndarray:
-        """(P, 3) E_sky at points ``x`` (P, 3) with normals ``n``."""
+    def irradiance(self, x: np.ndarray, n: np.ndarray, bounce: Bounce | None = None) -> np.ndarray:
+        """(P, 3) E_sky at points ``x`` (P, 3) with normals ``n``; with ``bounce``, a blocked
+        direction adds the radiance of the surface that blocks it (one interreflection)."""
         p, m = len(x), len(self.dirs)
         origins = np.repeat(x + EPS_M * n, m, axis=0)
         dirs = np.tile(self.dirs, (p, 1))
-        blocked = self.rays.intersects_any(origins, dirs).reshape(p, m)
-        cos = np.clip(n @ self.dirs.T, 0.0, None) * ~blocked
-        return cos @ self.radiance * self.d_omega
+        cos = np.clip(n @ self.dirs.T, 0.0, None)
+        if bounce is None:
+            blocked = self.rays.intersects_any(origins, dirs).reshape(p, m)
+            return (cos * ~blocked) @ self.radiance * self.d_omega
+        loc, ray, _ = self.rays.intersects_location(origins, dirs, multiple_hits=False)
+        radiance = np.repeat(self.radiance[None], p, axis=0).reshape(p * m, 3)
+        radiance[ray] = bounce.radiance(loc)
+        return np.einsum("pm,pmc->pc", cos, radiance.reshape(p, m, 3)) * self.d_omega
+
+
+class Bounce:
+    """The radiance that surface points send back, read from one capture (Lambertian: the same
+    towards every direction); a point the capture does not see, or sees masked or clipped, takes
+    the median of those it does."""
+
+    def __init__(self, intersector: Any, image: np.ndarray, keep: np.ndarray, centre: np.ndarray,
+                 world_from_pano: np.ndarray):
+        self.rays, self.image, self.keep = intersector, image, keep
+        self.centre, self.world_from_pano = np.asarray(centre, float), np.asarray(world_from_pano, float)
+
+    def radiance(self, points: np.ndarray) -> np.ndarray:
+        from mrgrid.conventions import equirect_px_from_dirs
+
+        out = np.zeros((len(points), 3))
+        if not len(points):
+            return out
+        d = points - self.centre
+        dist = np.linalg.norm(d, axis=1)
+        d /= dist[:, None]
+        h, w = self.image.shape[:2]
+        px = equirect_px_from_dirs(d @ self.world_from_pano, w, h)
+        c = np.clip(px[:, 0].astype(int), 0, w - 1)
+        r = np.clip(px[:, 1].astype(int), 0, h - 1)
+        first, ray, _ = self.rays.intersects_location(np.tile(self.centre, (len(d), 1)), d, multiple_hits=False)
+        seen = np.zeros(len(d), bool)
+        seen[ray] = np.linalg.norm(first - self.centre, axis=1) >= dist[ray] * 0.98 - 0.2
+        seen &= self.keep[r, c]
+        out[seen] = self.image[r[seen], c[seen]]
+        if seen.any():
+            out[~seen] = np.median(out[seen], axis=0)
+        return out
 
 
 def cast_capture(intersector: Any, faces_normal: np.ndarray, centre: np.ndarray, world_from_pano: np.ndarray,
@@ -230,7 +271,8 @@ def estimate_sun(project: Any, inputs: Any, grid: Any, sky_rgb: np.ndarray, *, s
             continue
         need = np.unique(np.concatenate([u, v]))
         e_sky = np.zeros((len(label), 3))
-        e_sky[need] = sky.irradiance(pts["x"][need], pts["n"][need])
+        bounce = Bounce(rays, rgb, ~inputs.missing & ~saturated, centres[cap.image], cap.world_from_pano)
+        e_sky[need] = sky.irradiance(pts["x"][need], pts["n"][need], bounce)
         found.append(pair_estimates(pts, u, v, e_sky, s))
     est = np.concatenate(found) if found else np.zeros((0, 3))
     result.pairs = int(len(est))

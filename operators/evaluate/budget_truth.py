@@ -5,11 +5,11 @@
   (``mrgrid.views``: EXR strips + views.json) that a sub-project's ``mr_views/`` or
   ``real_views/`` links to. Cached per point by a key of the scene's SHA-256, the face
   size, the samples and the kind.
-- ``truth_sky``: the true sky without the sun's disc (``truth/sky.exr``, disc texels set
-  to the disc threshold): what a real view's sky would be if the captures had not clipped,
-  leaving the sun to the bake's sun lamp, as the pipeline does.
-- ``write_truth_sun``: ``sky/sun.json`` in complete-sky's format with the true sun
-  (irradiance of the disc, per channel, and the disc's direction).
+- ``split_sun`` / ``truth_sky``: the true sky without the sun's disc (``truth/sky.exr``, the
+  disc's texels set to the ring around it): what a real view's sky would be if the captures
+  had not clipped, leaving the sun to the bake's sun lamp, as the pipeline does.
+- ``write_truth_sun``: ``sky/sun.json`` in complete-sky's format with the true sun (what the
+  disc held above the ring, per channel, and its direction).
 - ``write_truth_sky_captures``: ``sky/captures/<stem>.exr`` for every capture: the raw
   capture (over its exposure) where its true ray meets the real world, the true sky
   elsewhere (the vehicle's mask included): complete-sky's output with a perfect sky.
@@ -33,62 +33,83 @@ from mrgrid.views import ViewIndex, write_view
 #: A texel is part of the sun's disc when its mean RGB is at least this share of the brightest
 #: (``operators.demo_site.sun.sun_irradiance_rgb``'s threshold).
 DISC_THRESHOLD = 0.25
+#: Part of every cache key here: bump it when what these functions make changes.
+VERSION = 3
+
+
+def split_sun(project_root: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(sky without the disc (H, 2H, 3) float32, the disc's irradiance per channel, its unit direction).
+
+    The disc's texels (mean RGB ≥ ``DISC_THRESHOLD`` × the brightest) are replaced by the median of
+    the ring of texels around them, and what they held above that is the sun: the sky keeps its
+    energy and the sun lamp gets the rest, none counted twice."""
+    from scipy import ndimage
+
+    from mrgrid.conventions import equirect_dirs
+    from mrgrid.exr import read_exr_rgb
+
+    sky = read_exr_rgb(project_root / "truth" / "sky.exr").astype(np.float64)
+    h, w = sky.shape[:2]
+    lum = sky.mean(-1)
+    disc = lum >= DISC_THRESHOLD * lum.max()
+    ring = ndimage.binary_dilation(disc, iterations=3) & ~disc
+    fill = np.median(sky[ring], axis=0) if ring.any() else np.zeros(3)
+    dirs = equirect_dirs(w, h)
+    d_omega = (2 * np.pi / w) * (np.pi / h) * np.cos(np.arcsin(np.clip(dirs[..., 2], -1, 1)))
+    excess = np.clip(sky[disc] - fill, 0.0, None)
+    irradiance = (excess * d_omega[disc, None]).sum(0)
+    direction = (dirs[disc] * excess.mean(-1, keepdims=True)).sum(0)
+    out = sky.copy()
+    out[disc] = np.minimum(sky[disc], fill)
+    return out.astype(np.float32), irradiance, direction / np.linalg.norm(direction)
 
 
 def truth_sky(project_root: Path) -> np.ndarray:
-    """(H, 2H, 3) float32: ``truth/sky.exr`` with its disc texels clamped to the disc threshold."""
-    from mrgrid.exr import read_exr_rgb
-
-    sky = read_exr_rgb(project_root / "truth" / "sky.exr").astype(np.float32)
-    lum = sky.mean(-1)
-    cap = DISC_THRESHOLD * float(lum.max())
-    scale = np.where(lum > cap, cap / np.maximum(lum, 1e-30), 1.0).astype(np.float32)
-    return sky * scale[..., None]
+    """(H, 2H, 3) float32: ``truth/sky.exr`` without its disc (``split_sun``)."""
+    return split_sun(project_root)[0]
 
 
-def _sky_colour(sky: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-    from mrgrid.conventions import sample_equirect
+def _pixel_sky(sky: np.ndarray, rows: np.ndarray, cols: np.ndarray, w: int, h: int, rotation: np.ndarray,
+               n: int = 4) -> np.ndarray:
+    """The sky averaged over each equirect pixel's footprint (``n`` × ``n`` samples), so that the
+    bright aureole keeps its energy at a coarser resolution than the sky's."""
+    from mrgrid.conventions import dirs_from_equirect_px, sample_equirect
 
-    return sample_equirect(sky, dirs, "bilinear").astype(np.float32)
+    acc = np.zeros((len(rows), 3), np.float64)
+    for dy in (np.arange(n) + 0.5) / n:
+        for dx in (np.arange(n) + 0.5) / n:
+            px = np.stack([cols + dx, rows + dy], -1)
+            acc += sample_equirect(sky, dirs_from_equirect_px(px, w, h) @ rotation.T, "bilinear")
+    return (acc / (n * n)).astype(np.float32)
 
 
 def truth_views(project_root: Path, grid: GridSpec, points: list[int], face_size: int, kind: str, samples: int,
                 folder: Path, progress: Progress) -> ViewIndex:
     """Cycles cube views of ``kind`` (``mr`` or ``real``) at ``points``; real views' sky without the disc."""
-    from mrgrid.conventions import cube_dirs
+    from mrgrid.exr import write_exr
     from operators.demo_site.blender.reference import render_reference
 
     scene_sha = sha256_file(project_root / "truth" / "site.blend")
-    key = hashlib.sha256(json.dumps([scene_sha, face_size, samples, kind, DISC_THRESHOLD]).encode()).hexdigest()
+    key = hashlib.sha256(json.dumps([scene_sha, face_size, samples, kind, DISC_THRESHOLD, VERSION]).encode()).hexdigest()
     idx = ViewIndex.open(folder, kind, grid, face_size, meta={"source": "truth/site.blend (evaluation budget)"})
-    sky = truth_sky(project_root) if kind == "real" else None
+    camera_sky = None
+    if kind == "real":
+        camera_sky = folder / "sky_without_disc.exr"
+        write_exr(camera_sky, truth_sky(project_root), half=False)
     for n in points:
         progress.check()
         if idx.is_done(n) and idx.points[n].get("key") == key:
             continue
         rgb, depth = render_reference(project_root, grid.position(n), what=kind, layout="cube", size=face_size,
-                                      samples=samples)
-        if sky is not None:
-            miss = ~np.isfinite(depth)
-            rgb = np.array(rgb, np.float32)
-            rgb[miss] = _sky_colour(sky, cube_dirs(face_size)[miss])
+                                      samples=samples, camera_sky=camera_sky)
         write_view(idx.path(n), rgb, depth)
         idx.record(n, key=key)
     return idx
 
 
 def true_sun(project_root: Path) -> dict:
-    """complete-sky's ``sun.json`` fields for the true sun of ``truth/sky.exr``."""
-    from mrgrid.conventions import equirect_dirs
-    from mrgrid.exr import read_exr_rgb
-    from operators.demo_site.sun import sun_irradiance_rgb
-
-    sky = read_exr_rgb(project_root / "truth" / "sky.exr").astype(np.float64)
-    rgb = sun_irradiance_rgb(sky, DISC_THRESHOLD)
-    lum = sky.mean(-1)
-    disc = lum >= DISC_THRESHOLD * lum.max()
-    d = (equirect_dirs(sky.shape[1], sky.shape[0])[disc] * lum[disc, None]).sum(0)
-    d /= np.linalg.norm(d)
+    """complete-sky's ``sun.json`` fields for the true sun of ``truth/sky.exr`` (``split_sun``)."""
+    _, rgb, d = split_sun(project_root)
     strength = float(rgb.max())
     return {"direction": [float(v) for v in d], "elevation_deg": float(np.degrees(np.arcsin(d[2]))),
             "irradiance_rgb": [float(v) for v in rgb], "strength": strength,
@@ -114,12 +135,16 @@ def write_truth_sky_captures(project_root: Path, sky_dir: Path, progress: Progre
     mesh = trimesh.load(project_root / "truth" / "real_mesh.ply", force="mesh", process=False)
     sky = truth_sky(project_root)
     stops = read_exposures(project_root / "inputs" / EXPOSURE_FILE)
+    sky_sha = sha256_file(project_root / "truth" / "sky.exr")
     out = []
     for pose in poses.panoramas:
         progress.check()
         path = sky_dir / "captures" / f"{Path(pose.image).stem}.exr"
         src = project_root / pose.image
-        if path.is_file() and path.stat().st_mtime >= src.stat().st_mtime:
+        blob = [sky_sha, sha256_file(src), np.asarray(pose.centre, float).tolist(),
+                np.asarray(pose.rotation, float).tolist(), stops.get(pose.image, 0.0), VERSION]
+        key = hashlib.sha256(json.dumps(blob).encode()).hexdigest()
+        if path.is_file() and _header_key(path) == key:
             out.append(path)
             continue
         rgb, _ = read_capture(src, 256, stops.get(pose.image, 0.0))
@@ -129,10 +154,24 @@ def write_truth_sky_captures(project_root: Path, sky_dir: Path, progress: Progre
         hit = np.zeros(len(dirs), bool)
         hit[mesh.ray.intersects_first(origins, dirs) >= 0] = True
         rgb = rgb.reshape(-1, 3).copy()
-        rgb[~hit] = _sky_colour(sky, dirs[~hit])
+        rows, cols = np.divmod(np.flatnonzero(~hit), w)
+        rgb[~hit] = _pixel_sky(sky, rows, cols, w, h, np.asarray(pose.rotation, float))
         out.append(write_exr(path, rgb.reshape(h, w, 3), half=False,
-                             header={"mrgrid": "evaluation budget: capture with the true sky"}))
+                             header={"mrgrid": "evaluation budget: capture with the true sky", KEY_ATTR: key}))
     return out
+
+
+KEY_ATTR = "mrgrid_budget_key"
+
+
+def _header_key(path: Path) -> str | None:
+    from mrgrid.errors import InputError
+    from mrgrid.exr import exr_header
+
+    try:
+        return exr_header(path).get(KEY_ATTR)
+    except InputError:
+        return None
 
 
 def write_truth_mesh(project_root: Path, online: Path) -> Path:

@@ -18,6 +18,7 @@ radial distance in metres from ``position`` (``mrgrid.conventions`` depth), +inf
 
 from __future__ import annotations
 
+import contextlib
 import math
 import tempfile
 from pathlib import Path
@@ -90,16 +91,56 @@ def _depth(z: np.ndarray, dirs_in_cam: np.ndarray | None) -> np.ndarray:
 def render_reference(project_root: str | Path, position, what: str = "mr", layout: str = "cube",
                      size: int | tuple[int, int] = 256, samples: int = 128, direction=(1.0, 0.0, 0.0),
                      up=(0.0, 0.0, 1.0), fov_deg: float = 90.0, denoise: bool = True,
-                     threads: int | None = None, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+                     threads: int | None = None, seed: int | None = None,
+                     camera_sky: Path | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(rgb_linear float32, radial_depth float32) of the truth scene seen from ``position`` (ENU metres).
 
-    ``seed``: Cycles' sampling seed (None keeps the scene's); two seeds give the render's own noise."""
+    ``seed``: Cycles' sampling seed (None keeps the scene's); two seeds give the render's own noise.
+    ``camera_sky``: an equirect EXR that camera rays see instead of the world (the scene is still
+    lit by the world), e.g. the sky without the sun's disc."""
     if what not in WHAT:
         raise ValueError(f"{what=} but expected one of {WHAT}")
     if layout not in LAYOUTS:
         raise ValueError(f"{layout=} but expected one of {LAYOUTS}")
-    pos = np.asarray(position, float).reshape(3)
     open_truth_scene(Path(project_root))
+    with _camera_sky(camera_sky):
+        return _render_reference(project_root, position, what, layout, size, samples, direction, up, fov_deg,
+                                 denoise, threads, seed)
+
+
+@contextlib.contextmanager
+def _camera_sky(path: Path | None):
+    """Within: camera rays that miss the scene see ``path`` (Light Path "Is Camera Ray" in the world)."""
+    if path is None:
+        yield
+        return
+    nt = bpy.context.scene.world.node_tree
+    bg = next(n for n in nt.nodes if n.type == "BACKGROUND")
+    old = bg.inputs["Color"].links[0].from_socket
+    img = bpy.data.images.load(str(path), check_existing=False)
+    img.colorspace_settings.name = "Linear Rec.709"
+    added = [nt.nodes.new("ShaderNodeTexEnvironment"), nt.nodes.new("ShaderNodeLightPath"),
+             nt.nodes.new("ShaderNodeMix")]
+    env, light_path, mix = added
+    env.image, env.interpolation = img, "Linear"
+    mix.data_type = "RGBA"
+    colour = {s.name: s for s in mix.inputs if s.type == "RGBA"}  # the float and vector sockets share the names
+    nt.links.new(light_path.outputs["Is Camera Ray"], mix.inputs["Factor"])
+    nt.links.new(old, colour["A"])
+    nt.links.new(env.outputs["Color"], colour["B"])
+    nt.links.new(next(s for s in mix.outputs if s.type == "RGBA"), bg.inputs["Color"])
+    try:
+        yield
+    finally:
+        nt.links.new(old, bg.inputs["Color"])
+        for n in added:
+            nt.nodes.remove(n)
+        bpy.data.images.remove(img)
+
+
+def _render_reference(project_root, position, what, layout, size, samples, direction, up, fov_deg, denoise,
+                      threads, seed) -> tuple[np.ndarray, np.ndarray]:
+    pos = np.asarray(position, float).reshape(3)
     _show(what)
     sc = bpy.context.scene
     sc.cycles.samples = int(samples)
