@@ -322,3 +322,27 @@ def test_the_error_budget_on_the_tiny_demo_site(tiny_project):
         assert (out / name).stat().st_size > 100, name
     for row in ("T0", "T3", "T7"):
         assert (out / "budget" / "s040m" / row / "online" / "manifest.json").is_file()
+
+
+def test_the_budget_splits_the_true_sun_from_its_sky_without_counting_it_twice(tmp_path):
+    from mrgrid.conventions import equirect_dirs
+    from mrgrid.exr import write_exr
+    from operators.evaluate.budget_truth import split_sun, true_sun
+
+    h, w = 64, 128
+    dirs = equirect_dirs(w, h)
+    sun = np.array([0.6, 0.0, 0.8])
+    sky = np.ones((h, w, 3), np.float32) * np.array([0.5, 0.7, 1.0], np.float32)
+    disc = dirs @ sun > np.cos(np.radians(4.0))
+    sky[disc] = [900.0, 800.0, 500.0]
+    (tmp_path / "truth").mkdir()
+    write_exr(tmp_path / "truth" / "sky.exr", sky, half=False)
+    without, e_sun, direction = split_sun(tmp_path)
+    d_omega = (2 * np.pi / w) * (np.pi / h) * np.cos(np.arcsin(dirs[..., 2]))
+    assert np.allclose(without[disc], [0.5, 0.7, 1.0])  # the disc's texels take the sky around it
+    assert np.allclose(without[~disc], sky[~disc])
+    expected = ((sky[disc] - [0.5, 0.7, 1.0]) * d_omega[disc, None]).sum(0)
+    assert np.allclose(e_sun, expected, rtol=1e-6)  # what the disc held above the sky: nothing twice
+    assert np.degrees(np.arccos(direction @ sun)) < 1.0
+    j = true_sun(tmp_path)
+    assert j["strength"] == pytest.approx(expected.max()) and max(j["colour"]) == pytest.approx(1.0)
