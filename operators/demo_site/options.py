@@ -100,6 +100,10 @@ class DemoSiteOptions:
     """Expose each capture, in whole stops, so that its sky does not clip (as a camera's auto exposure
     would), and record the stops in ``inputs/exposure.csv``; off = every capture at 0 stops (a bright
     sky clips at 1.0 and the pipeline sees less light than there was)."""
+    exposure_percentile: float = 99.9
+    """Auto exposure keeps this percentile of the sky's brightest channel below white (higher: darker captures,
+    less of the bright sky around the sun clipped, coarser 8-bit codes on the ground; docs/evaluate.md has
+    the measured trade-off)."""
     threads: int = 2
     """Cycles render threads (fixed, for reproducible renders)."""
     view_face_size: int = 64
@@ -125,6 +129,8 @@ class DemoSiteOptions:
             yield "n_captures", f"at least 3 captures are needed for SfM, got {self.n_captures}"
         if self.width < 16 or self.height < 8 or self.width != 2 * self.height:
             yield "width", f"equirectangular captures are 2:1 (width = 2 × height), got {self.width}×{self.height}"
+        if not 50.0 <= self.exposure_percentile <= 100.0:
+            yield "exposure_percentile", f"expected 50 … 100, got {self.exposure_percentile!r}"
         for name in _POSITIVE:
             if not getattr(self, name) > 0:
                 yield name, f"must be > 0, got {getattr(self, name)!r}"

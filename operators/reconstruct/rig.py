@@ -155,6 +155,7 @@ def _define_processor() -> type:
             if self.missing is not None:
                 veh = cv2.remap(self.missing.astype(np.uint8), xs, ys, cv2.INTER_NEAREST, borderMode=cv2.BORDER_WRAP)
                 keep = keep & (veh == 0)
+            view = normalise_contrast(view, keep)
             name = self.rig_config.cameras[idx].image_prefix + pano_name
             image_path = self.output_image_dir / name
             image_path.parent.mkdir(parents=True, exist_ok=True)
@@ -164,6 +165,23 @@ def _define_processor() -> type:
             Image.fromarray(keep.astype(np.uint8) * 255).save(mask_path)
 
     return CubePanoProcessor
+
+
+#: ``normalise_contrast`` brings this percentile of a view's kept pixels to ``CONTRAST_WHITE``.
+CONTRAST_PERCENTILE, CONTRAST_WHITE, CONTRAST_MAX_GAIN = 99.0, 235.0, 16.0
+
+
+def normalise_contrast(view: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """A rendered view brightened so that its kept pixels span the 8-bit range (gain ≥ 1, at most
+    ``CONTRAST_MAX_GAIN``): captures exposed for the sky are dark on the ground, and SIFT's
+    contrast threshold then drops most of its features there. Darkening is never needed."""
+    if not keep.any():
+        return view
+    top = float(np.percentile(view[keep].max(axis=-1), CONTRAST_PERCENTILE))
+    gain = min(CONTRAST_MAX_GAIN, CONTRAST_WHITE / max(top, 1.0))
+    if gain <= 1.0:
+        return view
+    return np.clip(view.astype(np.float32) * gain + 0.5, 0, 255).astype(np.uint8)
 
 
 def read_capture(path: Path) -> np.ndarray:

@@ -76,7 +76,7 @@ def finish_capture(linear: np.ndarray, mask_elevation_deg: float, stops: float =
     return encode_srgb8(flight.paint_vehicle(np.asarray(linear) * 2.0 ** stops, mask, mask_elevation_deg))
 
 
-def auto_stops(linear: np.ndarray, percentile: float = 95.0, white: float = 0.95) -> float:
+def auto_stops(linear: np.ndarray, percentile: float = 99.9, white: float = 0.95) -> float:
     """Whole stops (≤ 0) that bring the ``percentile`` of the upper half's brightest channel to at most
     ``white``: a camera's auto exposure that keeps the sky from clipping (the sun's disc still does)."""
     sky = np.asarray(linear)[: linear.shape[0] // 2].max(axis=-1)
@@ -87,7 +87,7 @@ def auto_stops(linear: np.ndarray, percentile: float = 95.0, white: float = 0.95
 def render_capture(project: Project, plan, i: int, image: str) -> tuple[Path, float]:
     """Render capture ``i`` and write it to ``image`` (project-relative PNG path); returns it and its stops."""
     lin = render_linear_capture(plan.flight.world_from_pano[i], plan.flight.centres[i], f"c{i:03d}")
-    stops = auto_stops(lin) if plan.options.auto_exposure else 0.0
+    stops = auto_stops(lin, plan.options.exposure_percentile) if plan.options.auto_exposure else 0.0
     png = finish_capture(lin, plan.options.mask_elevation_deg, stops)
     return figures.write_png(project.root / image, png), stops
 

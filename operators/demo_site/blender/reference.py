@@ -202,5 +202,5 @@ def render_capture_again(project_root: str | Path, index: int) -> np.ndarray:
     pose = PoseSet.read(root / "truth" / "poses.json").panoramas[index]
     lin = capture.render_linear_capture(pose.rotation, pose.centre, f"again{index}")
     sc.camera = bpy.data.objects[scene.CAPTURE_CAMERA]
-    stops = capture.auto_stops(lin) if o.get("auto_exposure", False) else 0.0
+    stops = capture.auto_stops(lin, o.get("exposure_percentile", 95.0)) if o.get("auto_exposure", False) else 0.0
     return capture.finish_capture(lin, o["mask_elevation_deg"], stops)
