@@ -252,3 +252,22 @@ def test_bad_options_name_the_option(project):
         _run(p, model, max_gps_error_m=0.0)
     with pytest.raises(InputError, match="existing model: not a folder"):
         _run(p, p.root / "nowhere")
+
+
+def test_views_exposed_for_the_sky_are_brightened_for_sift_and_never_darkened():
+    from operators.reconstruct.rig import CONTRAST_WHITE, normalise_contrast
+
+    rng = np.random.default_rng(0)
+    dark = rng.integers(0, 40, (32, 32, 3)).astype(np.uint8)
+    keep = np.ones((32, 32), bool)
+    keep[:, :4] = False
+    dark[:, :4] = 255  # the masked vehicle is bright: it must not set the gain
+    out = normalise_contrast(dark, keep)
+    top = np.percentile(out[keep].max(-1), 99)
+    assert abs(top - CONTRAST_WHITE) <= 8
+    ratio = out[keep].astype(float) / np.maximum(dark[keep], 1)
+    assert np.median(ratio[dark[keep] > 10]) == pytest.approx(CONTRAST_WHITE / np.percentile(dark[keep].max(-1), 99),
+                                                             rel=0.05)  # one gain: the contrast SIFT sees
+    bright = rng.integers(0, 256, (32, 32, 3)).astype(np.uint8)
+    assert np.array_equal(normalise_contrast(bright, keep), bright)  # already spans the range
+    assert np.array_equal(normalise_contrast(dark, np.zeros_like(keep)), dark)  # nothing kept: unchanged
