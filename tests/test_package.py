@@ -199,7 +199,7 @@ def test_bench_measures_every_encoding_and_names_the_default():
     pytest.importorskip("flip_evaluator")
     views = package_bench.synthetic_views(1, face=32)
     r = package_bench.bench_encodings(views, flip=True)
-    assert r["default"] in r["encodings"] and r["default"] == "webp-q90+png16-inverse"
+    assert r["default"] in r["encodings"] and r["default"] == "webp-lossless+png16-inverse"
     row = r["encodings"]["png+png16-inverse"]
     assert row["psnr_db"] > 50 and row["depth_max_rel_error"] < 1e-3 and row["flip"] >= 0
     assert r["encodings"]["png+png8-linear"]["depth_max_rel_error"] > row["depth_max_rel_error"]

@@ -108,7 +108,7 @@ class DemoSiteOptions:
     """Cycles render threads (fixed, for reproducible renders)."""
     view_face_size: int = 64
     """Cube face size (texels) the project asks of resample and bake (project.json steps)."""
-    bake_samples: int = 8
+    bake_samples: int = 32
     """Cycles samples per pixel the project asks of the bake (project.json steps)."""
 
     # ----------------------------------------------------------------- derived

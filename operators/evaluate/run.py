@@ -61,7 +61,7 @@ def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress)
     if options.budget:
         from .budget import ROWS, budget_spacings
 
-        budget_units = len(ROWS) * len(budget_spacings(ev))
+        budget_units = (len(ROWS) + len(ev.views)) * len(budget_spacings(ev))  # rows, grid-point references
     progress.set_total(1 + len(ev.views) + sum(len(STUDY_STEPS) for _ in study) + 3 + budget_units)
 
     t = time.monotonic()

@@ -51,9 +51,11 @@ class PackageOptions:
     colour_encoding: ColourChoice = ColourChoice.WEBP
     """Colour files: webp-srgb8 (lossy at colour_quality, or lossless) or png-srgb8 (lossless)."""
     colour_quality: int = 90
-    """WebP quality 0 … 100 of lossy colour (docs/online-dataset.md has the measured PSNR)."""
-    lossless: bool = False
-    """Lossless WebP colour instead (exact 8-bit sRGB codes, about 3× larger)."""
+    """WebP quality 0 … 100 of lossy colour (with --no-lossless; docs/online-dataset.md has the measured PSNR)."""
+    lossless: bool = True
+    """Lossless WebP colour (the exact 8-bit sRGB codes); --no-lossless for lossy WebP at colour_quality:
+    about 2.3× smaller a point at 512² faces, but the evaluation's error budget measures it as one of the
+    largest losses of fidelity (docs/evaluate.md)."""
     depth_encoding: DepthChoice = DepthChoice.INVERSE16
     """Depth files: png16-inverse, png16-linear, or png8-linear (the paper's 8 bits)."""
     near_m: float | None = None
