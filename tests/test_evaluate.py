@@ -296,7 +296,11 @@ def test_the_error_budget_on_the_tiny_demo_site(tiny_project):
     grid points the all-truth row T0 has the smallest error of the T rows (only R0, the reference's
     own noise, is below it)."""
     from mrgrid.cli import main
+    from mrgrid.jsonio import read_json
 
+    settings = read_json(tiny_project / "project.json")
+    settings["steps"]["package"] = {"lossless": False}  # lossy colour: the encoding row (T2) has a cost to show
+    (tiny_project / "project.json").write_text(json.dumps(settings))
     args = ["evaluate", str(tiny_project), "--progress", "none", "--viewpoints", "1", "--directions", "downward",
             "--spacings-m", "40", "--baselines", "nearest", "--no-viewer-fps", "--width", "96", "--height", "64",
             "--reference-samples", "16", "--budget", "--budget-spacings-m", "40"]
