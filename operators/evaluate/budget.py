@@ -54,12 +54,15 @@ class Row:
     """One configuration of the budget: where each stage's input comes from."""
 
     name: str
+    """R0, T0 … T7."""
     text: str
+    """What it adds to the row before, for the report."""
     mr: str = "bake"
     """``truth`` (Cycles MR cubes) or ``bake``."""
     real: str = "resample"
     """``truth`` (Cycles real cubes) or ``resample`` (only when mr = bake)."""
     poses: str = "truth"
+    """``truth`` (truth/poses.json) or ``reconstructed`` (the project's reconstruction)."""
     sky: str = "truth"
     """``truth`` (true sky captures and sun) or ``completed`` (the project's sky/)."""
     mesh: str = "truth"
