@@ -19,8 +19,9 @@ umbra point and its lit neighbours within ``pair_radius_m`` with nearly the same
 in the same capture (same exposure); clipped pixels, the vehicle mask and grazing surfaces
 are left out. A sky direction the mesh blocks is not dark: it adds the radiance of the
 surface that blocks it, read from the same capture where it sees that surface (one
-interreflection; without it, light bounced into the shadows reads as a weaker sun). The estimate is the per-channel median over the pairs, ``spread`` its
-interquartile range over the median. Units: those of the captures' linear values times
+interreflection; without it, light bounced into the shadows reads as a weaker sun). The
+estimate is the per-channel median over the pairs, ``spread`` its interquartile range over
+the median. Units: those of the captures' linear values times
 steradians, which is what a Blender sun lamp's strength means next to a world lit by the
 real view at strength 1 (``operators.bake``).
 """
