@@ -249,7 +249,7 @@ def test_evaluate_the_tiny_demo_site_with_the_defaults(tiny_project):
 
 def test_the_study_bakes_with_the_projects_blend_made_absolute(tmp_path):
     from mrgrid.project import Project, ProjectSettings, Site
-    from operators.evaluate.run import artist_blend
+    from operators.evaluate.grids import artist_blend
 
     root = tmp_path / "p"
     project = Project(root).create(ProjectSettings(name="x", site=Site(34.0, 135.0), grid=GRID))

@@ -40,6 +40,7 @@ from .depth import SKY_DEPTH, planar_from_radial, radial_from_planar
 from .equirect import (
     dirs_from_equirect_px,
     equirect_dirs,
+    equirect_pixel_solid_angle,
     equirect_px_from_dirs,
     sample_equirect,
 )
@@ -75,6 +76,7 @@ __all__ = [
     "encode_srgb8",
     "equirect_dirs",
     "equirect_from_cube",
+    "equirect_pixel_solid_angle",
     "equirect_px_from_dirs",
     "equirect_world_from_cam",
     "glsl_source",

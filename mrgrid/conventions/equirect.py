@@ -74,6 +74,13 @@ def equirect_dirs(width: int, height: int) -> np.ndarray:
     return dirs_from_equirect_px(px, width, height)
 
 
+def equirect_pixel_solid_angle(width: int, height: int) -> np.ndarray:
+    """(H, W) solid angle of each pixel of a W x H equirect image, steradians:
+    (2 pi / W)(pi / H) cos(latitude of the pixel centre); they sum to about 4 pi."""
+    dirs = equirect_dirs(width, height)
+    return (2 * np.pi / width) * (np.pi / height) * np.cos(np.arcsin(np.clip(dirs[..., 2], -1, 1)))
+
+
 def sample_equirect(img: np.ndarray, dirs: np.ndarray, mode: str = "bilinear") -> np.ndarray:
     """Sample an equirect image (H, W[, C]) along ``dirs_in_world`` (..., 3) -> (...[, C]).
 

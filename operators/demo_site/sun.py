@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mrgrid.conventions import equirect_dirs
+from mrgrid.conventions import equirect_dirs, equirect_pixel_solid_angle
 from mrgrid.errors import InputError
 
 #: Horizontal irradiance that the sky is scaled to (a white Lambertian floor then reads E/π).
@@ -86,8 +86,7 @@ def sun_irradiance_rgb(sky: np.ndarray, threshold: float = 0.25) -> np.ndarray:
     rgb = np.asarray(sky, np.float64)[..., :3]
     lum = rgb.mean(-1)
     h, w = lum.shape
-    lat = np.arcsin(np.clip(equirect_dirs(w, h)[..., 2], -1, 1))
-    d_omega = (2 * np.pi / w) * (np.pi / h) * np.cos(lat)
+    d_omega = equirect_pixel_solid_angle(w, h)
     disc = lum >= threshold * lum.max()
     return (rgb * d_omega[..., None])[disc].sum(0)
 

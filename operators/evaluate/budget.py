@@ -36,14 +36,20 @@ import numpy as np
 
 from mrgrid.grid import GridSpec
 from mrgrid.meshes import real_mesh_path
-from mrgrid.point_ranges import format_points
 from mrgrid.progress import Progress
 from mrgrid.project import Project
-from mrgrid.steps import run_step, step
+from mrgrid.steps import step
 
 from .budget_truth import truth_views, write_truth_mesh, write_truth_sky_captures, write_truth_sun
-from .evaluation import Evaluation
-from .grids import artist_blend, make_subproject, needed_points, study_grid, subproject_name
+from .evaluation import Evaluation, view_metrics
+from .grids import (
+    make_subproject,
+    needed_points,
+    run_if_incomplete,
+    study_grid,
+    study_steps,
+    subproject_name,
+)
 from .reference import render_noise_twins, render_references
 from .renders import render_views
 from .viewpoints import View
@@ -94,16 +100,8 @@ def budget_spacings(ev: Evaluation) -> list[float]:
     return sorted(set(given or (own, 20.0)))
 
 
-def _steps(ev: Evaluation, row: Row, pts: list[int], blend: Path | None) -> dict[str, dict]:
-    o = ev.options
-    steps: dict[str, dict] = {"resample": {"points": pts}, "bake": {"points": format_points(pts)},
-                              "package": {"variants": ["mr"]}}
-    if o.face_size:
-        steps["resample"]["face_size"] = o.face_size
-    if o.bake_samples:
-        steps["bake"]["samples"] = o.bake_samples
-    if blend is not None:
-        steps["bake"]["blend"] = str(blend)
+def _steps(ev: Evaluation, row: Row, pts: list[int]) -> dict[str, dict]:
+    steps = {**study_steps(ev.project, ev.options, pts), "package": {"variants": ["mr"]}}
     if row.lossless:
         steps["package"].update(colour_encoding="png-srgb8", depth_encoding="exr-float32")
     return steps
@@ -145,16 +143,13 @@ def _proxy(sub: Project, row: Row, made: dict[str, Path], progress: Progress) ->
 
 def _run(sub: Project, name: str, progress: Progress) -> None:
     progress.check()
-    info = step(name)
-    opts = info.options_for(sub)
-    if not info.load("status")(sub, opts).complete:
-        run_step(info, sub, opts, Progress.silent(name))
+    run_if_incomplete(sub, name)
 
 
 def _row_dataset(ev: Evaluation, row: Row, g: GridSpec, pts: list[int], shared: Path, made: dict[str, Path],
                  progress: Progress) -> Path:
     folder = shared / row.name
-    sub = Project(make_subproject(ev.project.root, folder, g, _steps(ev, row, pts, artist_blend(ev.project)),
+    sub = Project(make_subproject(ev.project.root, folder, g, _steps(ev, row, pts),
                                   _links(ev, row, shared)))
     if row.sky == "truth" and row.mr == "bake":
         write_truth_sun(ev.project.root, sub.path("sky"))
@@ -167,17 +162,6 @@ def _row_dataset(ev: Evaluation, row: Row, g: GridSpec, pts: list[int], shared: 
     _proxy(sub, row, made, progress)
     _run(sub, "package", progress)
     return sub.path("online")
-
-
-def _metrics(ev: Evaluation, images: dict[str, np.ndarray], views: list[View]) -> dict[str, dict]:
-    from mrgrid.metrics import region_metrics
-
-    out = {}
-    for view in views:
-        ref = ev.references[view.name]
-        out[view.name] = region_metrics(ref.srgb8, images[view.name], {"all": None, "virtual": ref.virtual,
-                                                                        "real": ~ref.virtual})
-    return out
 
 
 def run_budget(ev: Evaluation, ctx, progress: Progress) -> dict[str, Any]:
@@ -198,7 +182,7 @@ def run_budget(ev: Evaluation, ctx, progress: Progress) -> dict[str, Any]:
         truth_views(root, g, pts, size, "real", o.budget_samples or o.reference_samples, shared / "truth_real",
                     progress)
         twins = render_noise_twins(root, ev.views + at_points, o, ev.out / "reference_seed", progress)
-        per_view = {"R0": _metrics(ev, twins, ev.views + at_points)}
+        per_view = {"R0": view_metrics(ev, twins, ev.views + at_points)}
         strips = {v.name: {"reference": ev.references[v.name].srgb8, "R0": twins[v.name]}
                   for v in (ev.views[0], at_points[0])}
         made: dict[str, Path] = {}
@@ -206,7 +190,7 @@ def run_budget(ev: Evaluation, ctx, progress: Progress) -> dict[str, Any]:
             online = _row_dataset(ev, row, g, pts, shared, made, progress)
             images = render_views(ctx, online, ev.views + at_points, o.width, o.height, o.fov_y_deg,
                                   ["method"])["method"]
-            per_view[row.name] = _metrics(ev, images, ev.views + at_points)
+            per_view[row.name] = view_metrics(ev, images, ev.views + at_points)
             for name, tiles in strips.items():
                 tiles[row.name] = images[name]
             progress.advance(1, f"budget {spacing:g} m {row.name}")

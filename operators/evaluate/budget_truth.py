@@ -45,7 +45,7 @@ def split_sun(project_root: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     energy and the sun lamp gets the rest, none counted twice."""
     from scipy import ndimage
 
-    from mrgrid.conventions import equirect_dirs
+    from mrgrid.conventions import equirect_dirs, equirect_pixel_solid_angle
     from mrgrid.exr import read_exr_rgb
 
     sky = read_exr_rgb(project_root / "truth" / "sky.exr").astype(np.float64)
@@ -54,8 +54,7 @@ def split_sun(project_root: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     disc = lum >= DISC_THRESHOLD * lum.max()
     ring = ndimage.binary_dilation(disc, iterations=3) & ~disc
     fill = np.median(sky[ring], axis=0) if ring.any() else np.zeros(3)
-    dirs = equirect_dirs(w, h)
-    d_omega = (2 * np.pi / w) * (np.pi / h) * np.cos(np.arcsin(np.clip(dirs[..., 2], -1, 1)))
+    dirs, d_omega = equirect_dirs(w, h), equirect_pixel_solid_angle(w, h)
     excess = np.clip(sky[disc] - fill, 0.0, None)
     irradiance = (excess * d_omega[disc, None]).sum(0)
     direction = (dirs[disc] * excess.mean(-1, keepdims=True)).sum(0)
@@ -93,13 +92,12 @@ def truth_views(project_root: Path, grid: GridSpec, points: list[int], face_size
     key = hashlib.sha256(json.dumps([scene_sha, face_size, samples, kind, DISC_THRESHOLD, VERSION]).encode()).hexdigest()
     idx = ViewIndex.open(folder, kind, grid, face_size, meta={"source": "truth/site.blend (evaluation budget)"})
     camera_sky = None
-    if kind == "real":
-        camera_sky = folder / "sky_without_disc.exr"
-        write_exr(camera_sky, truth_sky(project_root), half=False)
     for n in points:
         progress.check()
         if idx.is_done(n) and idx.points[n].get("key") == key:
             continue
+        if kind == "real" and camera_sky is None:  # made once, and only when a point is rendered
+            camera_sky = write_exr(folder / "sky_without_disc.exr", truth_sky(project_root), half=False)
         rgb, depth = render_reference(project_root, grid.position(n), what=kind, layout="cube", size=face_size,
                                       samples=samples, camera_sky=camera_sky)
         write_view(idx.path(n), rgb, depth)

@@ -42,3 +42,15 @@ class Evaluation:
 def evaluation_folder(project: Project, options: EvaluateOptions) -> Path:
     out = options.out or project.root / "evaluation"
     return out if out.is_absolute() else (Path.cwd() / out)
+
+
+def view_metrics(ev: Evaluation, images: dict[str, np.ndarray], views: list[View]) -> dict[str, dict]:
+    """``{view: region metrics}`` of ``images`` against each view's reference (all, virtual, real)."""
+    from mrgrid.metrics import region_metrics
+
+    out = {}
+    for view in views:
+        ref = ev.references[view.name]
+        regions = {"all": None, "virtual": ref.virtual, "real": ~ref.virtual}
+        out[view.name] = region_metrics(ref.srgb8, images[view.name], regions)
+    return out

@@ -29,7 +29,8 @@ from mrgrid.jsonio import read_json
 from mrgrid.point_ranges import format_points
 from mrgrid.project import PROJECT_FILE
 
-__all__ = ["artist_blend", "format_points", "make_subproject", "needed_points", "study_grid", "subproject_name"]
+__all__ = ["artist_blend", "format_points", "make_subproject", "needed_points", "run_if_incomplete", "study_grid",
+           "study_steps", "subproject_name"]
 
 #: Project folders the sub-projects share with the project (links).
 SHARED = ("inputs", "reconstruction", "sky", "truth")
@@ -111,3 +112,28 @@ def artist_blend(project) -> Path | None:
         return p if p.is_absolute() else project.root / p
     own = project.root / "project.blend"
     return own if own.is_file() else None
+
+
+def study_steps(project, options, pts: list[int]) -> dict[str, dict]:
+    """``steps`` of a sub-project that resamples and bakes only ``pts``: the evaluation's face size and
+    bake samples where set, and the artist's .blend the project's bake uses (``artist_blend``)."""
+    steps: dict[str, dict] = {"resample": {"points": pts}, "bake": {"points": format_points(pts)}}
+    if options.face_size:
+        steps["resample"]["face_size"] = options.face_size
+    if options.bake_samples:
+        steps["bake"]["samples"] = options.bake_samples
+    blend = artist_blend(project)
+    if blend is not None:
+        steps["bake"]["blend"] = str(blend)  # the artist's lighting, as the project's bake used it
+    return steps
+
+
+def run_if_incomplete(sub, name: str) -> None:
+    """Run step ``name`` of sub-project ``sub`` with its project.json options unless its status is complete."""
+    from mrgrid.progress import Progress
+    from mrgrid.steps import run_step, step
+
+    info = step(name)
+    opts = info.options_for(sub)
+    if not info.load("status")(sub, opts).complete:
+        run_step(info, sub, opts, Progress.silent(name))

@@ -48,7 +48,18 @@ class Reference:
 
     @property
     def srgb8(self) -> np.ndarray:
-        return np.round(display_srgb(self.rgb) * 255.0).astype(np.uint8)
+        return srgb8(self.rgb)
+
+
+def srgb8(rgb: np.ndarray) -> np.ndarray:
+    """8-bit codes of linear RGB under the metrics' display transform."""
+    return np.round(display_srgb(rgb) * 255.0).astype(np.uint8)
+
+
+def pinhole(view: View, options: EvaluateOptions) -> dict:
+    """``render_reference`` arguments of ``view``'s image: its camera, the options' size and field of view."""
+    return dict(layout="pinhole", size=(options.width, options.height), direction=view.forward,
+                fov_deg=horizontal_fov_deg(options.fov_y_deg, options.width, options.height))
 
 
 def truth_blend(project_root: Path) -> Path:
@@ -117,13 +128,11 @@ def render_noise_twins(project_root: Path, views: list[View], options: EvaluateO
             from operators.demo_site.blender.reference import render_reference
 
             rgb, _ = render_reference(project_root, view.position, what="mr", samples=options.reference_samples,
-                                      layout="pinhole", size=(options.width, options.height), direction=view.forward,
-                                      fov_deg=horizontal_fov_deg(options.fov_y_deg, options.width, options.height),
-                                      seed=seed)
+                                      seed=seed, **pinhole(view, options))
             rgb = np.asarray(rgb, np.float32)
             with atomic_path(path) as tmp, open(tmp, "wb") as fh:
                 np.savez_compressed(fh, key=np.array(key), rgb=rgb)
-        out[view.name] = np.round(display_srgb(rgb) * 255.0).astype(np.uint8)
+        out[view.name] = srgb8(rgb)
     return out
 
 
@@ -131,9 +140,7 @@ def render_one(project_root: Path, view: View, options: EvaluateOptions) -> Refe
     """Render the MR reference and the virtual region of ``view`` (Cycles through bpy)."""
     from operators.demo_site.blender.reference import render_reference
 
-    size = (options.width, options.height)
-    fov_x = horizontal_fov_deg(options.fov_y_deg, options.width, options.height)
-    common = dict(layout="pinhole", size=size, direction=view.forward, fov_deg=fov_x)
+    common = pinhole(view, options)
     rgb, depth = render_reference(project_root, view.position, what="mr", samples=options.reference_samples,
                                   **common)
     _, vdepth = render_reference(project_root, view.position, what="virtual", samples=1, denoise=False, **common)

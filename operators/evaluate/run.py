@@ -11,14 +11,19 @@ import numpy as np
 
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
-from mrgrid.metrics import region_metrics
-from mrgrid.point_ranges import format_points
 from mrgrid.progress import Progress
 from mrgrid.project import Project
-from mrgrid.steps import STEPS, run_pipeline, run_step, step
-from operators.evaluate.evaluation import Evaluation, evaluation_folder
+from mrgrid.steps import STEPS, run_pipeline
+from operators.evaluate.evaluation import Evaluation, evaluation_folder, view_metrics
 
-from .grids import artist_blend, make_subproject, needed_points, study_grid, subproject_name
+from .grids import (
+    make_subproject,
+    needed_points,
+    run_if_incomplete,
+    study_grid,
+    study_steps,
+    subproject_name,
+)
 from .options import EvaluateOptions
 from .reference import render_references, truth_blend
 from .renders import render_views
@@ -105,32 +110,17 @@ def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress)
 
 def _measure(ev: Evaluation, label: str, images: dict[str, np.ndarray]) -> None:
     ev.images[label] = images
-    ev.per_view[label] = {}
-    for view in ev.views:
-        ref = ev.references[view.name]
-        regions = {"all": None, "virtual": ref.virtual, "real": ~ref.virtual}
-        ev.per_view[label][view.name] = region_metrics(ref.srgb8, images[view.name], regions)
+    ev.per_view[label] = view_metrics(ev, images, ev.views)
 
 
 def _study_one(ev: Evaluation, ctx, g: GridSpec, pts: list[int], progress: Progress) -> dict[str, Any]:
     """Resample, bake, simplify and package one study grid (only ``pts``), then render and measure it."""
     o, parent = ev.options, ev.project
     folder = ev.out / "grids" / subproject_name(g.spacing[0])
-    steps: dict[str, dict[str, Any]] = {"resample": {"points": pts}, "bake": {"points": format_points(pts)}}
-    if o.face_size:
-        steps["resample"]["face_size"] = o.face_size
-    if o.bake_samples:
-        steps["bake"]["samples"] = o.bake_samples
-    blend = artist_blend(parent)
-    if blend is not None:
-        steps["bake"]["blend"] = str(blend)  # the artist's lighting, as the project's bake used it
-    sub = Project(make_subproject(parent.root, folder, g, steps))
+    sub = Project(make_subproject(parent.root, folder, g, study_steps(parent, o, pts)))
     for name in STUDY_STEPS:
         progress.check()
-        info = step(name)
-        opts = info.options_for(sub)
-        if not info.load("status")(sub, opts).complete:
-            run_step(info, sub, opts, Progress.silent(name))
+        run_if_incomplete(sub, name)
         progress.advance(1, f"{g.spacing[0]:g} m {name}")
     seconds = {k: v for k, v in stage_seconds(sub).items() if k in STUDY_STEPS}
     label = f"grid-{g.spacing[0]:g}"

@@ -26,7 +26,12 @@ def _horizontal(sky: np.ndarray, dirs: np.ndarray, d_omega: np.ndarray, keep: np
 
 def sun_check(project: Project) -> dict[str, Any] | None:
     """Estimate vs truth per channel (None when the project has no estimate or no truth)."""
-    from mrgrid.conventions import equirect_dirs, skyimg_dirs, skyimg_pixel_solid_angle
+    from mrgrid.conventions import (
+        equirect_dirs,
+        equirect_pixel_solid_angle,
+        skyimg_dirs,
+        skyimg_pixel_solid_angle,
+    )
     from mrgrid.exr import read_exr_rgb
     from operators.demo_site.sun import sun_irradiance_rgb
 
@@ -37,8 +42,7 @@ def sun_check(project: Project) -> dict[str, Any] | None:
     sky = read_exr_rgb(truth_path).astype(np.float64)
     true_rgb = sun_irradiance_rgb(sky)
     h, w = sky.shape[:2]
-    dirs = equirect_dirs(w, h)
-    d_omega = (2 * np.pi / w) * (np.pi / h) * np.cos(np.arcsin(np.clip(dirs[..., 2], -1, 1)))
+    dirs, d_omega = equirect_dirs(w, h), equirect_pixel_solid_angle(w, h)
     lum = sky.mean(-1)
     true_sky = _horizontal(sky, dirs, d_omega, lum < 0.25 * lum.max())
     out: dict[str, Any] = {"estimate_rgb": est.get("irradiance_rgb"), "truth_rgb": [float(v) for v in true_rgb],
