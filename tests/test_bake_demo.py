@@ -34,7 +34,7 @@ def demo(tmp_path_factory, request):
     root = tmp_path_factory.mktemp("bake_demo") / "site"
     run_demo_site(root, preset("tiny", n_captures=3, width=64, height=32, samples=1, texture_px=256))
     from mrgrid.project import Project
-    from operators.bake.bench import reference_real_views
+    from operators.bake.bench_common import reference_real_views
     from operators.bake.blender.render import run_bake_headless
     from operators.bake.options import BakeOptions
     from operators.demo_site.blender.reference import render_reference
@@ -45,7 +45,7 @@ def demo(tmp_path_factory, request):
     # 16² and beyond half-float range), so the IBL alone is far too dark; add the sun the truth had.
     import bpy
 
-    from operators.bake.bench import artist_blend
+    from operators.bake.bench_common import artist_blend
 
     artist_blend(project)
     pos = project.load().grid.position(POINT)

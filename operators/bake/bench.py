@@ -27,10 +27,23 @@ from typing import Any
 
 import numpy as np
 
-from mrgrid.atomic import write_json
 from mrgrid.metrics import flip_map
 from mrgrid.progress import Progress
 from mrgrid.project import Project
+from operators.bake.bench_common import (
+    artist_blend,
+    bake_copy,
+    influence_region,
+    reference_real_views,
+    view_srgb8,
+)
+from operators.bake.bench_paths import (
+    COPIED,
+    compare_devices,
+    compare_paths,
+    report_device,
+    speedups,
+)
 from operators.bake.options import BakeOptions
 
 #: (samples, adaptive, denoise) configurations of the table; the reference is REFERENCE_SPP.
@@ -39,99 +52,6 @@ CONFIGS: tuple[tuple[int, bool, bool], ...] = (
     (16, False, False), (64, False, False), (256, False, False), (32, True, True), (64, True, True),
 )
 REFERENCE_SPP = 1024
-
-
-def reference_real_views(project: Project, face_size: int, samples: int = 64,
-                         points: list[int] | None = None) -> list[Path]:
-    """``real_views/`` of a demo project rendered by its truth scene (real world only)."""
-    from mrgrid.views import ViewIndex, write_view
-    from operators.demo_site.blender.reference import render_reference
-
-    grid = project.load().grid
-    idx = ViewIndex.open(project.path("real_views"), "real", grid, face_size,
-                         meta={"source": "demo-site reference renderer (truth scene, real world only)",
-                               "samples": samples})
-    out = []
-    for n in range(grid.n_points) if points is None else points:
-        if not idx.is_done(n):
-            rgb, depth = render_reference(project.root, grid.position(n), what="real", layout="cube",
-                                          size=face_size, samples=samples)
-            write_view(idx.path(n), rgb, depth)
-            idx.record(n, source="reference")
-        out.append(idx.path(n))
-    return out
-
-
-def true_sun_irradiance(root: Path) -> float:
-    """Irradiance normal to the sun of a demo site's true sky (``truth/sky.exr``, shown at strength 1).
-
-    A cube view cannot carry the sun (0.5° wide and ~2·10⁵ × the sky: lost at small faces,
-    beyond half-float range at large ones), so, as the paper's artists did (§4.4), the
-    bench lights the bake with the artist's sun lamp at this strength.
-    """
-    from mrgrid.exr import read_exr_rgb
-    from operators.demo_site.sun import sun_irradiance
-
-    return sun_irradiance(read_exr_rgb(Path(root) / "truth" / "sky.exr"))
-
-
-def artist_blend(project: Project) -> Path:
-    """``project.blend`` set up from the template with the true sun as the artist's light."""
-    import bpy
-
-    from operators.bake.blender import markers
-    from operators.bake.blender import scene as bake_scene
-
-    bake_scene.open_template()
-    markers.setup_project(bpy.context.scene, project, sun_strength=true_sun_irradiance(project.root))
-    return bake_scene.save_blend(project.root / "project.blend")
-
-
-def view_srgb8(path: Path, width: int) -> np.ndarray:
-    """The colour of a view file as the 8-bit sRGB equirect (width × width/2) the viewer would show."""
-    from mrgrid.conventions import encode_srgb8, equirect_from_cube
-    from mrgrid.views import read_view
-
-    rgb, _, _ = read_view(path)
-    return encode_srgb8(np.clip(equirect_from_cube(rgb, width, width // 2, "nearest"), 0, 1))
-
-
-def influence_region(mr_view: Path, width: int) -> np.ndarray:
-    """Equirect pixels (H, W) the virtual objects change in a (reference) MR view: α > 0 or factor ≠ 1."""
-    from mrgrid.conventions import equirect_from_cube
-    from mrgrid.views import read_view
-    from operators.bake.composite import dilate
-
-    _, _, ex = read_view(mr_view)
-    touched = (ex["A"] > 0) | (np.abs(ex["shadow"] - 1) > 2e-3)
-    touched = dilate(touched, 1).astype(np.float32)
-    return equirect_from_cube(touched, width, width // 2, "nearest") > 0
-
-
-def _steady_seconds(project: Project) -> tuple[float, float]:
-    """(seconds of the first point, mean seconds of the others) from ``mr_views/views.json``."""
-    recs = json.loads((project.path("mr_views") / "views.json").read_text())["points"]
-    secs = [float(recs[k]["seconds"]) for k in sorted(recs, key=int)]
-    return secs[0], float(np.mean(secs[1:])) if len(secs) > 1 else secs[0]
-
-
-def _bake_copy(src: Project, work: Path, name: str, options: BakeOptions) -> tuple[Project, float, float]:
-    """Bake ``options`` in a scratch copy of ``src`` (inputs + real views); (project, first s, steady s/point)."""
-    from operators.bake.blender.render import run_bake_headless
-
-    root = work / name
-    if root.exists():
-        shutil.rmtree(root)
-    root.mkdir(parents=True)
-    for item in ("project.json", "inputs", "real_views", "project.blend"):
-        s = src.root / item
-        if s.exists():
-            (shutil.copytree if s.is_dir() else shutil.copy2)(s, root / item)
-    proj = Project(root)
-    result = run_bake_headless(proj, options, Progress.silent("bake"))
-    write_json(proj.report_path("bake"), {"step": "bake", **result.report})  # as `mrgrid bake` does
-    first, steady = _steady_seconds(proj)
-    return proj, first, steady
 
 
 def time_vs_flip(project: Project, points: str, work: Path, configs=CONFIGS,
@@ -147,7 +67,7 @@ def time_vs_flip(project: Project, points: str, work: Path, configs=CONFIGS,
 
     pts = parse_points(points, project.load().grid.n_points)
     base = BakeOptions(points=points)
-    ref, _, ref_s = _bake_copy(project, work, "reference",
+    ref, _, ref_s = bake_copy(project, work, "reference",
                                dataclasses.replace(base, samples=reference_spp, denoise=False))
     size = json.loads((ref.path("mr_views") / "views.json").read_text())["face_size"]
     width = width or 4 * size
@@ -157,32 +77,13 @@ def time_vs_flip(project: Project, points: str, work: Path, configs=CONFIGS,
              "flip": 0.0, "flip_virtual": 0.0, "reference": True}]
     for spp, adaptive, denoise in configs:
         opts = dataclasses.replace(base, samples=spp, adaptive=adaptive, denoise=denoise)
-        proj, _, sec = _bake_copy(project, work, f"s{spp}_a{int(adaptive)}_d{int(denoise)}", opts)
+        proj, _, sec = bake_copy(project, work, f"s{spp}_a{int(adaptive)}_d{int(denoise)}", opts)
         maps = {n: flip_map(refs[n], view_srgb8(proj.path("mr_views") / view_filename(n), width)) for n in pts}
         rows.append({"samples": spp, "adaptive": adaptive, "denoise": denoise, "seconds_per_point": sec,
                      "flip": float(np.mean([m.mean() for m in maps.values()])),
                      "flip_virtual": float(np.mean([m[regions[n]].mean() for n, m in maps.items()]))})
         shutil.rmtree(proj.root, ignore_errors=True)
     return rows
-
-
-def _report_device(project: Project) -> str | None:
-    rep = project.report_path("bake")
-    return json.loads(rep.read_text()).get("cycles_device") if rep.is_file() else None
-
-
-def compare_devices(baked: Project, src: Project, work: Path, other: BakeOptions) -> dict[str, Any]:
-    """Bake ``src`` again with ``other`` (another device): its seconds, and FLIP against ``baked``'s views."""
-    from mrgrid.point_ranges import parse_points
-    from mrgrid.views import view_filename
-
-    proj, first, sec = _bake_copy(src, work, f"device-{other.device}", other)
-    pts = parse_points(other.points, src.load().grid.n_points)
-    size = json.loads((baked.path("mr_views") / "views.json").read_text())["face_size"]
-    flips = [float(flip_map(view_srgb8(baked.path("mr_views") / view_filename(n), 4 * size),
-                            view_srgb8(proj.path("mr_views") / view_filename(n), 4 * size)).mean()) for n in pts]
-    return {"device": str(other.device), "cycles_device": _report_device(proj), "seconds_per_point": sec,
-            "first_point_seconds": first, "flip_mean": float(np.mean(flips)), "flip_per_point": flips}
 
 
 def choose_defaults(rows: list[dict[str, Any]], flip_budget: float) -> dict[str, Any]:
@@ -204,6 +105,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu", help="Cycles device of the bake (cpu, cuda, optix, hip, oneapi, metal, auto)")
     p.add_argument("--compare-device", metavar="DEVICE",
                    help="bake the same points on this device too: seconds per point of both and FLIP between them")
+    p.add_argument("--paths", action="store_true", help="the full-frame and the influence-region path side by side "
+                   "against a full-frame reference, at each --face-sizes (operators/bake/bench_paths.py)")
+    p.add_argument("--face-sizes", type=int, nargs="+", default=[256, 512], help="face sizes of --paths")
+    p.add_argument("--reference-samples", type=int, default=REFERENCE_SPP, help="samples of the reference bakes")
+    p.add_argument("--real-views", choices=("reference", "resample"), default="reference",
+                   help="real views of --paths: rendered from the truth scene, or made by resample (needs the "
+                   "project's reconstruction and sky)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--keep", action="store_true", help="keep the scratch folder")
 
@@ -214,9 +122,10 @@ def _demo_project(args: argparse.Namespace, work: Path) -> Project:
     if args.project:
         src = Path(args.project)
         base.mkdir(parents=True)
-        for item in ("project.json", "inputs", "truth"):
+        for item in COPIED:
             s = src / item
-            (shutil.copytree if s.is_dir() else shutil.copy2)(s, base / item)
+            if s.exists():
+                (shutil.copytree if s.is_dir() else shutil.copy2)(s, base / item)
     else:
         from operators.demo_site import preset, run_demo_site
 
@@ -256,18 +165,25 @@ def _measure(args: argparse.Namespace, work: Path) -> dict[str, Any]:
     from mrgrid.point_ranges import parse_points
 
     project = _demo_project(args, work)
+    if args.paths:
+        defaults = BakeOptions(points=args.points, device=args.device)
+        rows = compare_paths(project, args.points, work, args.face_sizes, args.reference_samples, args.real_views,
+                             defaults)
+        return {"site": str(args.project or "demo-site --size tiny"), "points": args.points,
+                "machine": f"{os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}", "real_views": args.real_views,
+                "reference_samples": args.reference_samples, "paths": rows, "speedups": speedups(rows)}
     t0 = time.perf_counter()
     reference_real_views(project, args.face_size, points=parse_points(args.points, project.load().grid.n_points))
     real_s = time.perf_counter() - t0
     artist_blend(project)
     defaults = BakeOptions(points=args.points, device=args.device)
-    proj, first, sec = _bake_copy(project, work, "defaults", defaults)
+    proj, first, sec = bake_copy(project, work, "defaults", defaults)
     out: dict[str, Any] = {
         "site": str(args.project or "demo-site --size tiny"), "face_size": args.face_size,
         "points": args.points, "machine": f"{os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}",
         "defaults": {"samples": defaults.samples, "adaptive": defaults.adaptive, "denoise": defaults.denoise},
         "seconds_per_point": sec, "first_point_seconds": first, "real_views_seconds": real_s,
-        "device": args.device, "cycles_device": _report_device(proj),
+        "device": args.device, "cycles_device": report_device(proj),
     }
     if args.compare_device:
         out["compare"] = compare_devices(proj, project, work, dataclasses.replace(defaults, device=args.compare_device))
@@ -283,6 +199,13 @@ def _measure(args: argparse.Namespace, work: Path) -> dict[str, Any]:
 def _print(out: dict[str, Any], as_json: bool) -> None:
     if as_json:
         print(json.dumps(out, indent=2))
+        return
+    if "paths" in out:
+        for r in out["paths"]:
+            flips = f"  FLIP {r['flip']:.4f}  FLIP(virtual) {r['flip_virtual']:.4f}" if "flip" in r else ""
+            print(f"  {r['face_size']:4d}² {r['path']:30s} {r['seconds_per_point']:8.2f} s/pt  "
+                  f"rendered {r['rendered_fraction'] or 0:.3f}{flips}")
+        print(f"speed-ups: {out['speedups']}")
         return
     print(f"bake on {out['site']} ({out['face_size']}² faces, points {out['points']}): "
           f"{out['seconds_per_point']:.2f} s per point at the defaults {out['defaults']}")

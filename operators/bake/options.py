@@ -13,6 +13,17 @@ from mrgrid.project import Project
 BLEND_NAME = "project.blend"
 
 
+class Prefilter(enum.StrEnum):
+    """How OpenImageDenoise treats its albedo and normal guides (Cycles' ``denoising_prefilter``)."""
+
+    ACCURATE = "accurate"
+    """Denoise the guides first (Cycles' default; the slowest)."""
+    FAST = "fast"
+    """Use the guides as they are (assumes they are nearly noise-free)."""
+    NONE = "none"
+    """No guides prefilter at all."""
+
+
 class Device(enum.StrEnum):
     """Where Cycles renders (``operators.bake.blender.device``)."""
 
@@ -46,6 +57,17 @@ class BakeOptions:
     """Noise threshold of adaptive sampling (Cycles' default is 0.01; larger is faster, noisier)."""
     denoise: bool = True
     """Denoise the combined and shadow-catcher passes with OpenImageDenoise."""
+    denoise_prefilter: Prefilter = Prefilter.FAST
+    """What the denoiser does with its albedo and normal guides: accurate (denoise them first), fast (use them as
+    they are) or none; docs/bake.md measures the three."""
+    full_frame: bool = False
+    """Render every texel of the six faces (the reference path); otherwise only where the virtual objects can change
+    the view (their pixels, shadows and near field: ``operators.bake.influence``), a face without influence not at
+    all."""
+    influence_tolerance: float = 1.0 / 1024
+    """Path probability below which a real texel counts as out of the virtual objects' reach: a texel is rendered
+    where one light path from it meets a virtual object at least this often (1/1024: a change a 1024-spp render
+    could tell from its noise)."""
     device: Device = Device.CPU
     """Cycles device: cpu, a GPU backend (cuda, optix, hip, oneapi, metal: an error when this Blender has no
     such device), or auto (the best GPU backend with a device, else the CPU)."""
@@ -73,6 +95,8 @@ class BakeOptions:
             raise InputError(source, f"must be ≥ 1, got {self.samples}", "samples")
         if not 0 < self.adaptive_threshold < 1:
             raise InputError(source, f"must be in (0, 1), got {self.adaptive_threshold}", "adaptive_threshold")
+        if not 0 < self.influence_tolerance < 1:
+            raise InputError(source, f"must be in (0, 1), got {self.influence_tolerance}", "influence_tolerance")
         if self.threads < 0:
             raise InputError(source, f"must be ≥ 0 (0 = all cores), got {self.threads}", "threads")
         if self.sun_strength is not None and not self.sun_strength >= 0:

@@ -64,21 +64,21 @@ class PointTruth:
         return np.minimum(self.t_ground, self.t_wall)
 
 
-def point_truth(position: np.ndarray, size: int) -> PointTruth:
+def point_truth(position: np.ndarray, size: int, sun: np.ndarray = SUN) -> PointTruth:
     dirs = cube_dirs(size).astype(np.float64)
     tg, tw, tb = ground_hit(position, dirs), box_hit(position, dirs, *WALL), box_hit(position, dirs, *BOX)
     ground_first = np.isfinite(tg) & (tg < tw)
     p = position + np.where(ground_first, tg, 0)[..., None] * dirs
-    to_sun = np.broadcast_to(SUN, p.shape)
-    shadow = ground_first & np.isfinite(box_hit(p + 1e-3 * SUN, to_sun, *BOX))
+    to_sun = np.broadcast_to(sun, p.shape)
+    shadow = ground_first & np.isfinite(box_hit(p + 1e-3 * sun, to_sun, *BOX))
     return PointTruth(tg, tw, tb, shadow)
 
 
-def real_view(position: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+def real_view(position: np.ndarray, size: int, sun: np.ndarray = SUN) -> tuple[np.ndarray, np.ndarray]:
     """(rgb (6,S,S,3), radial depth (6,S,S)) of the real world (ground, wall, sky with sun)."""
     dirs = cube_dirs(size).astype(np.float64)
-    tr = point_truth(position, size)
-    sky = SKY * (0.6 + 0.4 * np.clip(dirs[..., 2:3], 0, 1)) + SUN_RADIANCE * (dirs @ SUN > SUN_COS)[..., None]
+    tr = point_truth(position, size, sun)
+    sky = SKY * (0.6 + 0.4 * np.clip(dirs[..., 2:3], 0, 1)) + SUN_RADIANCE * (dirs @ sun > SUN_COS)[..., None]
     rgb = np.where(np.isfinite(tr.t_real)[..., None],
                    np.where((tr.t_wall < tr.t_ground)[..., None], WALL_RGB, GROUND_RGB), sky)
     depth = np.where(np.isfinite(tr.t_real), tr.t_real, SKY_DEPTH)
@@ -99,8 +99,9 @@ def _write_obj(path: Path, v: np.ndarray, f: np.ndarray | None) -> Path:
     return path
 
 
-def make_project(root: Path, size: int = 16, virtual: bool = True) -> Project:
-    """A project folder: project.json, inputs/real_mesh.obj, inputs/virtual/box.obj, real_views/."""
+def make_project(root: Path, size: int = 16, virtual: bool = True, sun: np.ndarray = SUN) -> Project:
+    """A project folder: project.json, inputs/real_mesh.obj, inputs/virtual/box.obj, real_views/
+    (the sky's sun disc towards ``sun``)."""
     import trimesh
 
     project = Project(root).create(ProjectSettings("synthetic bake", Site(34.69, 135.8, 0.0, None), GRID))
@@ -119,7 +120,7 @@ def make_project(root: Path, size: int = 16, virtual: bool = True) -> Project:
         _write_obj(project.path("virtual", "box.obj"), *_box_mesh(*BOX))
     idx_views = ViewIndex.open(project.path("real_views"), "real", GRID, size, meta={"source": "synthetic"})
     for k in range(GRID.n_points):
-        rgb, depth = real_view(GRID.position(k), size)
+        rgb, depth = real_view(GRID.position(k), size, sun)
         write_view(idx_views.path(k), rgb, depth)
         idx_views.record(k, source="synthetic")
     return project

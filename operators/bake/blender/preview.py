@@ -11,7 +11,9 @@ from mrgrid.conventions import equirect_from_cube
 from mrgrid.errors import InputError
 from mrgrid.project import Project
 from operators.bake.blender import scene as bake_scene
-from operators.bake.blender.render import FaceRenderer, composite_point, set_linear
+from operators.bake.blender.faces import FaceRenderer, set_linear
+from operators.bake.blender.influence_scene import influence_scene
+from operators.bake.blender.render import composite_point, render_point
 from operators.bake.options import BakeOptions
 from operators.bake.plan import open_real_index
 
@@ -31,9 +33,9 @@ def preview_point(scene: bpy.types.Scene, project: Project, options: BakeOptions
     renderer = FaceRenderer(scene, real.face_size, dataclasses.replace(options, samples=samples))
     try:
         real_rgb, real_depth, _ = renderer.io.read_view(real.path(index))
-        renderer.set_environment(real_rgb)
-        for f in range(6):
-            renderer.render_face(grid.position(index), f)
+        influence = None if options.full_frame else influence_scene(scene)
+        for _ in render_point(renderer, influence, grid.position(index), real_rgb, real_depth, options):
+            pass
         rgb, _, _, _ = composite_point(real_rgb, real_depth, renderer.passes())
     finally:
         renderer.close()

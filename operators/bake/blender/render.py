@@ -10,142 +10,31 @@ cancelling or a crash loses at most the point in hand, and a re-run resumes.
 from __future__ import annotations
 
 import logging
-import tempfile
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 
 import bpy
 import numpy as np
-from mathutils import Matrix
 
-from mrgrid.conventions import (
-    cube_face_from_blender_render,
-    cube_face_render_dirs_in_cam,
-    cube_face_world_from_cam,
-    equirect_from_cube,
-    radial_from_planar,
-)
 from mrgrid.errors import InputError
 from mrgrid.progress import Progress
 from mrgrid.project import Project
-from mrgrid.quiet import quiet
 from mrgrid.steps import StepResult
-from operators.bake import exr_io
 from operators.bake.blender import markers
 from operators.bake.blender import scene as bake_scene
 from operators.bake.blender.device import describe
-from operators.bake.blender.render_settings import blender_version, configure_render
+from operators.bake.blender.faces import FaceRenderer, PointPasses, Rect
+from operators.bake.blender.influence_scene import influence_scene
+from operators.bake.blender.render_settings import blender_version
 from operators.bake.blender.signature import scene_signature
-from operators.bake.composite import differential_composite
+from operators.bake.composite import differential_composite, influence_margin
+from operators.bake.influence import InfluenceScene, face_rects, influence_mask, rect_fraction
 from operators.bake.options import BakeOptions, blend_path
 from operators.bake.plan import BakePlan, plan_bake, record_point, report_dict
 from operators.bake.sun import SunLamp, resolve_sun
 
-ENV_IMAGE = "mrgrid_real_view"
-#: Equirect width of the world light per cube-face texel (4 S × 2 S keeps the cube's angular resolution).
-ENV_WIDTH_PER_FACE_TEXEL = 4
-
-
 log = logging.getLogger("mrgrid.bake")
-
-
-
-
-def set_linear(img: bpy.types.Image) -> None:
-    """Mark a float image as scene-linear Rec.709 (named "Linear" before Blender 4)."""
-    for name in ("Linear Rec.709", "Linear"):
-        try:
-            img.colorspace_settings.name = name
-            return
-        except TypeError:
-            continue
-
-
-@dataclass
-class PointPasses:
-    """One grid point's passes in the GL cube layout."""
-
-    combined: np.ndarray
-    """(6, S, S, 4) premultiplied RGBA of the virtual objects."""
-    shadow: np.ndarray
-    """(6, S, S, 3) shadow-catcher factor (denoised when denoising is on)."""
-    noisy_shadow: np.ndarray
-    """(6, S, S, 3) the factor before denoising (the same array without denoising)."""
-    z_radial: np.ndarray
-    """(6, S, S) radial depth of the first surface (real or virtual)."""
-
-
-class FaceRenderer:
-    """Renders the six faces of one grid point at a time in the current scene."""
-
-    def __init__(self, scene: bpy.types.Scene, face_size: int, options: BakeOptions):
-        self.scene, self.size = scene, face_size
-        self.camera = bake_scene.ensure_camera(scene)
-        scene.camera = self.camera
-        configure_render(scene, options, face_size)
-        self.env_node = bake_scene.find_env_node(scene.world)
-        self._tmp = tempfile.TemporaryDirectory(prefix="mrgrid-bake-")
-        self.io = exr_io.backend()
-        self._dirs = cube_face_render_dirs_in_cam(face_size)
-        self._faces: list[dict[str, np.ndarray]] = []
-        self._serial = 0
-
-    def set_environment(self, real_rgb: np.ndarray) -> None:
-        """The world light = the real view (6, S, S, 3) as a 4 S × 2 S equirect in ``mrgrid_env``.
-
-        Measured in Blender 5.0.1: with persistent data Cycles keeps an image's pixels even
-        when they change and the world is tagged, so each point gets a new image datablock
-        (the previous one is removed); and the world's automatic importance map costs
-        about 4 s per change, so an automatic map is set to the equirect's width.
-        """
-        w, h = ENV_WIDTH_PER_FACE_TEXEL * self.size, ENV_WIDTH_PER_FACE_TEXEL * self.size // 2
-        eq = equirect_from_cube(np.asarray(real_rgb, np.float32), w, h).astype(np.float32)
-        rgba = np.concatenate([eq, np.ones((h, w, 1), np.float32)], axis=-1)[::-1]  # Blender: bottom row first
-        self._serial += 1
-        img = bpy.data.images.new(f"{ENV_IMAGE}.{self._serial:05d}", w, h, alpha=True, float_buffer=True)
-        set_linear(img)
-        img.pixels.foreach_set(np.ascontiguousarray(rgba).ravel())
-        old, self.env_node.image = self.env_node.image, img
-        if old is not None and old.name.startswith(ENV_IMAGE) and old.users == 0:
-            bpy.data.images.remove(old)
-        wc = self.scene.world.cycles
-        if wc.sampling_method == "AUTOMATIC":
-            wc.sampling_method = "MANUAL"
-            wc.sample_map_resolution = w
-
-    def render_face(self, position: np.ndarray, face: int) -> None:
-        """Render cube face ``face`` seen from ``position`` (ENU metres) and keep its passes."""
-        m = np.eye(4)
-        m[:3, :3] = cube_face_world_from_cam()[face]
-        m[:3, 3] = position
-        self.camera.matrix_world = Matrix(m.tolist())
-        path = Path(self._tmp.name) / f"face{face}.exr"
-        self.scene.render.filepath = str(path)
-        with quiet():
-            bpy.ops.render.render(write_still=True, scene=self.scene.name)
-        p = self.io.read_passes(path)
-        if face == 0:
-            self._faces = []
-        self._faces.append(p)
-
-    def passes(self) -> PointPasses:
-        """The six faces rendered since face 0, flipped into the GL layout, depth made radial."""
-        if len(self._faces) != 6:
-            raise RuntimeError(f"{len(self._faces)} faces rendered, expected 6")
-        gl = cube_face_from_blender_render
-        comb = np.stack([gl(p["Combined"]) for p in self._faces])
-        shadow = np.stack([gl(p.get("Shadow Catcher", np.ones(p["Combined"].shape[:2] + (3,), np.float32)))
-                           for p in self._faces])
-        noisy = np.stack([gl(p["Noisy Shadow Catcher"]) if "Noisy Shadow Catcher" in p else s
-                          for p, s in zip(self._faces, shadow, strict=True)])
-        z = np.stack([gl(radial_from_planar(p["Depth.Z"], self._dirs)) for p in self._faces])
-        return PointPasses(comb, shadow, noisy, z.astype(np.float32))
-
-    def close(self) -> None:
-        self.io.close()
-        self._tmp.cleanup()
 
 
 def composite_point(real_rgb: np.ndarray, real_depth: np.ndarray, p: PointPasses):
@@ -186,22 +75,23 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
         return
     renderer = FaceRenderer(scene, plan.face_size, options)
     blender = blender_version()
+    influence = None if options.full_frame else influence_scene(scene)
     try:
         for k, n in enumerate(plan.todo):
             t0 = time.perf_counter()
             real_rgb, real_depth, _ = renderer.io.read_view(plan.real.path(n))
-            renderer.set_environment(real_rgb)
-            pos = plan.grid.position(n)
-            for f in range(6):
+            for f in render_point(renderer, influence, plan.grid.position(n), real_rgb, real_depth, options):
                 progress.check()
-                renderer.render_face(pos, f)
                 yield BakeEvent(n, f, k, len(plan.todo))
+            rects = renderer.rects
             rgb, depth, alpha, shadow = composite_point(real_rgb, real_depth, renderer.passes())
             renderer.io.write_view(plan.mr.path(n), rgb, depth, extra=view_extras(alpha, shadow),
                        header={"mrgrid": f"MR view of grid point {n} (bake, {blender})"})
             dt = time.perf_counter() - t0
             record_point(plan.mr, n, real_sha256=plan.real.points[n]["sha256"], seconds=round(dt, 3),
                          samples=options.samples, adaptive=options.adaptive, denoise=options.denoise,
+                         rendered_fraction=round(rect_fraction(rects, plan.face_size), 4),
+                         rects=[list(r) if r is not None else None for r in rects],
                          deps={**plan.deps, "real": plan.real.points[n]["sha256"]},
                          baked_because=plan.reasons.get(n, []))
             if seconds is not None:
@@ -210,6 +100,28 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
             progress.advance(note=f"p{n:05d}")
     finally:
         renderer.close()
+
+
+def render_point(renderer: FaceRenderer, influence: InfluenceScene | None, position: np.ndarray,
+                 real_rgb: np.ndarray, real_depth: np.ndarray, options: BakeOptions) -> Iterator[int]:
+    """Light the world with the real view and render the six faces' regions, yielding each face's index."""
+    eq = renderer.world_equirect(real_rgb)
+    rects = face_regions(influence, eq, position, real_depth, options)
+    if any(r is not None for r in rects):
+        renderer.set_environment(eq)
+    for f in range(6):
+        renderer.render_face(position, f, rects[f])
+        yield f
+
+
+def face_regions(influence: InfluenceScene | None, eq: np.ndarray, position: np.ndarray, real_depth: np.ndarray,
+                 options: BakeOptions) -> list[Rect | None]:
+    """Per face what to render: the whole face (``full_frame``), its influence rectangle, or None."""
+    s = real_depth.shape[1]
+    if influence is None:
+        return [(0, s, 0, s)] * 6
+    mask = influence_mask(influence.lit_by(eq), position, real_depth, options.influence_tolerance, influence_margin(s))
+    return face_rects(mask)
 
 
 def open_for_bake(project: Project, options: BakeOptions) -> SunLamp | None:
@@ -259,5 +171,5 @@ def run_bake_headless(project: Project, options: BakeOptions, progress: Progress
     return result
 
 
-__all__ = ["FaceRenderer", "bake_steps", "composite_point", "run_bake_headless",
+__all__ = ["bake_steps", "composite_point", "render_point", "run_bake_headless",
            "run_bake_in_scene"]

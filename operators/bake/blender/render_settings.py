@@ -25,6 +25,7 @@ def configure_render(scene: bpy.types.Scene, options: BakeOptions, face_size: in
             raise InputError(None, f"{blender_version()} has no OpenImageDenoise; bake with --no-denoise "
                              "(and more samples) or use an official Blender build", "denoise") from None
         c.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+        c.denoising_prefilter = str(options.denoise_prefilter).upper()
     c.seed = options.seed
     c.use_animated_seed = False
     r.threads_mode = "FIXED" if options.threads else "AUTO"

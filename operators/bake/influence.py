@@ -1,0 +1,108 @@
+"""Where the virtual objects can change a grid point's cube faces: the bake renders only there (no bpy).
+
+A texel of the real view changes in the MR view only through a light path that meets a
+virtual object. Per texel this module decides, conservatively and without rendering,
+whether such a path is likely enough to matter. With the texel's real surface point
+``P = grid point + depth × direction`` (from the real view's radial depth), a texel is in
+the *influence region* when
+
+1. **own pixels**: its camera ray meets a virtual object's box before the real surface
+   (a little beyond it, for the depth's error);
+2. **sun shadows**: a ray from ``P`` towards a sun lamp meets a box grown by the sun's
+   penumbra (``angle``) — the whole shadow volume, so a long low-sun shadow is never clipped;
+3. **local lights**: the segment from ``P`` to a point, spot or area lamp meets a box grown
+   by the lamp's radius;
+4. **near field** (sky occlusion, bounce light, reflections, a bright sky region): the
+   probability that one path from ``P`` meets a virtual object is at least ``tolerance``.
+   A box seen from ``P`` fills at most the solid angle Ω of its bounding sphere; a path's
+   direction is sampled either from the BSDF (density ≤ 1/π per steradian, cosine-weighted)
+   or from the world light (density ≤ L_max / ∫L dω), so ``p ≤ Σ_boxes Ω · κ`` with
+   ``κ = max(1/π, L_max / ∫L dω)`` (``world_lights``); a compact bright region of the
+   world (an HDR sun) is taken out of κ and tested as a sun (2.).
+
+The tolerance's meaning: where ``p`` is below 1/N, an N-sample render sees the virtual
+objects on fewer than one path per texel, so the change it would make is below its own
+noise (mean change p·c, noise ≥ √(p/N)·c for a contribution c per path). The default
+1/1024 keeps everything a 1024-spp reference could tell apart from noise.
+
+Finally the region grows by ``margin`` texels (the denoiser's reach and the texel's
+footprint) and each face is reduced to the rectangle that bounds it (``face_rects``), the
+part Cycles renders (render border); a face without influence is not rendered at all.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mrgrid.conventions import cube_dirs
+from operators.bake.influence_geometry import (
+    block_size,
+    blocks,
+    near_field,
+    own_pixels,
+    shadowed,
+    unblocks,
+)
+from operators.bake.influence_types import Box, InfluenceScene, LocalLight, Sun, world_lights
+
+#: Default tolerance: below one path in 1024 meets the virtual objects (a 1024-spp reference's noise).
+DEFAULT_TOLERANCE = 1.0 / 1024
+
+
+def influence_mask(scene: InfluenceScene, origin: np.ndarray, real_depth: np.ndarray,
+                   tolerance: float = DEFAULT_TOLERANCE, margin: int = 2) -> np.ndarray:
+    """Texels (6, S, S) of the grid point at ``origin`` that the virtual objects may change.
+
+    ``real_depth`` (6, S, S) is the real view's radial depth (inf = sky), GL cube layout.
+    The tests run per block of texels first (``block_size``), then per texel where a
+    block's bounds do not settle it.
+    """
+    from operators.bake.composite import dilate
+
+    depth = np.asarray(real_depth, np.float64)
+    size = depth.shape[1]
+    b = block_size(size)
+    origin = np.asarray(origin, float)
+    dirs = blocks(cube_dirs(size).astype(np.float64), b)
+    depth_b = blocks(depth, b)
+    pts = origin + dirs * np.where(np.isfinite(depth_b), depth_b, np.nan)[..., None]
+    finite = np.isfinite(depth_b)
+    lo = np.where(finite[..., None], pts, np.inf).min(axis=1)
+    hi = np.where(finite[..., None], pts, -np.inf).max(axis=1)
+    some = finite.any(axis=1)
+    centre = np.where(some[:, None], (np.where(some[:, None], lo, 0) + np.where(some[:, None], hi, 0)) / 2, 0.0)
+    rho = np.where(finite, np.linalg.norm(np.nan_to_num(pts) - centre[:, None], axis=-1), 0).max(axis=1)
+    mask = own_pixels(scene, origin, dirs, depth_b)
+    solid = np.flatnonzero(some)  # blocks with a real surface (not only sky)
+    with np.errstate(invalid="ignore"):
+        mask[solid] |= shadowed(scene, pts[solid], centre[solid], rho[solid])
+        mask[solid] |= near_field(scene, pts[solid], centre[solid], rho[solid], tolerance)
+    return dilate(unblocks(mask, size, b), margin)
+
+
+def face_rects(mask: np.ndarray) -> list[tuple[int, int, int, int] | None]:
+    """Per face, the rectangle (row0, row1, col0, col1) (end-exclusive, GL layout) bounding its mask; None = empty."""
+    out: list[tuple[int, int, int, int] | None] = []
+    for m in np.asarray(mask, bool):
+        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        out.append(None if rows.size == 0 else (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1))
+    return out
+
+
+def rect_fraction(rects: list[tuple[int, int, int, int] | None], size: int) -> float:
+    """Fraction of the six faces' texels the rectangles cover (what the bake renders)."""
+    area = sum((r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in (r for r in rects if r is not None))
+    return area / (6 * size * size)
+
+
+def rect_mask(rects: list[tuple[int, int, int, int] | None], size: int) -> np.ndarray:
+    """(6, S, S) True inside each face's rectangle."""
+    out = np.zeros((6, size, size), bool)
+    for f, r in enumerate(rects):
+        if r is not None:
+            out[f, r[0]:r[1], r[2]:r[3]] = True
+    return out
+
+
+__all__ = ["DEFAULT_TOLERANCE", "Box", "InfluenceScene", "LocalLight", "Sun", "face_rects", "influence_mask",
+           "rect_fraction", "rect_mask", "world_lights"]
