@@ -48,9 +48,9 @@ def _unit_box_hit(o, d, t0, t1, grow, eps=0.0):
     return enter <= leave + eps
 
 
-def brute_force(scene: InfluenceScene, origin, depth, tolerance, eps=0.0):
-    """The region texel by texel, without blocks (what the blocked version must equal), ties
-    decided by ``eps`` (> 0: a tie counts as a hit)."""
+def brute_force(scene: InfluenceScene, origin, depth, eps=0.0):
+    """Own pixels and shadows texel by texel, without blocks (what the blocked version must equal),
+    ties decided by ``eps`` (> 0: a tie counts as a hit)."""
     from operators.bake.influence_geometry import DEPTH_SLACK_M, DEPTH_SLACK_REL
 
     dirs = cube_dirs(depth.shape[1]).astype(np.float64).reshape(-1, 3)
@@ -59,7 +59,6 @@ def brute_force(scene: InfluenceScene, origin, depth, tolerance, eps=0.0):
     far = np.where(fin, t * (1 + DEPTH_SLACK_REL) + DEPTH_SLACK_M, np.inf)
     pts = origin + dirs * np.where(fin, t, 0)[:, None]
     out = np.zeros(len(t), bool)
-    p = np.zeros(len(t))
     for box in scene.boxes:
         inv = np.linalg.inv(box.world_from_unit)
         o = np.broadcast_to(inv[:3, :3] @ origin + inv[:3, 3], dirs.shape)
@@ -75,12 +74,31 @@ def brute_force(scene: InfluenceScene, origin, depth, tolerance, eps=0.0):
             ld = (light.position - pts) @ inv[:3, :3].T
             out |= fin & _unit_box_hit(po, ld, np.zeros(len(t)), np.ones(len(t)), (light.radius + DEPTH_SLACK_M) * k,
                                        eps)
-        dist = np.linalg.norm(pts - box.centre, axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            om = 2 * math.pi * (1 - np.sqrt(np.clip(1 - (box.radius / dist) ** 2, 0, 1)))
-        p += np.where(dist > box.radius, om, 2 * math.pi) * scene.kappa
-    out |= fin & (p >= tolerance - eps)
     return out.reshape(depth.shape)
+
+
+def near_field_per_texel(scene: InfluenceScene, origin, depth, tolerance):
+    """The near-field bound of each texel's own surface point (no blocks)."""
+    from operators.bake.influence_types import cell_dirs, cell_half_diagonal, cell_omega
+
+    dirs = cube_dirs(depth.shape[1]).astype(np.float64).reshape(-1, 3)
+    t = depth.reshape(-1)
+    fin = np.isfinite(t)
+    pts = origin + dirs * np.where(fin, t, 0)[:, None]
+    acc = np.zeros((len(t), len(cell_dirs())))
+    total = np.zeros(len(t))
+    for box in scene.boxes:
+        v = box.centre - pts
+        d = np.linalg.norm(v, axis=1)
+        acc[d <= box.radius] = np.inf
+        beta = np.arcsin(np.minimum(1, box.radius / np.maximum(d, box.radius)))
+        touch = (v / d[:, None]) @ cell_dirs().T >= np.cos(np.minimum(beta[:, None] + cell_half_diagonal(), math.pi))
+        omega = np.where(d <= box.radius, 4 * math.pi, 2 * math.pi * (1 - np.cos(beta)))
+        acc += touch * omega[:, None]
+        total += omega
+    union = (np.minimum(acc, cell_omega()) * scene.density).sum(axis=1)
+    p = np.minimum(union, np.minimum(total, 4 * math.pi) * scene.density.max())  # both bound it
+    return (fin & (p >= tolerance)).reshape(depth.shape)
 
 
 def scene_with(**kw) -> InfluenceScene:
@@ -97,16 +115,27 @@ def _rot_z(angle, t):
     return m
 
 
+NO_NEAR_FIELD = np.full(512, 1e-12)  # a path density too small for any near field
+
+
 @pytest.mark.parametrize("size", [16, 32, 40])
 def test_the_blocked_region_equals_the_texel_by_texel_one(size):
     depth = ground_depth(ORIGIN, size)
-    scene = scene_with(suns=[Sun(LOW_SUN)], lights=[LocalLight(np.array([-10.0, 0.0, 8.0]), 0.5)])
-    for tol in (1e-3, 2e-2, 0.3):
+    lamps = dict(suns=[Sun(LOW_SUN)], lights=[LocalLight(np.array([-10.0, 0.0, 8.0]), 0.5)])
+    scene = scene_with(**lamps, cell_density=NO_NEAR_FIELD)
+    got = influence_mask(scene, ORIGIN, depth, 0.5, margin=0)
+    strict = brute_force(scene, ORIGIN, depth, eps=-1e-9)
+    loose = brute_force(scene, ORIGIN, depth, eps=1e-9)  # float ties either way
+    assert np.all(strict <= got) and np.all(got <= loose)
+    assert 0 < strict.sum() < strict.size
+    # the near field per block holds every texel's own bound, and not many more
+    scene = scene_with()
+    for tol in (2e-3, 2e-2, 0.3):
         got = influence_mask(scene, ORIGIN, depth, tol, margin=0)
-        strict = brute_force(scene, ORIGIN, depth, tol, eps=-1e-9)
-        loose = brute_force(scene, ORIGIN, depth, tol, eps=1e-9)  # float ties either way
-        assert np.all(strict <= got) and np.all(got <= loose), (size, tol)
-        assert 0 < strict.sum() < strict.size
+        own = brute_force(scene, ORIGIN, depth, eps=1e-9)
+        per_texel = near_field_per_texel(scene, ORIGIN, depth, tol) | own
+        assert np.all(per_texel <= got), (size, tol)
+        assert got.sum() <= 3 * per_texel.sum() + 0.02 * got.size, (size, tol, got.sum(), per_texel.sum())
 
 
 def test_the_region_holds_the_objects_the_whole_low_sun_shadow_and_the_near_field():
@@ -151,24 +180,24 @@ def test_a_face_without_influence_is_not_rendered_and_rects_bound_the_mask():
     assert face_rects(influence_mask(empty, ORIGIN, depth)) == [None] * 6
 
 
-def test_a_bright_world_region_becomes_a_sun_and_leaves_the_rest_to_kappa():
+def test_a_bright_world_region_becomes_a_sun_and_leaves_the_rest_to_the_path_densities():
     h, w = 64, 128
     d = equirect_dirs(w, h).astype(np.float64)
     sky = np.full((h, w, 3), 0.5)
-    suns, kappa = world_lights(sky)
-    assert suns == [] and kappa == pytest.approx(1 / math.pi)
+    suns, density = world_lights(sky)
+    assert suns == [] and density == pytest.approx(np.full(512, 1 / math.pi))  # BSDF sampling dominates
     sun_dir = np.array([0.3, 0.2, 0.93]) / np.linalg.norm([0.3, 0.2, 0.93])
     hot = sky.copy()
     hot[d @ sun_dir > math.cos(math.radians(3))] = 5000.0
-    suns, kappa = world_lights(hot)
+    suns, density = world_lights(hot)
     assert len(suns) == 1 and np.degrees(np.arccos(suns[0].direction @ sun_dir)) < 1.5
     assert math.radians(6) <= suns[0].angle <= math.radians(12)
-    assert kappa == pytest.approx(1 / math.pi)
+    assert density == pytest.approx(np.full(512, 1 / math.pi))
     # two bright spots far apart are not one sun: they stay in κ
     two = hot.copy()
     two[d @ -sun_dir > math.cos(math.radians(3))] = 5000.0
-    suns, kappa = world_lights(two)
-    assert suns == [] and kappa > 1
+    suns, density = world_lights(two)
+    assert suns == [] and density.max() > 1 and np.median(density) == pytest.approx(1 / math.pi)
 
 
 def test_boxes_follow_their_world_matrix():
@@ -178,3 +207,36 @@ def test_boxes_follow_their_world_matrix():
     np.testing.assert_allclose(box.centre, [10, 0, 0])
     assert box.radius == pytest.approx(2 * math.sqrt(1 + 4 + 9))
     assert box.unit_per_metre() == pytest.approx(1 / 2)
+
+
+def test_split_boxes_hold_every_triangle_and_leave_a_courtyard_out():
+    import trimesh
+
+    from operators.bake.influence_types import split_boxes
+
+    # four wings round a 40 m courtyard: one box would cover the courtyard, the split leaves its middle out
+    wings = [trimesh.creation.box(bounds=b) for b in (
+        [[-30, -30, 0], [30, -20, 8]], [[-30, 20, 0], [30, 30, 8]], [[-30, -20, 0], [-20, 20, 8]],
+        [[20, -20, 0], [30, 20, 8]])]
+    mesh = trimesh.util.concatenate(wings)
+    v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=4.0)  # a model's small triangles
+    tri = np.asarray(v)[np.asarray(f)]
+    boxes = split_boxes(tri, max_boxes=64)
+    assert 4 <= len(boxes) <= 64
+    held = np.zeros(len(tri), bool)  # each triangle lies wholly in one box
+    for b in boxes:
+        unit = (tri - b.centre) @ np.linalg.inv(b.world_from_unit)[:3, :3].T
+        held |= (np.abs(unit) <= 1 + 1e-9).all(axis=(1, 2))
+    assert held.all()
+    above = np.array([0.0, 0.0, 60.0])
+    size = 32
+    dirs = cube_dirs(size).astype(np.float64)
+    depth = ground_depth(above, size)
+    court = np.isfinite(depth) & (np.abs((above + dirs * np.where(np.isfinite(depth), depth, 0)[..., None])[..., :2])
+                                  < 12).all(-1)
+    # own pixels only (no near field): the sky and the courtyard ground seen from above
+    one = influence_mask(InfluenceScene([Box.from_corners(tri.min((0, 1)), tri.max((0, 1)))], cell_density=NO_NEAR_FIELD),
+                         above, depth, 0.5, 0)
+    split = influence_mask(InfluenceScene(boxes, cell_density=NO_NEAR_FIELD), above, depth, 0.5, 0)
+    assert court.sum() > 20 and one[court].all() and not split[court].any()
+    assert split_boxes(np.zeros((0, 3, 3))) == []

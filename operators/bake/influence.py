@@ -47,6 +47,8 @@ from operators.bake.influence_types import Box, InfluenceScene, LocalLight, Sun,
 
 #: Default tolerance: below one path in 1024 meets the virtual objects (a 1024-spp reference's noise).
 DEFAULT_TOLERANCE = 1.0 / 1024
+#: Depth ratio of the near field's slices of a block (``clusters``).
+DEPTH_BIN = 1.1
 
 
 def influence_mask(scene: InfluenceScene, origin: np.ndarray, real_depth: np.ndarray,
@@ -54,8 +56,8 @@ def influence_mask(scene: InfluenceScene, origin: np.ndarray, real_depth: np.nda
     """Texels (6, S, S) of the grid point at ``origin`` that the virtual objects may change.
 
     ``real_depth`` (6, S, S) is the real view's radial depth (inf = sky), GL cube layout.
-    The tests run per block of texels first (``block_size``), then per texel where a
-    block's bounds do not settle it.
+    Own pixels and shadows are culled per block of texels (``block_size``) and then tested
+    per texel; the near field is bounded per slice of a block (``clusters``).
     """
     from operators.bake.composite import dilate
 
@@ -76,8 +78,38 @@ def influence_mask(scene: InfluenceScene, origin: np.ndarray, real_depth: np.nda
     solid = np.flatnonzero(some)  # blocks with a real surface (not only sky)
     with np.errstate(invalid="ignore"):
         mask[solid] |= shadowed(scene, pts[solid], centre[solid], rho[solid])
-        mask[solid] |= near_field(scene, pts[solid], centre[solid], rho[solid], tolerance)
+    mask |= near_field_texels(scene, pts, depth_b, tolerance)
     return dilate(unblocks(mask, size, b), margin)
+
+
+def clusters(pts: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(cluster of each finite texel (n,), centres (k, 3), radii (k,)): each block's texels grouped by
+    depth in steps of ``DEPTH_BIN`` (a grazing block spans hundreds of metres; its depth slices do not)."""
+    finite = np.isfinite(depth)
+    blk, tex = np.nonzero(finite)
+    level = np.floor(np.log(np.maximum(depth[blk, tex], 1e-3)) / np.log(DEPTH_BIN)).astype(np.int64)
+    _, cid = np.unique(np.stack([blk, level]), axis=1, return_inverse=True)
+    cid = cid.ravel()
+    p = pts[blk, tex]
+    k = int(cid.max()) + 1 if cid.size else 0
+    lo = np.full((k, 3), np.inf)
+    hi = np.full((k, 3), -np.inf)
+    np.minimum.at(lo, cid, p)
+    np.maximum.at(hi, cid, p)
+    centre = (lo + hi) / 2
+    rho = np.zeros(k)
+    np.maximum.at(rho, cid, np.linalg.norm(p - centre[cid], axis=1))
+    return cid, centre, rho
+
+
+def near_field_texels(scene: InfluenceScene, pts: np.ndarray, depth: np.ndarray, tolerance: float) -> np.ndarray:
+    """Blocked texels (nb, b²) in the near field (``near_field`` per cluster of ``clusters``)."""
+    out = np.zeros(depth.shape, bool)
+    cid, centre, rho = clusters(pts, depth)
+    if cid.size:
+        blk, tex = np.nonzero(np.isfinite(depth))
+        out[blk, tex] = near_field(scene, centre, rho, tolerance)[cid]
+    return out
 
 
 def face_rects(mask: np.ndarray) -> list[tuple[int, int, int, int] | None]:

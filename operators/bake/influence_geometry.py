@@ -12,7 +12,13 @@ import math
 
 import numpy as np
 
-from operators.bake.influence_types import Box, InfluenceScene
+from operators.bake.influence_types import (
+    Box,
+    InfluenceScene,
+    cell_dirs,
+    cell_half_diagonal,
+    cell_omega,
+)
 
 #: Slack beyond the real surface for "own pixels" (the real depth's error): relative and in metres.
 DEPTH_SLACK_REL, DEPTH_SLACK_M = 0.02, 0.5
@@ -64,22 +70,21 @@ def unblocks(a: np.ndarray, size: int, b: int) -> np.ndarray:
     return a.reshape(6, n, n, b, b).swapaxes(2, 3).reshape(6, size, size)
 
 
-def _sphere_omega(r: float, d: np.ndarray) -> np.ndarray:
-    """Solid angle of a sphere of radius ``r`` seen from distance ``d`` (2π inside it: a hemisphere or more)."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        om = 2 * math.pi * (1 - np.sqrt(np.clip(1 - (r / np.maximum(d, 1e-9)) ** 2, 0, 1)))
-    return np.where(d > r, om, 2 * math.pi)
-
-
-def _cone_candidates(origin: np.ndarray, dirs: np.ndarray, box: Box) -> np.ndarray:
-    """Blocks (nb,) whose rays from ``origin`` may meet ``box``: their cone overlaps its bounding sphere's."""
-    v = box.centre - origin
-    dist = float(np.linalg.norm(v))
-    if dist <= box.radius:
-        return np.ones(len(dirs), bool)
+def block_cones(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unit mean direction (nb, 3), half-angle (nb,)) of each block's texel directions (nb, b², 3)."""
     mean = dirs.mean(axis=1)
     mean /= np.linalg.norm(mean, axis=1, keepdims=True)
     spread = np.arccos(np.clip(np.einsum("bkc,bc->bk", dirs, mean), -1, 1)).max(axis=1)
+    return mean, spread
+
+
+def _cone_candidates(origin: np.ndarray, cones: tuple[np.ndarray, np.ndarray], box: Box) -> np.ndarray:
+    """Blocks (nb,) whose rays from ``origin`` may meet ``box``: their cone overlaps its bounding sphere's."""
+    mean, spread = cones
+    v = box.centre - origin
+    dist = float(np.linalg.norm(v))
+    if dist <= box.radius:
+        return np.ones(len(mean), bool)
     to_box = np.arccos(np.clip(mean @ (v / dist), -1, 1))
     return to_box <= spread + math.asin(box.radius / dist) + 1e-6
 
@@ -88,8 +93,9 @@ def own_pixels(scene: InfluenceScene, origin: np.ndarray, dirs: np.ndarray, dept
     """Blocked texels (nb, b²) whose camera ray meets a box before the real surface (plus the depth slack)."""
     far = np.where(np.isfinite(depth), depth * (1 + DEPTH_SLACK_REL) + DEPTH_SLACK_M, np.inf)
     hit = np.zeros(depth.shape, bool)
+    cones = block_cones(dirs)
     for box in scene.boxes:
-        cand = np.flatnonzero(_cone_candidates(origin, dirs, box))
+        cand = np.flatnonzero(_cone_candidates(origin, cones, box))
         if cand.size:
             o, d = _to_unit(box, np.asarray(origin, float)[None], dirs[cand])
             hit[cand] |= _slab(np.broadcast_to(o, d.shape), d, np.zeros(far[cand].shape), far[cand], 0.0)
@@ -132,28 +138,42 @@ def shadowed(scene: InfluenceScene, pts: np.ndarray, centre: np.ndarray, rho: np
     return hit
 
 
-def near_field(scene: InfluenceScene, pts: np.ndarray, centre: np.ndarray, rho: np.ndarray,
-               tolerance: float) -> np.ndarray:
-    """Blocked surface points (nb, b², 3) where one path meets a virtual box with probability ≥ ``tolerance``.
+def near_field(scene: InfluenceScene, centre: np.ndarray, rho: np.ndarray, tolerance: float) -> np.ndarray:
+    """Blocks (centre, radius ρ) where one path from a point of the block may meet a virtual box with
+    probability ≥ ``tolerance``.
 
-    Per block a lower and an upper bound (the block's points within ``rho`` of ``centre``)
-    settle most blocks; the others are summed per point.
+    From anywhere within ρ of the centre a box's bounding sphere lies in a cone of half-angle
+    β = asin(r / (d − ρ)) + asin(ρ / d) round its direction, solid angle Ω = 2π(1 − cos β).
+    Two bounds, the smaller holds: ΣΩ times the largest path density, and a union over the
+    world's direction cells: each cell the cone reaches gets Ω (every cell, inside the sphere),
+    a cell's covered solid angle is at most its own (``cell_omega``) however many boxes reach
+    it, and the bound sums covered solid angle times the cell's path density
+    (``InfluenceScene.density``). Clusters the sum settles skip the cells.
     """
-    lo = np.zeros(len(centre))
-    hi = np.zeros(len(centre))
-    for box in scene.boxes:
-        d = np.linalg.norm(centre - box.centre, axis=1)
-        lo += _sphere_omega(box.radius, d + rho) * scene.kappa
-        hi += _sphere_omega(box.radius, d - rho) * scene.kappa
-    finite = np.isfinite(pts[..., 0])
-    out = np.repeat((lo >= tolerance)[:, None], pts.shape[1], axis=1) & finite
-    refine = np.flatnonzero((hi >= tolerance) & (lo < tolerance))
-    if refine.size:
-        p = np.zeros((refine.size, pts.shape[1]))
-        for box in scene.boxes:
-            p += _sphere_omega(box.radius, np.linalg.norm(pts[refine] - box.centre, axis=-1)) * scene.kappa
-        out[refine] = finite[refine] & (p >= tolerance)
+    if not scene.boxes:
+        return np.zeros(len(centre), bool)
+    dirs, cells, reach = cell_dirs(), cell_omega(), cell_half_diagonal()
+    density = scene.density
+    d = np.stack([np.linalg.norm(box.centre - centre, axis=1) for box in scene.boxes], axis=1)
+    r = np.array([box.radius for box in scene.boxes])
+    near = d - rho[:, None] <= r
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = np.arcsin(np.minimum(1, r / (d - rho[:, None]))) + np.arcsin(np.minimum(1, rho[:, None] / d))
+    omega = np.where(near, 4 * math.pi, 2 * math.pi * (1 - np.cos(np.minimum(np.nan_to_num(beta), math.pi))))
+    upper = np.minimum(omega.sum(axis=1), 4 * math.pi) * density.max()  # no union, the brightest cell
+    lower = np.where(near, 2 * math.pi, omega).max(axis=1) * density.min()  # the largest box alone
+    out = lower >= tolerance
+    todo = np.flatnonzero((upper >= tolerance) & ~out)
+    if todo.size:
+        acc = np.zeros((todo.size, len(dirs)))
+        for k, box in enumerate(scene.boxes):
+            v = box.centre - centre[todo]
+            nk = near[todo, k]
+            acc[nk] = np.inf  # within its bounding sphere: the box may fill every direction
+            touch = (v / d[todo, k, None]) @ dirs.T >= np.cos(np.minimum(beta[todo, k, None] + reach, math.pi))
+            acc[~nk] += (touch * omega[todo, k, None])[~nk]
+        out[todo] = (np.minimum(acc, cells) * density).sum(axis=1) >= tolerance
     return out
 
 
-__all__ = ["DEPTH_SLACK_M", "DEPTH_SLACK_REL", "near_field", "own_pixels", "shadowed"]
+__all__ = ["DEPTH_SLACK_M", "DEPTH_SLACK_REL", "block_cones", "near_field", "own_pixels", "shadowed"]

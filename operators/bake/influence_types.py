@@ -17,6 +17,8 @@ from mrgrid.conventions.equirect import equirect_dirs, equirect_pixel_solid_angl
 BRIGHT = 16.0
 #: ... when they fit in a cone of this half-angle (radians).
 BRIGHT_CONE = math.radians(20.0)
+#: The near field's direction cells: an equirect of GRID_W × GRID_H (11.25° cells).
+GRID_W, GRID_H = 32, 16
 @dataclass
 class Box:
     """A virtual object's bounds: the unit box [-1, 1]³ mapped by an affine ``world_from_unit``."""
@@ -49,6 +51,32 @@ class Box:
         return float(1.0 / max(np.linalg.svd(self.world_from_unit[:3, :3], compute_uv=False).min(), 1e-12))
 
 
+def split_boxes(triangles: np.ndarray, max_boxes: int = 64, min_size_m: float = 2.0) -> list[Box]:
+    """Axis-aligned boxes that together hold every triangle (T, 3, 3) of a virtual object (world metres).
+
+    A k-d split of the triangles at the median of their centres along the longest axis,
+    until ``max_boxes`` leaves or leaves smaller than ``min_size_m``: a ring of buildings round
+    a courtyard becomes boxes round the courtyard instead of one box over it.
+    """
+    tri = np.asarray(triangles, float).reshape(-1, 3, 3)
+    if not len(tri):
+        return []
+    lo, hi = tri.min(axis=1), tri.max(axis=1)
+    centre = (lo + hi) / 2
+    leaves = [np.arange(len(tri))]
+    while len(leaves) < max_boxes:
+        sizes = [float((hi[i].max(axis=0) - lo[i].min(axis=0)).max()) if len(i) > 1 else 0.0 for i in leaves]
+        k = int(np.argmax(sizes))
+        if sizes[k] < min_size_m:
+            break
+        idx = leaves.pop(k)
+        axis = int(np.argmax(hi[idx].max(axis=0) - lo[idx].min(axis=0)))
+        order = idx[np.argsort(centre[idx, axis], kind="stable")]
+        half = len(order) // 2
+        leaves += [order[:half], order[half:]]
+    return [Box.from_corners(lo[i].min(axis=0), hi[i].max(axis=0)) for i in leaves]
+
+
 @dataclass
 class Sun:
     """A distant lamp (Blender sun): its direction and angular diameter."""
@@ -79,31 +107,63 @@ class InfluenceScene:
     """Distant lamps."""
     lights: list[LocalLight] = field(default_factory=list)
     """Point, spot and area lamps."""
-    kappa: float = 1.0 / math.pi
-    """Path density per steradian bound of the near field (``world_lights``)."""
+    cell_density: np.ndarray | None = None
+    """(GRID_H × GRID_W,) per direction cell, the most probability per steradian a path puts there
+    (``world_lights``); None = 1/π (BSDF sampling only, no world light)."""
 
     def lit_by(self, env: np.ndarray) -> InfluenceScene:
-        """This scene lit by the world light ``env`` (equirect): its bright region a sun, κ of the rest."""
-        suns, kappa = world_lights(env)
-        return InfluenceScene(self.boxes, self.suns + suns, self.lights, kappa)
+        """This scene lit by the world light ``env`` (equirect): its bright region a sun, densities of the rest."""
+        suns, density = world_lights(env)
+        return InfluenceScene(self.boxes, self.suns + suns, self.lights, density)
+
+    @property
+    def density(self) -> np.ndarray:
+        return np.full(GRID_H * GRID_W, 1 / math.pi) if self.cell_density is None else self.cell_density
 
 
-def world_lights(env: np.ndarray) -> tuple[list[Sun], float]:
-    """(bright region as a sun, κ of the rest) of an equirect world light (H, W, 3) linear.
+def cell_dirs() -> np.ndarray:
+    """Unit directions (GRID_H × GRID_W, 3) of the direction cells' centres (world equirect)."""
+    return equirect_dirs(GRID_W, GRID_H).astype(np.float64).reshape(-1, 3)
 
-    A world light is sampled by its radiance: a path from a surface leaves towards direction
-    ω with density ≤ max(1/π, L(ω) / ∫L dω). Texels brighter than ``BRIGHT`` times the mean
-    radiance (an HDR sun, a bright aureole) within one cone of at most ``BRIGHT_CONE``
-    become a ``Sun`` whose shadow volume is tested exactly; κ bounds the rest (see the module
-    docstring). A brighter part that is not one compact cone stays in κ.
+
+def cell_omega() -> np.ndarray:
+    """Solid angle (GRID_H × GRID_W,) of each direction cell."""
+    return np.broadcast_to(equirect_pixel_solid_angle(GRID_W, GRID_H), (GRID_H, GRID_W)).astype(np.float64).ravel()
+
+
+def cell_half_diagonal() -> np.ndarray:
+    """(GRID_H × GRID_W,) the largest angle from a cell's centre to a point of the cell (its corners)."""
+    from mrgrid.conventions.equirect import dirs_from_equirect_px
+
+    y, x = np.meshgrid(np.arange(GRID_H) + 0.5, np.arange(GRID_W) + 0.5, indexing="ij")
+    c = dirs_from_equirect_px(np.stack([x, y], -1).reshape(-1, 2), GRID_W, GRID_H).astype(np.float64)
+    worst = np.zeros(len(c))
+    for dx in (-0.5, 0.5):
+        for dy in (-0.5, 0.0, 0.5):  # the widest point of a polar cell may be on its edge
+            px = np.stack([x + dx, np.clip(y + dy, 0, GRID_H)], -1).reshape(-1, 2)
+            corner = dirs_from_equirect_px(px, GRID_W, GRID_H).astype(np.float64)
+            worst = np.maximum(worst, np.arccos(np.clip((corner * c).sum(-1), -1, 1)))
+    return worst
+
+
+def world_lights(env: np.ndarray) -> tuple[list[Sun], np.ndarray]:
+    """(bright region as a sun, per-cell path densities of the rest) of an equirect world light (H, W, 3).
+
+    A path from a surface leaves towards direction ω with density at most
+    max(1/π, L(ω) / ∫L dω) (BSDF sampling, cosine-weighted, or world-light sampling by
+    radiance); per direction cell the density bound uses the cell's brightest texel. Texels
+    brighter than ``BRIGHT`` times the mean radiance (an HDR sun, a bright aureole) within one
+    cone of at most ``BRIGHT_CONE`` become a ``Sun`` whose shadow volume is tested exactly
+    and leave the densities; a bright part that is not one compact cone stays in them.
     """
     rgb = np.asarray(env, np.float64)[..., :3]
     lum = rgb.mean(axis=-1)
     h, w = lum.shape
     omega = equirect_pixel_solid_angle(w, h)
     total = float((lum * omega).sum())
+    floor = np.full(GRID_H * GRID_W, 1.0 / math.pi)
     if total <= 0:
-        return [], 1.0 / math.pi
+        return [], floor
     bright = lum > BRIGHT * total / (4 * math.pi)
     suns: list[Sun] = []
     if bright.any():
@@ -115,7 +175,11 @@ def world_lights(env: np.ndarray) -> tuple[list[Sun], float]:
         if spread <= BRIGHT_CONE:
             suns.append(Sun(axis, 2 * spread))
             lum = np.where(bright, 0.0, lum)
-    return suns, max(1.0 / math.pi, float(lum.max()) / total)
+    rows = np.minimum(np.arange(h) * GRID_H // h, GRID_H - 1)
+    cols = np.minimum(np.arange(w) * GRID_W // w, GRID_W - 1)
+    cell_max = np.zeros((GRID_H, GRID_W))
+    np.maximum.at(cell_max, (rows[:, None], cols[None, :]), lum)
+    return suns, np.maximum(floor, cell_max.ravel() / total)
 
 
-__all__ = ["BRIGHT", "BRIGHT_CONE", "Box", "InfluenceScene", "LocalLight", "Sun", "world_lights"]
+__all__ = ["BRIGHT", "BRIGHT_CONE", "GRID_H", "GRID_W", "cell_dirs", "cell_half_diagonal", "cell_omega", "Box", "InfluenceScene", "LocalLight", "Sun", "split_boxes", "world_lights"]

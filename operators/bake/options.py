@@ -55,6 +55,9 @@ class BakeOptions:
     """Adaptive sampling: stop a texel early once its noise is below adaptive_threshold."""
     adaptive_threshold: float = 0.01
     """Noise threshold of adaptive sampling (Cycles' default is 0.01; larger is faster, noisier)."""
+    adaptive_min_samples: int = 0
+    """Samples every texel takes before adaptive sampling may stop it; 0 = Cycles' automatic minimum, which at
+    the default threshold exceeds 32 samples (adaptive sampling then changes nothing)."""
     denoise: bool = True
     """Denoise the combined and shadow-catcher passes with OpenImageDenoise."""
     denoise_prefilter: Prefilter = Prefilter.FAST
@@ -97,6 +100,9 @@ class BakeOptions:
             raise InputError(source, f"must be in (0, 1), got {self.adaptive_threshold}", "adaptive_threshold")
         if not 0 < self.influence_tolerance < 1:
             raise InputError(source, f"must be in (0, 1), got {self.influence_tolerance}", "influence_tolerance")
+        if self.adaptive_min_samples < 0:
+            raise InputError(source, f"must be ≥ 0 (0 = automatic), got {self.adaptive_min_samples}",
+                             "adaptive_min_samples")
         if self.threads < 0:
             raise InputError(source, f"must be ≥ 0 (0 = all cores), got {self.threads}", "threads")
         if self.sun_strength is not None and not self.sun_strength >= 0:

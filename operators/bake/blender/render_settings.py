@@ -17,6 +17,7 @@ def configure_render(scene: bpy.types.Scene, options: BakeOptions, face_size: in
     c.samples = options.samples
     c.use_adaptive_sampling = options.adaptive
     c.adaptive_threshold = options.adaptive_threshold
+    c.adaptive_min_samples = options.adaptive_min_samples
     c.use_denoising = options.denoise
     if options.denoise:
         try:
