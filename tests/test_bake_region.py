@@ -1,5 +1,5 @@
-"""The bake renders only the influence region: on a long-shadow scene (the sun 10° high, a
-box 6 m tall: a shadow over 30 m long) nothing outside the rendered rectangles differs from
+"""The bake renders only the influence region: on a long-shadow scene (a sun lamp 10° high, a
+box 6 m tall: a shadow over 30 m long, a ground 4 km wide) nothing outside the rendered rectangles differs from
 the real view in a 1024-spp full-frame render by more than that render's own noise, the
 region path's view equals the real view there bit for bit, and it is no worse than the
 full-frame path at the same samples (Cycles, ``helpers/bake_synth.py``)."""
@@ -12,11 +12,16 @@ import math
 import numpy as np
 import pytest
 
+from mrgrid.grid import GridSpec
 from mrgrid.views import read_view
 
 pytestmark = pytest.mark.blender
 
 S = 24
+GROUND_HALF = 2000.0  # far ground beyond the box's reach
+#: One point 40 m up, 25 m south of the box: the ground beyond the box's near field is in view.
+HIGH = GridSpec(origin=(0.0, -15.0), spacing=(10.0, 10.0), counts=(1, 1), levels=(40.0,))
+SUN_LAMP = 30.0  # a sun lamp (0.53° wide) low in the sky, instead of the synthetic sky's 18° disc
 LOW_SUN = np.array([-0.3, 0.95, 0.0])
 LOW_SUN[2] = math.tan(math.radians(10)) * np.linalg.norm(LOW_SUN[:2])
 LOW_SUN /= np.linalg.norm(LOW_SUN)
@@ -35,7 +40,7 @@ def bakes(tmp_path_factory):
     from operators.bake.options import BakeOptions
 
     work = tmp_path_factory.mktemp("region")
-    src = make_project(work / "src", size=S, sun=LOW_SUN)
+    src = make_project(work / "src", size=S, sun=LOW_SUN, ground_half=GROUND_HALF, sun_lamp=SUN_LAMP, grid=HIGH)
     ref = dict(points="0", full_frame=True, samples=1024, denoise=False)
     out = {"src": src}
     for name, opts in {"ref0": BakeOptions(**ref, seed=0), "ref1": BakeOptions(**ref, seed=1),
@@ -45,7 +50,7 @@ def bakes(tmp_path_factory):
 
 
 def test_outside_the_rendered_region_a_1024_spp_render_changes_nothing_beyond_its_noise(bakes, record_property):
-    from helpers.bake_synth import GRID, point_truth
+    from helpers.bake_synth import point_truth
 
     from mrgrid.conventions import encode_srgb8, equirect_from_cube
     from mrgrid.metrics import flip_map
@@ -55,13 +60,14 @@ def test_outside_the_rendered_region_a_1024_spp_render_changes_nothing_beyond_it
     rects = [tuple(r) if r is not None else None for r in rec["rects"]]
     rendered = rect_mask(rects, S)
     outside = ~rendered
-    assert rects[4] is None and 0.2 < rendered.mean() < 0.9  # the sky face is not rendered; part of the rest is
+    far_ground = outside & np.isfinite(read_view(bakes["src"].path("real_views", "p00000.exr"))[1])
+    assert rects[4] is None and far_ground.sum() >= 48  # neither the sky face nor the far ground
     real = _rgb(bakes["src"], "real_views")
     ref0, ref1, region = _rgb(bakes["ref0"]), _rgb(bakes["ref1"]), _rgb(bakes["region"])
     # the region path passes the real view through outside its rectangles
     assert np.array_equal(region[outside], real[outside])
     # the long low-sun shadow lies inside
-    shadow = point_truth(GRID.position(0), S, LOW_SUN).in_box_shadow
+    shadow = point_truth(HIGH.position(0), S, LOW_SUN, GROUND_HALF).in_box_shadow
     assert shadow.sum() >= 10 and rendered[shadow].all()
 
     def ratio(where):

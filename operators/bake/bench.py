@@ -203,7 +203,7 @@ def _print(out: dict[str, Any], as_json: bool) -> None:
     if "paths" in out:
         for r in out["paths"]:
             flips = f"  FLIP {r['flip']:.4f}  FLIP(virtual) {r['flip_virtual']:.4f}" if "flip" in r else ""
-            print(f"  {r['face_size']:4d}² {r['path']:30s} {r['seconds_per_point']:8.2f} s/pt  "
+            print(f"  {r['face_size']:4d}² {r['path']:56s} {r['seconds_per_point']:8.2f} s/pt  "
                   f"rendered {r['rendered_fraction'] or 0:.3f}{flips}")
         print(f"speed-ups: {out['speedups']}")
         return

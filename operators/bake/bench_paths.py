@@ -3,7 +3,8 @@
 Per face size, on the same points of the same demo project and in one run: a reference bake
 (full frame, ``--reference-samples`` spp, no denoising), then the defaults with
 ``full_frame`` on (every texel of the six faces) and off (only each face's influence
-rectangle, ``operators.bake.influence``). Each row gives seconds per point (the mean over
+rectangle, ``operators.bake.influence``), and the previous defaults (full frame, the
+accurate denoise prefilter). Each row gives seconds per point (the mean over
 the points; the first point also builds Cycles' scene, for both paths alike), the fraction
 of texels rendered and FLIP against the reference over the whole view and over the texels
 the virtual objects change in it (``operators.bake.bench``). One more bake times a point that
@@ -24,7 +25,7 @@ from mrgrid.metrics import flip_map
 from mrgrid.point_ranges import parse_points
 from mrgrid.project import Project
 from mrgrid.views import view_filename
-from operators.bake.options import BakeOptions
+from operators.bake.options import BakeOptions, Prefilter
 
 COPIED = ("project.json", "inputs", "truth", "reconstruction", "sky")
 
@@ -79,7 +80,7 @@ def hidden_virtual_blend(project: Project) -> Path:
 
     bake_scene.open_blend(project.root / "project.blend")
     col = bake_scene.collection(bpy.context.scene, bake_scene.VIRTUAL)
-    for ob in col.all_objects if col is not None else []:
+    for ob in list(col.all_objects) if col is not None else []:  # a list: the flag changes all_objects
         ob.hide_render = True
     return bake_scene.save_blend(project.root / "project.blend")
 
@@ -100,8 +101,12 @@ def compare_paths(src: Project, points: str, work: Path, face_sizes: list[int], 
         regions = {n: influence_region(ref.path("mr_views") / view_filename(n), width) for n in pts}
         rows.append({"face_size": size, **_row("reference", ref, pts, refs, regions, width),
                      "samples": reference_spp})
-        for name, full in (("full_frame", True), ("region", False)):
-            proj, _, _ = bake_copy(base, work, f"{name}{size}", dataclasses.replace(defaults, full_frame=full))
+        for key, name, opts in (
+                ("before", "full_frame, accurate prefilter (the previous defaults)",
+                 dataclasses.replace(defaults, full_frame=True, denoise_prefilter=Prefilter.ACCURATE)),
+                ("full", "full_frame", dataclasses.replace(defaults, full_frame=True)),
+                ("region", "region", dataclasses.replace(defaults, full_frame=False))):
+            proj, _, _ = bake_copy(base, work, f"{key}{size}", opts)
             rows.append({"face_size": size, **_row(name, proj, pts, refs, regions, width)})
             shutil.rmtree(proj.root, ignore_errors=True)
         hidden_virtual_blend(base)
@@ -117,8 +122,11 @@ def speedups(rows: list[dict[str, Any]]) -> dict[str, Any]:
     for size in sorted({r["face_size"] for r in rows}):
         by = {r["path"]: r for r in rows if r["face_size"] == size}
         full, region = by.get("full_frame"), by.get("region")
+        before = next((r for name, r in by.items() if name.startswith("full_frame, accurate")), full)
         if full and region:
             out[str(size)] = {"speedup": full["seconds_per_point"] / region["seconds_per_point"],
+                              "speedup_vs_previous_defaults": before["seconds_per_point"] / region["seconds_per_point"],
+                              "flip_previous_defaults": before["flip"],
                               "flip_full_frame": full["flip"], "flip_region": region["flip"],
                               "flip_virtual_full_frame": full["flip_virtual"],
                               "flip_virtual_region": region["flip_virtual"]}

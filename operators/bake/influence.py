@@ -39,6 +39,7 @@ from operators.bake.influence_geometry import (
     block_size,
     blocks,
     near_field,
+    near_field_sum,
     own_pixels,
     shadowed,
     unblocks,
@@ -103,12 +104,16 @@ def clusters(pts: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def near_field_texels(scene: InfluenceScene, pts: np.ndarray, depth: np.ndarray, tolerance: float) -> np.ndarray:
-    """Blocked texels (nb, b²) in the near field (``near_field`` per cluster of ``clusters``)."""
+    """Blocked texels (nb, b²) in the near field: their cluster's bound (``near_field`` per cluster of
+    ``clusters``) and their own sum bound (``near_field_sum``, the cluster's radius left out) both
+    reach ``tolerance`` (each bounds the texel's probability, so the smaller decides)."""
     out = np.zeros(depth.shape, bool)
     cid, centre, rho = clusters(pts, depth)
     if cid.size:
         blk, tex = np.nonzero(np.isfinite(depth))
-        out[blk, tex] = near_field(scene, centre, rho, tolerance)[cid]
+        keep = np.flatnonzero(near_field(scene, centre, rho, tolerance)[cid])
+        own = near_field_sum(scene, pts[blk[keep], tex[keep]]) >= tolerance
+        out[blk[keep[own]], tex[keep[own]]] = True
     return out
 
 

@@ -138,6 +138,17 @@ def shadowed(scene: InfluenceScene, pts: np.ndarray, centre: np.ndarray, rho: np
     return hit
 
 
+def near_field_sum(scene: InfluenceScene, pts: np.ndarray) -> np.ndarray:
+    """Per point (n, 3): ΣΩ of the boxes' bounding spheres times the largest path density (4π inside one)."""
+    total = np.zeros(len(pts))
+    for box in scene.near:
+        d = np.linalg.norm(pts - box.centre, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            om = 2 * np.pi * (1 - np.sqrt(np.clip(1 - (box.radius / d) ** 2, 0, 1)))
+        total += np.where(d > box.radius, om, 4 * np.pi)
+    return np.minimum(total, 4 * np.pi) * scene.density.max()
+
+
 def near_field(scene: InfluenceScene, centre: np.ndarray, rho: np.ndarray, tolerance: float) -> np.ndarray:
     """Blocks (centre, radius ρ) where one path from a point of the block may meet a virtual box with
     probability ≥ ``tolerance``.
@@ -150,12 +161,12 @@ def near_field(scene: InfluenceScene, centre: np.ndarray, rho: np.ndarray, toler
     it, and the bound sums covered solid angle times the cell's path density
     (``InfluenceScene.density``). Clusters the sum settles skip the cells.
     """
-    if not scene.boxes:
+    if not scene.near:
         return np.zeros(len(centre), bool)
     dirs, cells, reach = cell_dirs(), cell_omega(), cell_half_diagonal()
     density = scene.density
-    d = np.stack([np.linalg.norm(box.centre - centre, axis=1) for box in scene.boxes], axis=1)
-    r = np.array([box.radius for box in scene.boxes])
+    d = np.stack([np.linalg.norm(box.centre - centre, axis=1) for box in scene.near], axis=1)
+    r = np.array([box.radius for box in scene.near])
     near = d - rho[:, None] <= r
     with np.errstate(divide="ignore", invalid="ignore"):
         beta = np.arcsin(np.minimum(1, r / (d - rho[:, None]))) + np.arcsin(np.minimum(1, rho[:, None] / d))
@@ -166,7 +177,7 @@ def near_field(scene: InfluenceScene, centre: np.ndarray, rho: np.ndarray, toler
     todo = np.flatnonzero((upper >= tolerance) & ~out)
     if todo.size:
         acc = np.zeros((todo.size, len(dirs)))
-        for k, box in enumerate(scene.boxes):
+        for k, box in enumerate(scene.near):
             v = box.centre - centre[todo]
             nk = near[todo, k]
             acc[nk] = np.inf  # within its bounding sphere: the box may fill every direction
@@ -176,4 +187,4 @@ def near_field(scene: InfluenceScene, centre: np.ndarray, rho: np.ndarray, toler
     return out
 
 
-__all__ = ["DEPTH_SLACK_M", "DEPTH_SLACK_REL", "block_cones", "near_field", "own_pixels", "shadowed"]
+__all__ = ["DEPTH_SLACK_M", "DEPTH_SLACK_REL", "block_cones", "near_field", "near_field_sum", "own_pixels", "shadowed"]

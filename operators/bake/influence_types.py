@@ -111,10 +111,19 @@ class InfluenceScene:
     """(GRID_H × GRID_W,) per direction cell, the most probability per steradian a path puts there
     (``world_lights``); None = 1/π (BSDF sampling only, no world light)."""
 
+    near_boxes: list[Box] | None = None
+    """Coarser boxes for the near field (one per object): a sum over the many small ``boxes`` would count
+    each solid angle several times; None = ``boxes``."""
+
     def lit_by(self, env: np.ndarray) -> InfluenceScene:
         """This scene lit by the world light ``env`` (equirect): its bright region a sun, densities of the rest."""
         suns, density = world_lights(env)
-        return InfluenceScene(self.boxes, self.suns + suns, self.lights, density)
+        return InfluenceScene(self.boxes, self.suns + suns, self.lights, density, self.near_boxes)
+
+    @property
+    def near(self) -> list[Box]:
+        """The boxes the near field is bounded with: ``near_boxes``, else ``boxes``."""
+        return self.near_boxes if self.near_boxes is not None else self.boxes
 
     @property
     def density(self) -> np.ndarray:

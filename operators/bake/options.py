@@ -60,7 +60,7 @@ class BakeOptions:
     the default threshold exceeds 32 samples (adaptive sampling then changes nothing)."""
     denoise: bool = True
     """Denoise the combined and shadow-catcher passes with OpenImageDenoise."""
-    denoise_prefilter: Prefilter = Prefilter.FAST
+    denoise_prefilter: Prefilter = Prefilter.NONE
     """What the denoiser does with its albedo and normal guides: accurate (denoise them first), fast (use them as
     they are) or none; docs/bake.md measures the three."""
     full_frame: bool = False

@@ -86,11 +86,12 @@ def point_reasons(plan: BakePlan, n: int, compare: tuple[str, ...]) -> list[str]
 
 
 def plan_bake(project: Project, options: BakeOptions, for_writing: bool = True,
-              scene_key: str | None = None) -> BakePlan:
+              scene_key: str | None = None, deps: dict[str, str] | None = None) -> BakePlan:
     """Which points to bake and why; every input problem is an ``InputError`` naming file and field.
 
     Outside Blender the scene is judged by its file (``scene_file``); inside it, pass the live
-    scene's signature as ``scene_key`` (``operators.bake.blender.signature``)."""
+    scene's signature as ``scene_key`` (``operators.bake.blender.signature``); ``deps``: the file
+    dependencies (``staleness.dependencies``) when a plan of the same run already hashed them."""
     from operators.bake.staleness import INSIDE, OUTSIDE, dependencies
 
     options.check(project.settings_file)
@@ -105,7 +106,7 @@ def plan_bake(project: Project, options: BakeOptions, for_writing: bool = True,
     if for_writing:
         check_writable(out)
     mr = ViewIndex.open(out, "mr", grid, real.face_size)
-    plan = BakePlan(grid, real, mr, selected, deps=dependencies(project, options))
+    plan = BakePlan(grid, real, mr, selected, deps=dict(deps) if deps is not None else dependencies(project, options))
     compare = OUTSIDE
     if scene_key is not None:
         plan.deps["scene"], compare = scene_key, INSIDE

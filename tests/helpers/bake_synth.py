@@ -41,11 +41,11 @@ def box_hit(origin: np.ndarray, dirs: np.ndarray, lo: np.ndarray, hi: np.ndarray
     return np.where(hit, np.where(tmin > 0, tmin, tmax), np.inf)
 
 
-def ground_hit(origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+def ground_hit(origin: np.ndarray, dirs: np.ndarray, half: float = GROUND_HALF) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         t = -origin[2] / dirs[..., 2]
     p = origin + t[..., None] * dirs
-    ok = (t > 0) & (np.abs(p[..., 0]) <= GROUND_HALF) & (np.abs(p[..., 1]) <= GROUND_HALF)
+    ok = (t > 0) & (np.abs(p[..., 0]) <= half) & (np.abs(p[..., 1]) <= half)
     return np.where(ok, t, np.inf)
 
 
@@ -64,9 +64,9 @@ class PointTruth:
         return np.minimum(self.t_ground, self.t_wall)
 
 
-def point_truth(position: np.ndarray, size: int, sun: np.ndarray = SUN) -> PointTruth:
+def point_truth(position: np.ndarray, size: int, sun: np.ndarray = SUN, ground_half: float = GROUND_HALF) -> PointTruth:
     dirs = cube_dirs(size).astype(np.float64)
-    tg, tw, tb = ground_hit(position, dirs), box_hit(position, dirs, *WALL), box_hit(position, dirs, *BOX)
+    tg, tw, tb = ground_hit(position, dirs, ground_half), box_hit(position, dirs, *WALL), box_hit(position, dirs, *BOX)
     ground_first = np.isfinite(tg) & (tg < tw)
     p = position + np.where(ground_first, tg, 0)[..., None] * dirs
     to_sun = np.broadcast_to(sun, p.shape)
@@ -74,11 +74,13 @@ def point_truth(position: np.ndarray, size: int, sun: np.ndarray = SUN) -> Point
     return PointTruth(tg, tw, tb, shadow)
 
 
-def real_view(position: np.ndarray, size: int, sun: np.ndarray = SUN) -> tuple[np.ndarray, np.ndarray]:
-    """(rgb (6,S,S,3), radial depth (6,S,S)) of the real world (ground, wall, sky with sun)."""
+def real_view(position: np.ndarray, size: int, sun: np.ndarray = SUN, ground_half: float = GROUND_HALF,
+              sun_radiance: float = SUN_RADIANCE) -> tuple[np.ndarray, np.ndarray]:
+    """(rgb (6,S,S,3), radial depth (6,S,S)) of the real world (ground, wall, sky with a sun disc
+    of ``sun_radiance``)."""
     dirs = cube_dirs(size).astype(np.float64)
-    tr = point_truth(position, size, sun)
-    sky = SKY * (0.6 + 0.4 * np.clip(dirs[..., 2:3], 0, 1)) + SUN_RADIANCE * (dirs @ sun > SUN_COS)[..., None]
+    tr = point_truth(position, size, sun, ground_half)
+    sky = SKY * (0.6 + 0.4 * np.clip(dirs[..., 2:3], 0, 1)) + sun_radiance * (dirs @ sun > SUN_COS)[..., None]
     rgb = np.where(np.isfinite(tr.t_real)[..., None],
                    np.where((tr.t_wall < tr.t_ground)[..., None], WALL_RGB, GROUND_RGB), sky)
     depth = np.where(np.isfinite(tr.t_real), tr.t_real, SKY_DEPTH)
@@ -99,14 +101,16 @@ def _write_obj(path: Path, v: np.ndarray, f: np.ndarray | None) -> Path:
     return path
 
 
-def make_project(root: Path, size: int = 16, virtual: bool = True, sun: np.ndarray = SUN) -> Project:
+def make_project(root: Path, size: int = 16, virtual: bool = True, sun: np.ndarray = SUN,
+                 ground_half: float = GROUND_HALF, sun_lamp: float = 0.0, grid: GridSpec = GRID) -> Project:
     """A project folder: project.json, inputs/real_mesh.obj, inputs/virtual/box.obj, real_views/
-    (the sky's sun disc towards ``sun``)."""
+    (the sky's sun disc towards ``sun``; the ground ± ``ground_half`` metres; ``grid``'s points). With ``sun_lamp`` > 0
+    the sky has no disc and ``sky/sun.json`` gives the bake a sun lamp of that strength instead."""
     import trimesh
 
-    project = Project(root).create(ProjectSettings("synthetic bake", Site(34.69, 135.8, 0.0, None), GRID))
+    project = Project(root).create(ProjectSettings("synthetic bake", Site(34.69, 135.8, 0.0, None), grid))
     n = 20
-    xs = np.linspace(-GROUND_HALF, GROUND_HALF, n + 1)
+    xs = np.linspace(-ground_half, ground_half, n + 1)
     gx, gy = np.meshgrid(xs, xs, indexing="xy")
     gv = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=-1)
     idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
@@ -118,11 +122,17 @@ def make_project(root: Path, size: int = 16, virtual: bool = True, sun: np.ndarr
     if virtual:
         project.path("virtual").mkdir(parents=True, exist_ok=True)
         _write_obj(project.path("virtual", "box.obj"), *_box_mesh(*BOX))
-    idx_views = ViewIndex.open(project.path("real_views"), "real", GRID, size, meta={"source": "synthetic"})
-    for k in range(GRID.n_points):
-        rgb, depth = real_view(GRID.position(k), size, sun)
+    idx_views = ViewIndex.open(project.path("real_views"), "real", grid, size, meta={"source": "synthetic"})
+    for k in range(grid.n_points):
+        rgb, depth = real_view(grid.position(k), size, sun, ground_half, 0.0 if sun_lamp else SUN_RADIANCE)
         write_view(idx_views.path(k), rgb, depth)
         idx_views.record(k, source="synthetic")
+    if sun_lamp:
+        from mrgrid.atomic import write_json
+
+        project.path("sky").mkdir(parents=True, exist_ok=True)
+        write_json(project.path("sky", "sun.json"), {"direction": [float(x) for x in sun], "strength": sun_lamp,
+                                                     "irradiance_rgb": [sun_lamp] * 3, "colour": [1.0, 1.0, 1.0]})
     return project
 
 

@@ -72,23 +72,27 @@ def _bounds_box(ob, matrix: np.ndarray) -> Box | None:
     return Box.from_corners(corners.min(axis=0), corners.max(axis=0), matrix)
 
 
-def _boxes(parts: list[tuple[object, np.ndarray]], budget: int) -> list[Box]:
-    """Boxes of the evaluated objects ``parts`` (object, world matrix): their triangles split into at most
-    about ``budget`` boxes in all, shared by triangle count (``split_boxes``); bounds where there are none."""
+def _boxes(parts: list[tuple[object, np.ndarray]], budget: int) -> tuple[list[Box], list[Box]]:
+    """(fine, coarse) boxes of the evaluated objects ``parts`` (object, world matrix): their triangles split
+    into at most about ``budget`` boxes in all, shared by triangle count (``split_boxes``), and one box per
+    object (its triangles' bounds); bounds where there are no triangles."""
     local: dict[str, np.ndarray | None] = {}
     for ob, _ in parts:  # an instanced object's mesh once
         if ob.name not in local:
             local[ob.name] = _local_triangles(ob)
     tris = [(ob, m, None if local[ob.name] is None else local[ob.name] @ m[:3, :3].T + m[:3, 3]) for ob, m in parts]
     total = sum(len(t) for _, _, t in tris if t is not None) or 1
-    out: list[Box] = []
+    fine: list[Box] = []
+    coarse: list[Box] = []
     for ob, m, t in tris:
         if t is None:
             box = _bounds_box(ob, m)
-            out += [box] if box is not None else []
+            fine += [box] if box is not None else []
+            coarse += [box] if box is not None else []
         else:
-            out += split_boxes(t, max(1, round(budget * len(t) / total)))
-    return out
+            fine += split_boxes(t, max(1, round(budget * len(t) / total)))
+            coarse.append(Box.from_corners(t.min(axis=(0, 1)), t.max(axis=(0, 1))))
+    return fine, coarse
 
 
 def influence_scene(scene: bpy.types.Scene, budget: int = BOX_BUDGET) -> InfluenceScene:
@@ -118,7 +122,8 @@ def influence_scene(scene: bpy.types.Scene, budget: int = BOX_BUDGET) -> Influen
         if ob.type == "LIGHT" and not ob.hide_render and ob.data.energy > 0:
             item = _light(ob, np.array(ob.matrix_world, dtype=float))
             (suns if isinstance(item, Sun) else lights).append(item)
-    return InfluenceScene(_boxes(parts, budget), suns, lights)
+    fine, coarse = _boxes(parts, budget)
+    return InfluenceScene(fine, suns, lights, near_boxes=coarse)
 
 
 __all__ = ["influence_scene"]

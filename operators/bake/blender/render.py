@@ -143,9 +143,10 @@ def open_for_bake(project: Project, options: BakeOptions) -> SunLamp | None:
 
 
 def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOptions,
-                      progress: Progress) -> StepResult:
-    """Bake in the current file's ``scene`` (batch script, add-on's background execute)."""
-    plan = plan_bake(project, options, scene_key=scene_signature(scene))
+                      progress: Progress, deps: dict[str, str] | None = None) -> StepResult:
+    """Bake in the current file's ``scene`` (batch script, add-on's background execute); ``deps``: the
+    file dependencies a plan made just before already hashed (``plan_bake``)."""
+    plan = plan_bake(project, options, scene_key=scene_signature(scene), deps=deps)
     if not plan.todo and not plan.done:
         raise InputError(project.path("real_views"), "no real view for any selected point "
                          f"({options.points or 'all'}); run `mrgrid resample` first")
@@ -161,9 +162,9 @@ def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOpt
 
 def run_bake_headless(project: Project, options: BakeOptions, progress: Progress) -> StepResult:
     """``mrgrid bake PROJECT``: open the .blend (or the template, set up in memory) and bake."""
-    plan_bake(project, options)  # fail on bad input before loading anything
+    first = plan_bake(project, options)  # fail on bad input before loading anything
     sun = open_for_bake(project, options)
-    result = run_bake_in_scene(bpy.context.scene, project, options, progress)
+    result = run_bake_in_scene(bpy.context.scene, project, options, progress, deps=first.deps)
     result.report["sun"] = {"strength": sun.strength, "colour": list(sun.colour), "source": sun.source} \
         if sun is not None else {"source": f"the artist's scene ({blend_path(project, options).name}): its own lights"}
     if options.save_blend:
