@@ -24,6 +24,17 @@ class Prefilter(enum.StrEnum):
     """No guides prefilter at all."""
 
 
+class DenoiseQuality(enum.StrEnum):
+    """OpenImageDenoise's quality (Cycles' ``denoising_quality``): its network's size."""
+
+    HIGH = "high"
+    """The best (Cycles' default)."""
+    BALANCED = "balanced"
+    """Between the two."""
+    FAST = "fast"
+    """The quickest."""
+
+
 class Device(enum.StrEnum):
     """Where Cycles renders (``operators.bake.blender.device``)."""
 
@@ -63,6 +74,8 @@ class BakeOptions:
     denoise_prefilter: Prefilter = Prefilter.NONE
     """What the denoiser does with its albedo and normal guides: accurate (denoise them first), fast (use them as
     they are) or none; docs/bake.md measures the three."""
+    denoise_quality: DenoiseQuality = DenoiseQuality.HIGH
+    """OpenImageDenoise's quality: high, balanced or fast (docs/bake.md measures them)."""
     full_frame: bool = False
     """Render every texel of the six faces (the reference path); otherwise only where the virtual objects can change
     the view (their pixels, shadows and near field: ``operators.bake.influence``), a face without influence not at

@@ -34,7 +34,7 @@ from operators.bake.options import BakeOptions
 COMPOSITE_VERSION = 1
 #: Options that change a baked pixel.
 PIXEL_OPTIONS = ("samples", "adaptive", "adaptive_threshold", "adaptive_min_samples", "denoise", "denoise_prefilter",
-                 "full_frame", "influence_tolerance", "seed", "device", "sun_strength", "sun_colour")
+                 "denoise_quality", "full_frame", "influence_tolerance", "seed", "device", "sun_strength", "sun_colour")
 #: Components compared outside Blender and inside it.
 OUTSIDE = ("real", "mesh", "virtual", "options", "composite", "scene_file")
 INSIDE = ("real", "mesh", "virtual", "options", "composite", "scene")

@@ -33,8 +33,6 @@ log = logging.getLogger("mrgrid.bake")
 
 #: A face's rectangle to render: (row0, row1, col0, col1) of the GL-layout face, end-exclusive.
 Rect = tuple[int, int, int, int]
-#: ``render_face``'s default: the whole face.
-FULL: Rect = (-1, -1, -1, -1)
 
 
 def set_border(scene: bpy.types.Scene, rect: Rect, size: int) -> None:
@@ -121,17 +119,15 @@ class FaceRenderer:
             wc.sampling_method = "MANUAL"
             wc.sample_map_resolution = w
 
-    def render_face(self, position: np.ndarray, face: int, rect: Rect | None = FULL) -> None:
+    def render_face(self, position: np.ndarray, face: int, rect: Rect | None) -> None:
         """Render cube face ``face`` seen from ``position`` (ENU metres) inside ``rect`` and keep its passes.
 
-        ``rect`` = (row0, row1, col0, col1) of the GL-layout face (end-exclusive); ``FULL`` the
-        whole face; None: nothing is rendered and the face's passes say "no influence"
-        (transparent, factor 1, sky depth).
+        ``rect`` = (row0, row1, col0, col1) of the GL-layout face (end-exclusive); None: nothing
+        is rendered and the face's passes say "no influence" (transparent, factor 1, sky depth).
         """
         if face == 0:
             self._faces, self._rects = [], []
         s = self.size
-        rect = (0, s, 0, s) if rect is FULL else rect
         self._rects.append(rect)
         if rect is None:
             self._faces.append(None)
@@ -183,4 +179,4 @@ class FaceRenderer:
         self._tmp.cleanup()
 
 
-__all__ = ["ENV_IMAGE", "FULL", "FaceRenderer", "PointPasses", "Rect", "set_border", "set_linear"]
+__all__ = ["ENV_IMAGE", "FaceRenderer", "PointPasses", "Rect", "set_border", "set_linear"]

@@ -27,6 +27,8 @@ def configure_render(scene: bpy.types.Scene, options: BakeOptions, face_size: in
                              "(and more samples) or use an official Blender build", "denoise") from None
         c.denoising_input_passes = "RGB_ALBEDO_NORMAL"
         c.denoising_prefilter = str(options.denoise_prefilter).upper()
+        if hasattr(c, "denoising_quality"):  # Blender ≥ 4.1
+            c.denoising_quality = str(options.denoise_quality).upper()
     c.seed = options.seed
     c.use_animated_seed = False
     r.threads_mode = "FIXED" if options.threads else "AUTO"
