@@ -193,7 +193,13 @@ def test_a_bright_world_region_becomes_a_sun_and_leaves_the_rest_to_the_path_den
     assert len(suns) == 1 and np.degrees(np.arccos(suns[0].direction @ sun_dir)) < 1.5
     assert math.radians(6) <= suns[0].angle <= math.radians(12)
     assert density == pytest.approx(np.full(512, 1 / math.pi))
-    # two bright spots far apart are not one sun: they stay in κ
+    # the same world as a cube map (what the bake passes): the same sun
+    from mrgrid.conventions import cube_from_equirect
+
+    cube_suns, cube_density = world_lights(cube_from_equirect(hot.astype(np.float32), 32, "nearest"))
+    assert len(cube_suns) == 1 and np.degrees(np.arccos(cube_suns[0].direction @ sun_dir)) < 2
+    assert cube_density == pytest.approx(density, rel=0.05)
+    # two bright spots far apart are not one sun: they stay in the densities
     two = hot.copy()
     two[d @ -sun_dir > math.cos(math.radians(3))] = 5000.0
     suns, density = world_lights(two)

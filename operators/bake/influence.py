@@ -64,6 +64,8 @@ def influence_mask(scene: InfluenceScene, origin: np.ndarray, real_depth: np.nda
 
     depth = np.asarray(real_depth, np.float64)
     size = depth.shape[1]
+    if not scene.boxes:  # nothing virtual: nothing to hide, shade or light
+        return np.zeros(depth.shape, bool)
     b = block_size(size)
     origin = np.asarray(origin, float)
     dirs = blocks(cube_dirs(size).astype(np.float64), b)
@@ -89,7 +91,8 @@ def clusters(pts: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray
     finite = np.isfinite(depth)
     blk, tex = np.nonzero(finite)
     level = np.floor(np.log(np.maximum(depth[blk, tex], 1e-3)) / np.log(DEPTH_BIN)).astype(np.int64)
-    _, cid = np.unique(np.stack([blk, level]), axis=1, return_inverse=True)
+    level -= level.min(initial=0)
+    _, cid = np.unique(blk.astype(np.int64) * (int(level.max(initial=0)) + 1) + level, return_inverse=True)
     cid = cid.ravel()
     p = pts[blk, tex]
     k = int(cid.max()) + 1 if cid.size else 0

@@ -116,7 +116,8 @@ class InfluenceScene:
     each solid angle several times; None = ``boxes``."""
 
     def lit_by(self, env: np.ndarray) -> InfluenceScene:
-        """This scene lit by the world light ``env`` (equirect): its bright region a sun, densities of the rest."""
+        """This scene lit by the world light ``env`` (cube or equirect): its bright region a sun, densities of the
+        rest (``world_lights``)."""
         suns, density = world_lights(env)
         return InfluenceScene(self.boxes, self.suns + suns, self.lights, density, self.near_boxes)
 
@@ -155,8 +156,27 @@ def cell_half_diagonal() -> np.ndarray:
     return worst
 
 
+def _texels(env: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(unit directions (n, 3), solid angles (n,), radiance (n,), a texel's angular half-diagonal) of a
+    world light given as a cube (6, S, S, 3) in the GL layout or as an equirect (H, W, 3)."""
+    from mrgrid.conventions import cube_dirs
+
+    rgb = np.asarray(env, np.float64)[..., :3]
+    lum = rgb.mean(axis=-1)
+    if lum.ndim == 3 and lum.shape[0] == 6:
+        size = lum.shape[1]
+        c = (np.arange(size) + 0.5) * (2 / size) - 1
+        u, v = np.meshgrid(c, c, indexing="ij")
+        omega = np.broadcast_to((2 / size) ** 2 / (1 + u * u + v * v) ** 1.5, lum.shape)
+        return cube_dirs(size).astype(np.float64).reshape(-1, 3), omega.ravel(), lum.ravel(), math.sqrt(2) / size
+    h, w = lum.shape
+    omega = np.broadcast_to(equirect_pixel_solid_angle(w, h), lum.shape)
+    return equirect_dirs(w, h).astype(np.float64).reshape(-1, 3), omega.ravel(), lum.ravel(), math.pi / h
+
+
 def world_lights(env: np.ndarray) -> tuple[list[Sun], np.ndarray]:
-    """(bright region as a sun, per-cell path densities of the rest) of an equirect world light (H, W, 3).
+    """(bright region as a sun, per-cell path densities of the rest) of a world light: a cube (6, S, S, 3)
+    or an equirect (H, W, 3), linear.
 
     A path from a surface leaves towards direction ω with density at most
     max(1/π, L(ω) / ∫L dω) (BSDF sampling, cosine-weighted, or world-light sampling by
@@ -165,10 +185,9 @@ def world_lights(env: np.ndarray) -> tuple[list[Sun], np.ndarray]:
     cone of at most ``BRIGHT_CONE`` become a ``Sun`` whose shadow volume is tested exactly
     and leave the densities; a bright part that is not one compact cone stays in them.
     """
-    rgb = np.asarray(env, np.float64)[..., :3]
-    lum = rgb.mean(axis=-1)
-    h, w = lum.shape
-    omega = equirect_pixel_solid_angle(w, h)
+    from mrgrid.conventions.equirect import equirect_px_from_dirs
+
+    dirs, omega, lum, half_texel = _texels(env)
     total = float((lum * omega).sum())
     floor = np.full(GRID_H * GRID_W, 1.0 / math.pi)
     if total <= 0:
@@ -176,19 +195,18 @@ def world_lights(env: np.ndarray) -> tuple[list[Sun], np.ndarray]:
     bright = lum > BRIGHT * total / (4 * math.pi)
     suns: list[Sun] = []
     if bright.any():
-        dirs = equirect_dirs(w, h).astype(np.float64)[bright]
         weight = (lum * omega)[bright]
-        axis = (dirs * weight[:, None]).sum(axis=0)
+        axis = (dirs[bright] * weight[:, None]).sum(axis=0)
         axis /= np.linalg.norm(axis)
-        spread = float(np.arccos(np.clip(dirs @ axis, -1, 1)).max()) + math.pi / h  # + a texel's half-diagonal
+        spread = float(np.arccos(np.clip(dirs[bright] @ axis, -1, 1)).max()) + half_texel
         if spread <= BRIGHT_CONE:
             suns.append(Sun(axis, 2 * spread))
             lum = np.where(bright, 0.0, lum)
-    rows = np.minimum(np.arange(h) * GRID_H // h, GRID_H - 1)
-    cols = np.minimum(np.arange(w) * GRID_W // w, GRID_W - 1)
-    cell_max = np.zeros((GRID_H, GRID_W))
-    np.maximum.at(cell_max, (rows[:, None], cols[None, :]), lum)
-    return suns, np.maximum(floor, cell_max.ravel() / total)
+    px = np.floor(equirect_px_from_dirs(dirs, GRID_W, GRID_H)).astype(np.int64)
+    cell = np.clip(px[:, 1], 0, GRID_H - 1) * GRID_W + np.clip(px[:, 0], 0, GRID_W - 1)
+    cell_max = np.zeros(GRID_H * GRID_W)
+    np.maximum.at(cell_max, cell, lum)
+    return suns, np.maximum(floor, cell_max / total)
 
 
 __all__ = ["BRIGHT", "BRIGHT_CONE", "GRID_H", "GRID_W", "cell_dirs", "cell_half_diagonal", "cell_omega", "Box", "InfluenceScene", "LocalLight", "Sun", "split_boxes", "world_lights"]

@@ -102,12 +102,13 @@ def _write_obj(path: Path, v: np.ndarray, f: np.ndarray | None) -> Path:
 
 
 def make_project(root: Path, size: int = 16, virtual: bool = True, sun: np.ndarray = SUN,
-                 ground_half: float = GROUND_HALF, sun_lamp: float = 0.0, grid: GridSpec = GRID) -> Project:
+                 ground_half: float = GROUND_HALF, sun_lamp: float = 0.0, grid: GridSpec | None = None) -> Project:
     """A project folder: project.json, inputs/real_mesh.obj, inputs/virtual/box.obj, real_views/
-    (the sky's sun disc towards ``sun``; the ground ± ``ground_half`` metres; ``grid``'s points). With ``sun_lamp`` > 0
+    (the sky's sun disc towards ``sun``; the ground ± ``ground_half`` metres; ``grid``'s points, default ``GRID``). With ``sun_lamp`` > 0
     the sky has no disc and ``sky/sun.json`` gives the bake a sun lamp of that strength instead."""
     import trimesh
 
+    grid = grid or GRID  # looked up now: tests may patch GRID
     project = Project(root).create(ProjectSettings("synthetic bake", Site(34.69, 135.8, 0.0, None), grid))
     n = 20
     xs = np.linspace(-ground_half, ground_half, n + 1)

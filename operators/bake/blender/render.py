@@ -104,24 +104,18 @@ def bake_steps(scene: bpy.types.Scene, project: Project, options: BakeOptions, p
 
 def render_point(renderer: FaceRenderer, influence: InfluenceScene | None, position: np.ndarray,
                  real_rgb: np.ndarray, real_depth: np.ndarray, options: BakeOptions) -> Iterator[int]:
-    """Light the world with the real view and render the six faces' regions, yielding each face's index."""
-    eq = renderer.world_equirect(real_rgb)
-    rects = face_regions(influence, eq, position, real_depth, options)
+    """Light the world with the real view and render the six faces' regions, yielding each face's index.
+
+    When no face has a region nothing is rendered and the world light is not even made."""
+    s = real_depth.shape[1]
+    rects: list[Rect | None] = [(0, s, 0, s)] * 6 if influence is None else face_rects(
+        influence_mask(influence.lit_by(real_rgb), position, real_depth, options.influence_tolerance,
+                       influence_margin(s)))
     if any(r is not None for r in rects):
-        renderer.set_environment(eq)
+        renderer.set_environment(renderer.world_equirect(real_rgb))
     for f in range(6):
         renderer.render_face(position, f, rects[f])
         yield f
-
-
-def face_regions(influence: InfluenceScene | None, eq: np.ndarray, position: np.ndarray, real_depth: np.ndarray,
-                 options: BakeOptions) -> list[Rect | None]:
-    """Per face what to render: the whole face (``full_frame``), its influence rectangle, or None."""
-    s = real_depth.shape[1]
-    if influence is None:
-        return [(0, s, 0, s)] * 6
-    mask = influence_mask(influence.lit_by(eq), position, real_depth, options.influence_tolerance, influence_margin(s))
-    return face_rects(mask)
 
 
 def open_for_bake(project: Project, options: BakeOptions) -> SunLamp | None:
