@@ -49,7 +49,7 @@ def _to_unit(box: Box, points: np.ndarray, vectors: np.ndarray | None = None):
 
 
 def block_size(size: int) -> int:
-    """Texels per block side for the culling: about 1/32 of a face, dividing it."""
+    """Texels per block side for the culling: 16 or fewer, at most 1/8 of a face, dividing it."""
     for b in (16, 8, 4, 2):
         if size % b == 0 and size // b >= 8:
             return b
