@@ -33,6 +33,7 @@ from mrgrid.project import Project
 from operators.bake.bench_common import (
     artist_blend,
     bake_copy,
+    fresh_copy,
     influence_region,
     reference_real_views,
     view_srgb8,
@@ -117,19 +118,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _demo_project(args: argparse.Namespace, work: Path) -> Project:
-    """A scratch copy of the demo project (inputs and truth only) with reference real views."""
+    """A scratch copy of the demo project (inputs, truth, reconstruction and sky: ``COPIED``), or a new tiny one."""
     base = work / "base"
     if args.project:
-        src = Path(args.project)
-        base.mkdir(parents=True)
-        for item in COPIED:
-            s = src / item
-            if s.exists():
-                (shutil.copytree if s.is_dir() else shutil.copy2)(s, base / item)
-    else:
-        from operators.demo_site import preset, run_demo_site
+        return fresh_copy(Path(args.project), base, COPIED)
+    from operators.demo_site import preset, run_demo_site
 
-        run_demo_site(base, preset("tiny"), Progress.silent("demo-site"))
+    run_demo_site(base, preset("tiny"), Progress.silent("demo-site"))
     return Project(base)
 
 

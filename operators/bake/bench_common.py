@@ -89,24 +89,28 @@ def steady_seconds(project: Project) -> tuple[float, float]:
     return secs[0], float(np.mean(secs[1:])) if len(secs) > 1 else secs[0]
 
 
+def fresh_copy(src: Path, dst: Path, items: tuple[str, ...]) -> Project:
+    """``dst`` emptied (or made), with the ``items`` of ``src`` that exist copied in (folders whole)."""
+    if dst.exists():
+        shutil.rmtree(dst)
+    dst.mkdir(parents=True)
+    for item in items:
+        s = src / item
+        if s.exists():
+            (shutil.copytree if s.is_dir() else shutil.copy2)(s, dst / item)
+    return Project(dst)
+
+
 def bake_copy(src: Project, work: Path, name: str, options: BakeOptions) -> tuple[Project, float, float]:
     """Bake ``options`` in a scratch copy of ``src`` (inputs + real views); (project, first s, steady s/point)."""
     from operators.bake.blender.render import run_bake_headless
 
-    root = work / name
-    if root.exists():
-        shutil.rmtree(root)
-    root.mkdir(parents=True)
-    for item in ("project.json", "inputs", "real_views", "project.blend"):
-        s = src.root / item
-        if s.exists():
-            (shutil.copytree if s.is_dir() else shutil.copy2)(s, root / item)
-    proj = Project(root)
+    proj = fresh_copy(src.root, work / name, ("project.json", "inputs", "real_views", "project.blend"))
     result = run_bake_headless(proj, options, Progress.silent("bake"))
     write_json(proj.report_path("bake"), {"step": "bake", **result.report})  # as `mrgrid bake` does
     first, steady = steady_seconds(proj)
     return proj, first, steady
 
 
-__all__ = ["artist_blend", "bake_copy", "influence_region", "reference_real_views", "steady_seconds",
+__all__ = ["artist_blend", "bake_copy", "fresh_copy", "influence_region", "reference_real_views", "steady_seconds",
            "true_sun_irradiance", "view_srgb8"]

@@ -38,17 +38,9 @@ def sized_copy(src: Project, work: Path, size: int, points: list[int], real_view
     """A copy of ``src`` (inputs, truth, reconstruction, sky) with real views of ``points`` at ``size``²:
     rendered from the truth scene (``reference``) or made by the resample step (``resample``)."""
     from mrgrid.progress import Progress
-    from operators.bake.bench_common import artist_blend, reference_real_views
+    from operators.bake.bench_common import artist_blend, fresh_copy, reference_real_views
 
-    root = work / f"base{size}"
-    if root.exists():
-        shutil.rmtree(root)
-    root.mkdir(parents=True)
-    for item in COPIED:
-        s = src.root / item
-        if s.exists():
-            (shutil.copytree if s.is_dir() else shutil.copy2)(s, root / item)
-    project = Project(root)
+    project = fresh_copy(src.root, work / f"base{size}", COPIED)
     if real_views == "resample":
         from operators.resample import ResampleOptions, run_resample
 

@@ -48,6 +48,8 @@ from operators.bake.influence_types import Box, InfluenceScene, LocalLight, Sun,
 
 #: Default tolerance: below one path in 1024 meets the virtual objects (a 1024-spp reference's noise).
 DEFAULT_TOLERANCE = 1.0 / 1024
+#: A face's rectangle to render: (row0, row1, col0, col1) of the GL-layout face, end-exclusive.
+Rect = tuple[int, int, int, int]
 #: Depth ratio of the near field's slices of a block (``clusters``).
 DEPTH_BIN = 1.1
 
@@ -71,14 +73,10 @@ def influence_mask(scene: InfluenceScene, origin: np.ndarray, real_depth: np.nda
     dirs = blocks(cube_dirs(size).astype(np.float64), b)
     depth_b = blocks(depth, b)
     pts = origin + dirs * np.where(np.isfinite(depth_b), depth_b, np.nan)[..., None]
-    finite = np.isfinite(depth_b)
-    lo = np.where(finite[..., None], pts, np.inf).min(axis=1)
-    hi = np.where(finite[..., None], pts, -np.inf).max(axis=1)
-    some = finite.any(axis=1)
-    centre = np.where(some[:, None], (np.where(some[:, None], lo, 0) + np.where(some[:, None], hi, 0)) / 2, 0.0)
-    rho = np.where(finite, np.linalg.norm(np.nan_to_num(pts) - centre[:, None], axis=-1), 0).max(axis=1)
+    blk, tex = np.nonzero(np.isfinite(depth_b))
+    centre, rho = bounding_spheres(pts[blk, tex], blk, len(depth_b))
     mask = own_pixels(scene, origin, dirs, depth_b)
-    solid = np.flatnonzero(some)  # blocks with a real surface (not only sky)
+    solid = np.unique(blk)  # blocks with a real surface (not only sky)
     with np.errstate(invalid="ignore"):
         mask[solid] |= shadowed(scene, pts[solid], centre[solid], rho[solid])
     mask |= near_field_texels(scene, pts, depth_b, tolerance)
@@ -94,16 +92,22 @@ def clusters(pts: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray
     level -= level.min(initial=0)
     _, cid = np.unique(blk.astype(np.int64) * (int(level.max(initial=0)) + 1) + level, return_inverse=True)
     cid = cid.ravel()
-    p = pts[blk, tex]
-    k = int(cid.max()) + 1 if cid.size else 0
+    centre, rho = bounding_spheres(pts[blk, tex], cid, int(cid.max()) + 1 if cid.size else 0)
+    return cid, centre, rho
+
+
+def bounding_spheres(p: np.ndarray, group: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(centres (k, 3), radii (k,)) of the points ``p`` (n, 3) of each of ``k`` groups (``group`` (n,)):
+    the centre of their bounding box and the farthest point from it (a group without points: NaN, 0)."""
     lo = np.full((k, 3), np.inf)
     hi = np.full((k, 3), -np.inf)
-    np.minimum.at(lo, cid, p)
-    np.maximum.at(hi, cid, p)
-    centre = (lo + hi) / 2
+    np.minimum.at(lo, group, p)
+    np.maximum.at(hi, group, p)
+    with np.errstate(invalid="ignore"):
+        centre = (lo + hi) / 2
     rho = np.zeros(k)
-    np.maximum.at(rho, cid, np.linalg.norm(p - centre[cid], axis=1))
-    return cid, centre, rho
+    np.maximum.at(rho, group, np.linalg.norm(p - centre[group], axis=1))
+    return centre, rho
 
 
 def near_field_texels(scene: InfluenceScene, pts: np.ndarray, depth: np.ndarray, tolerance: float) -> np.ndarray:
@@ -120,22 +124,22 @@ def near_field_texels(scene: InfluenceScene, pts: np.ndarray, depth: np.ndarray,
     return out
 
 
-def face_rects(mask: np.ndarray) -> list[tuple[int, int, int, int] | None]:
+def face_rects(mask: np.ndarray) -> list[Rect | None]:
     """Per face, the rectangle (row0, row1, col0, col1) (end-exclusive, GL layout) bounding its mask; None = empty."""
-    out: list[tuple[int, int, int, int] | None] = []
+    out: list[Rect | None] = []
     for m in np.asarray(mask, bool):
         rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
         out.append(None if rows.size == 0 else (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1))
     return out
 
 
-def rect_fraction(rects: list[tuple[int, int, int, int] | None], size: int) -> float:
+def rect_fraction(rects: list[Rect | None], size: int) -> float:
     """Fraction of the six faces' texels the rectangles cover (what the bake renders)."""
     area = sum((r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in (r for r in rects if r is not None))
     return area / (6 * size * size)
 
 
-def rect_mask(rects: list[tuple[int, int, int, int] | None], size: int) -> np.ndarray:
+def rect_mask(rects: list[Rect | None], size: int) -> np.ndarray:
     """(6, S, S) True inside each face's rectangle."""
     out = np.zeros((6, size, size), bool)
     for f, r in enumerate(rects):
@@ -144,5 +148,5 @@ def rect_mask(rects: list[tuple[int, int, int, int] | None], size: int) -> np.nd
     return out
 
 
-__all__ = ["DEFAULT_TOLERANCE", "Box", "InfluenceScene", "LocalLight", "Sun", "face_rects", "influence_mask",
+__all__ = ["DEFAULT_TOLERANCE", "Box", "InfluenceScene", "LocalLight", "Rect", "Sun", "face_rects", "influence_mask",
            "rect_fraction", "rect_mask", "world_lights"]

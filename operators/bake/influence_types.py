@@ -118,6 +118,8 @@ class InfluenceScene:
     def lit_by(self, env: np.ndarray) -> InfluenceScene:
         """This scene lit by the world light ``env`` (cube or equirect): its bright region a sun, densities of the
         rest (``world_lights``)."""
+        if not self.boxes:  # nothing virtual: the world light meets nothing (``influence_mask`` is empty)
+            return self
         suns, density = world_lights(env)
         return InfluenceScene(self.boxes, self.suns + suns, self.lights, density, self.near_boxes)
 

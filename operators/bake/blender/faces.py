@@ -22,6 +22,7 @@ from mrgrid.quiet import quiet
 from operators.bake import exr_io
 from operators.bake.blender import scene as bake_scene
 from operators.bake.blender.render_settings import configure_render
+from operators.bake.influence import Rect
 from operators.bake.options import BakeOptions
 
 ENV_IMAGE = "mrgrid_real_view"
@@ -31,8 +32,6 @@ ENV_WIDTH_PER_FACE_TEXEL = 4
 
 log = logging.getLogger("mrgrid.bake")
 
-#: A face's rectangle to render: (row0, row1, col0, col1) of the GL-layout face, end-exclusive.
-Rect = tuple[int, int, int, int]
 
 
 def set_border(scene: bpy.types.Scene, rect: Rect, size: int) -> None:
@@ -179,4 +178,4 @@ class FaceRenderer:
         self._tmp.cleanup()
 
 
-__all__ = ["ENV_IMAGE", "FaceRenderer", "PointPasses", "Rect", "set_border", "set_linear"]
+__all__ = ["ENV_IMAGE", "FaceRenderer", "PointPasses", "set_border", "set_linear"]

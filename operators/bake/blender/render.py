@@ -24,12 +24,12 @@ from mrgrid.steps import StepResult
 from operators.bake.blender import markers
 from operators.bake.blender import scene as bake_scene
 from operators.bake.blender.device import describe
-from operators.bake.blender.faces import FaceRenderer, PointPasses, Rect
+from operators.bake.blender.faces import FaceRenderer, PointPasses
 from operators.bake.blender.influence_scene import influence_scene
 from operators.bake.blender.render_settings import blender_version
 from operators.bake.blender.signature import scene_signature
 from operators.bake.composite import differential_composite, influence_margin
-from operators.bake.influence import InfluenceScene, face_rects, influence_mask, rect_fraction
+from operators.bake.influence import InfluenceScene, Rect, face_rects, influence_mask, rect_fraction
 from operators.bake.options import BakeOptions, blend_path
 from operators.bake.plan import BakePlan, plan_bake, record_point, report_dict
 from operators.bake.sun import SunLamp, resolve_sun
