@@ -31,6 +31,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mrgrid.cli.info",
     "mrgrid.cli.demo_site",
     "mrgrid.cli.render",
+    "mrgrid.cli.web",
     "mrgrid.cli.bench",
     "mrgrid.cli.farm",
     "mrgrid.cli.evaluate",
