@@ -1,0 +1,109 @@
+// `window.mrgrid`: what tests and `mrgrid bench web` drive (with ?auto=0 no frame loop runs
+// and every frame is drawn on request). Frames drawn by `settle` wait for every neighbour,
+// as the desktop's headless renderer does, so the same pose gives the same image.
+import { Camera, CameraPath } from "./camera.js";
+
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+function rgbBase64(gl, w, h) {
+  const px = new Uint8Array(w * h * 4);
+  gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  const rgb = new Uint8Array(w * h * 3);
+  for (let y = 0; y < h; y++) {
+    for (let x = 0; x < w; x++) {
+      const s = 4 * ((h - 1 - y) * w + x);
+      const d = 3 * (y * w + x);
+      rgb[d] = px[s]; rgb[d + 1] = px[s + 1]; rgb[d + 2] = px[s + 2];
+    }
+  }
+  let bin = "";
+  for (let i = 0; i < rgb.length; i += 0x8000) bin += String.fromCharCode.apply(null, rgb.subarray(i, i + 0x8000));
+  return btoa(bin);
+}
+
+function meanAbsDiff(a, b) {
+  let s = 0;
+  for (let i = 0; i < a.length; i++) s += Math.abs(a[i] - b[i]);
+  return s / a.length;
+}
+
+export function installApi(started, net) {
+  const api = {
+    ready: started.then((app) => {
+      api.app = app;
+      const m = app.viewer.m;
+      return { faceSize: m.faceSize, variants: m.variants, grid: m.raw.grid, points: m.points.size, slots: app.viewer.store.nSlots };
+    }),
+    setPose({ position, heading_deg: h = 0, pitch_deg: p = 0, roll_deg: r = 0, fov_y_deg: fov = 60 }) {
+      api.app.setCamera(Camera.looking(position, h, p, r, fov));
+    },
+    setVariant(name) { api.app.viewer.setVariant(name); },
+    setSize(w, h) { const c = api.app.canvas; [c.width, c.height] = [w, h]; api.app.fixed = true; c.classList.add("fixed"); },
+    /** Draw frames until every neighbour of the pose is resident; then one more. */
+    async settle(timeoutMs = 30000) {
+      const v = api.app.viewer;
+      const t0 = performance.now();
+      for (;;) {
+        const info = v.frame(api.app.size(), 0, performance.now(), false);
+        if (info.waiting === 0 && v.store.idle()) break;
+        if (performance.now() - t0 > timeoutMs) throw new Error(`settle: ${info.waiting} views still loading after ${timeoutMs} ms`);
+        await sleep(5);
+      }
+      const info = v.frame(api.app.size(), 0, performance.now(), false);
+      v.gl.finish();
+      return { blend: info.blend.map(([i, w]) => [i, w]), cell: info.cell };
+    },
+    pixels() { const [w, h] = api.app.size(); return rgbBase64(api.app.viewer.gl, w, h); },
+    /** Settled frames along a camera path: the mean |Δ| between consecutive frames, and each frame's cell. */
+    async pathDiffs(pathObj, fps) {
+      const path = new CameraPath(pathObj);
+      const [w, h] = api.app.size();
+      const gl = api.app.viewer.gl;
+      let prev = null;
+      const diffs = [];
+      const cells = [];
+      for (const t of path.frameTimes(fps)) {
+        api.app.setCamera(path.sample(t));
+        const info = await api.settle();
+        const px = new Uint8Array(w * h * 4);
+        gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+        if (prev) diffs.push(meanAbsDiff(prev, px) * 4 / 3);
+        cells.push(info.cell);
+        prev = px;
+      }
+      return { diffs, cells };
+    },
+    /** Fly a path in real time (streaming, fade-in): frames, frames with a neighbour not resident, time per frame. */
+    async fly(pathObj, { speedup = 1, maxFrames = 100000 } = {}) {
+      const path = new CameraPath(pathObj);
+      const v = api.app.viewer;
+      const frameMs = [];
+      let waiting = 0;
+      const t0 = performance.now();
+      let last = t0;
+      for (let n = 0; n < maxFrames; n++) {
+        const now = performance.now();
+        const t = path.start + ((now - t0) / 1000) * speedup;
+        if (t > path.start + path.duration) break;
+        api.app.setCamera(path.sample(t));
+        const info = v.frame(api.app.size(), (now - last) / 1000 * speedup, now);
+        v.gl.readPixels(0, 0, 1, 1, v.gl.RGBA, v.gl.UNSIGNED_BYTE, new Uint8Array(4));
+        waiting += info.waiting > 0 ? 1 : 0;
+        frameMs.push(performance.now() - now);
+        last = now;
+        await sleep(0);
+      }
+      return { frames: frameMs.length, waitingFrames: waiting, frameMs, stats: api.stats() };
+    },
+    stats() {
+      const v = api.app?.viewer;
+      return {
+        requests: net.requests, urls: [...net.urls], store: v ? { ...v.store.stats } : null,
+        resident: v ? v.store.residentKeys().length : 0, slots: v?.store.nSlots ?? 0,
+        heapBytes: performance.memory?.usedJSHeapSize ?? null,
+        messages: [...document.querySelectorAll("#messages div")].map((d) => d.textContent),
+      };
+    },
+  };
+  window.mrgrid = api;
+}
