@@ -37,3 +37,26 @@ def tiny_project(tiny_site_master, tmp_path):
     dst = tmp_path / "tiny"
     shutil.copytree(tiny_site_master.root, dst)
     return dst
+
+
+@pytest.fixture(scope="session")
+def tiny_demo_run(tiny_site_master, tmp_path_factory):
+    """``mrgrid demo --size tiny`` run once on a copy of the tiny site: (project, stdout).
+
+    The end-to-end test checks the run; the web viewer's tests compare both viewers on its
+    online dataset. Treat the project as read-only.
+    """
+    import contextlib
+    import io
+
+    from mrgrid.cli import main
+
+    project = tmp_path_factory.mktemp("demo_run") / "tiny"
+    shutil.copytree(tiny_site_master.root, project)
+    args = ["demo", "--size", "tiny", "--out", str(project), "--progress", "none", "--flythrough-seconds", "1"]
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(args)
+    print(out.getvalue())
+    assert code == 0, out.getvalue()
+    return project, out.getvalue()

@@ -13,16 +13,15 @@ from mrgrid.cli import main
 pytestmark = pytest.mark.blender
 
 
-def test_demo_main_job_on_the_tiny_site(tiny_project, capsys):
+def test_demo_main_job_on_the_tiny_site(tiny_demo_run, capsys):
+    tiny_project, out = tiny_demo_run
     args = ["demo", "--size", "tiny", "--out", str(tiny_project), "--progress", "none",
             "--flythrough-seconds", "1"]
-    assert main(args) == 0
-    out = capsys.readouterr().out
-    print(out)
     assert "reusing the demo site" in out
     for info in steps.STEPS:
         assert f"{info.name}" in out and "unavailable" not in out
     assert (tiny_project / "reports" / "flythrough.mp4").stat().st_size > 1000
+    capsys.readouterr()
     assert main(["validate", str(tiny_project / "online")]) == 0
     capsys.readouterr()
 

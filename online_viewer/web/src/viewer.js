@@ -78,9 +78,11 @@ export class Viewer {
     }
     this.lastPos = [...p];
     const moving = Math.hypot(...this.velocity) > 0.05;
-    const wish = this.wishList(p, moving);
     const cell = this.m.grid.cell(p);
-    const required = cell.indices.filter((i, n) => cell.weights[n] > 0 && this.usable(i)).map((i) => this.key(i));
+    // The views the desktop would blend here (bad or missing corners renormalised away,
+    // else the nearest usable point): required, fetched first.
+    const required = this.m.grid.blend(p, (i) => this.usable(i), this.m.points.keys()).map(([i]) => this.key(i));
+    const wish = [...required, ...this.wishList(p, moving)];
     this.store.want(wish);
     this.store.upload(required);
     for (const k of this.store.residentKeys()) if (!this.since.has(k)) this.since.set(k, now);
