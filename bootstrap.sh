@@ -27,11 +27,12 @@ fi
 .venv/bin/python -m pip install --quiet -c constraints.txt -e ".[all]"
 
 # System libraries: EGL + Mesa (llvmpipe) for the offline VDTM and the viewer, the X client
-# libraries the bpy module loads, and Xvfb + xdotool for the viewer's window test. On a
+# libraries the bpy module loads, Xvfb + xdotool for the viewer's window test, and Chromium
+# for the web viewer (its tests and `mrgrid bench web`; WebGL2 through SwiftShader). On a
 # bare Debian/Ubuntu (as root) the missing ones are installed; elsewhere this says what to
 # install, and the tests that need them fail rather than skip.
 SYSTEM_PACKAGES="libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libglx-mesa0 libx11-6 libxext6 libxrender1
-  libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 xvfb xdotool"
+  libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 xvfb xdotool chromium"
 missing=""
 if command -v dpkg-query >/dev/null 2>&1; then
   for pkg in $SYSTEM_PACKAGES; do
@@ -51,6 +52,16 @@ if [ -n "$missing" ]; then
   fi
 elif ! command -v dpkg-query >/dev/null 2>&1; then
   echo "bootstrap: not Debian/Ubuntu: make sure EGL with Mesa, the X11 client libraries, Xvfb and xdotool are installed" >&2
+fi
+
+# The web viewer's bundle (online_viewer/web/dist): npm ci + esbuild, pinned by
+# package-lock.json; rebuilt only when a source is newer than the bundle.
+if command -v npm >/dev/null 2>&1; then
+  .venv/bin/python -c "from online_viewer.web_assets import build_web; build_web()" \
+    || { echo "bootstrap: building the web viewer failed" >&2; exit 1; }
+else
+  echo "bootstrap: node and npm not found: the web viewer (mrgrid serve, its tests) needs them to build" >&2
+  [ "$verb" != demo ] && exit 1
 fi
 
 case "$verb" in

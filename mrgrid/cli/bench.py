@@ -22,6 +22,7 @@ BENCH_TARGETS: dict[str, str | tuple[str, str, str]] = {
     "sky": ("sky completion on the eight HDR skies bundled in bpy vs mean fill and Telea inpainting",
             "operators.complete_sky.bench:add_arguments", "operators.complete_sky.bench:main"),
     "viewer": "online_viewer.bench:register",
+    "web": "online_viewer.web_bench:register",
     "package": "operators.package.bench:register",
     "resample": ("offline VDTM: seconds per grid point (6 × 512², k = 16) and FLIP/PSNR vs the nearest capture",
                  "operators.resample.bench:add_arguments", "operators.resample.bench:main"),

@@ -53,7 +53,12 @@ export function installApi(started, net) {
       v.gl.finish();
       return { blend: info.blend.map(([i, w]) => [i, w]), cell: info.cell };
     },
-    pixels() { const [w, h] = api.app.size(); return rgbBase64(api.app.viewer.gl, w, h); },
+    /** The settled pose drawn again and read back in the same task (the drawing buffer is not preserved). */
+    pixels() {
+      const [w, h] = api.app.size();
+      api.app.viewer.frame([w, h], 0, performance.now(), false);
+      return rgbBase64(api.app.viewer.gl, w, h);
+    },
     /** Settled frames along a camera path: the mean |Δ| between consecutive frames, and each frame's cell. */
     async pathDiffs(pathObj, fps) {
       const path = new CameraPath(pathObj);
@@ -65,6 +70,7 @@ export function installApi(started, net) {
       for (const t of path.frameTimes(fps)) {
         api.app.setCamera(path.sample(t));
         const info = await api.settle();
+        api.app.viewer.frame([w, h], 0, performance.now(), false);
         const px = new Uint8Array(w * h * 4);
         gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
         if (prev) diffs.push(meanAbsDiff(prev, px) * 4 / 3);
@@ -94,6 +100,22 @@ export function installApi(started, net) {
         await sleep(0);
       }
       return { frames: frameMs.length, waitingFrames: waiting, frameMs, stats: api.stats() };
+    },
+    /** Milliseconds to draw `n` frames along a path (each finished), after an untimed pass making the views resident. */
+    async timeFrames(pathObj, n) {
+      const path = new CameraPath(pathObj);
+      const v = api.app.viewer;
+      const times = Array.from({ length: n }, (_, i) => path.start + (i * path.duration) / n);
+      for (const t of times) { api.app.setCamera(path.sample(t)); await api.settle(); }
+      const one = new Uint8Array(4);
+      const dt = path.duration / n;
+      const t0 = performance.now();
+      for (const t of times) {
+        api.app.setCamera(path.sample(t));
+        v.frame(api.app.size(), dt, performance.now(), false);
+        v.gl.readPixels(0, 0, 1, 1, v.gl.RGBA, v.gl.UNSIGNED_BYTE, one);
+      }
+      return { ms: performance.now() - t0, frames: n, uploads: v.store.stats.uploads };
     },
     stats() {
       const v = api.app?.viewer;

@@ -38,7 +38,7 @@ async function loadMesh(manifest) {
 }
 
 function makeGl(canvas) {
-  const gl = canvas.getContext("webgl2", { antialias: false, depth: true, alpha: false, preserveDrawingBuffer: true });
+  const gl = canvas.getContext("webgl2", { antialias: false, depth: true, alpha: false, preserveDrawingBuffer: false });
   if (!gl) throw new ViewerError("this browser has no WebGL2");
   return gl;
 }
@@ -143,7 +143,8 @@ class App {
     download(new Blob([JSON.stringify(obj, null, 1)], { type: "application/json" }), `path_${stamp()}.json`);
   }
 
-  screenshot() {
+  screenshot() { // drawn and captured in one task: the drawing buffer is not preserved
+    this.viewer.frame(this.size(), 0, performance.now());
     this.canvas.toBlob((b) => download(b, `mrgrid_${stamp()}.png`), "image/png");
   }
 }
