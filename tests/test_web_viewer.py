@@ -208,3 +208,37 @@ def test_bad_data_shows_a_message_and_keeps_running(browser, tmp_path):
         with pytest.raises(PageError, match="HTTP 404"):
             s.open(W, H, manifest="data/elsewhere/manifest.json")
         assert "elsewhere/manifest.json: HTTP 404" in s.messages()
+
+
+def test_use_keys_hud_variant_toggle_screenshot_and_paths(browser, tmp_path):
+    from online_viewer.web_browser import web_session
+
+    ds = make_dataset(tmp_path / "d", GRID, face_size=32)
+    path = CameraPath((Keyframe(0.0, (2.0, 3.0, 50.0), 10.0, -20.0), Keyframe(1.5, (30.0, 8.0, 50.0), 80.0, -35.0, 5.0),
+                       Keyframe(4.0, (35.0, 36.0, 50.0), 200.0, -10.0)))
+    with web_session(ds) as s:
+        s.open(W, H)
+        for t in (0.0, 0.7, 1.5, 2.9, 4.0):  # the same path format and sampling as the desktop's
+            got = s.eval("([p, t]) => window.mrgrid.samplePath(p, t)", [path.to_dict(), t])
+            cam = path.sample(t)
+            assert np.allclose(got["position"], cam.position, atol=1e-9)
+            assert np.allclose(np.array(got["hpr"]), np.array(cam.hpr_deg()), atol=1e-6)
+        s.open(W, H, auto=1, pos="20,20,50", hpr="0,-85,0")  # straight down onto the box
+        s.page.wait_for_function("window.mrgrid.app.viewer.info.blend.length > 0 && window.mrgrid.app.viewer.store.idle()")
+        mr = s.pixels()
+        s.page.focus("#view")
+        s.page.keyboard.press("KeyM")
+        assert s.eval("window.mrgrid.app.viewer.variant") == "real"
+        s.page.wait_for_function("window.mrgrid.app.viewer.store.resident('4:real')")
+        assert "points/p0004.real.colour.png" in " ".join(s.requests)
+        assert np.abs(s.pixels().astype(int) - mr).mean() > 1  # the box is gone in the real world
+        s.page.keyboard.down("KeyW")
+        s.page.wait_for_timeout(500)
+        s.page.keyboard.up("KeyW")
+        assert s.eval("window.mrgrid.app.viewer.camera.position[1]") > 25  # heading north: +y
+        s.page.wait_for_timeout(300)
+        hud = s.page.inner_text("#hud")
+        assert "pos " in hud and "cell " in hud and "fps" in hud and "Real only" in hud
+        with s.page.expect_download() as shot:
+            s.page.click("#btn-shot")
+        assert shot.value.suggested_filename.endswith(".png")

@@ -117,6 +117,11 @@ export function installApi(started, net) {
       }
       return { ms: performance.now() - t0, frames: n, uploads: v.store.stats.uploads };
     },
+    /** A camera path's pose at time t (position, heading/pitch/roll degrees), to compare with Python's. */
+    samplePath(pathObj, t) {
+      const cam = new CameraPath(pathObj).sample(t);
+      return { position: cam.position, hpr: cam.hprDeg() };
+    },
     stats() {
       const v = api.app?.viewer;
       return {
