@@ -17,7 +17,7 @@ Colour values in memory are always **linear** RGB float (scene-referred):
   WebP images are at most 16383 pixels high, so S ≤ 2730.
 
 Depth values in memory are radial distances in metres, float, sky/background = +inf
-(``N`` is the largest code, 65535 or 255):
+(``N`` is the largest code, 65535, 4095 or 255):
 
 - ``exr-float32``: float32 OpenEXR, channel ``Z``, +inf kept. Error ≤ 2⁻²⁴ relative.
 - ``png16-inverse`` (``near_m``): code = clip(round(N·near/d), 1, N), 0 = sky;
@@ -27,9 +27,15 @@ Depth values in memory are radial distances in metres, float, sky/background = +
   clip(round((N−1)·(d − near)/(far − near)), 0, N−1), N = sky; d = near + code·(far −
   near)/(N−1). For near ≤ d ≤ far the absolute error is ≤ (far − near)/(2(N−1));
   outside, d is clamped to [near, far].
+- ``webp-log12`` (``near_m``, ``far_m``; dataset format 1.1): a 12-bit log code, N = 4095,
+  code = clip(round(4094·log(d/near)/log(far/near)), 0, 4094), 4095 = sky; d =
+  near·(far/near)^(code/4094). Stored in a lossless 8-bit RGB WebP as R = code & 255,
+  G = code >> 8, B = 0, which a browser decodes natively (16-bit PNGs it decodes to 8
+  bits). For near ≤ d ≤ far the relative error is ≤ (far/near)^(1/8188) − 1; outside, d
+  is clamped to [near, far]. S ≤ 2730 (WebP's 16383-pixel limit).
 
 ``mrgrid.pointfiles`` reads and writes the files; ``mrgrid/glsl/depth.glsl`` decodes the
-PNG depth encodings in a shader.
+integer depth encodings in a shader.
 """
 
 from __future__ import annotations
@@ -148,6 +154,31 @@ def _linear_codec(n: int, dtype: type) -> tuple[Callable, Callable, Callable]:
     return encode, decode, bound
 
 
+LOG12_MAX = 4095
+"""Largest code of webp-log12: the sky; finite depths take 0 … 4094."""
+
+
+def _encode_log12(depth: np.ndarray, p: Params) -> np.ndarray:
+    d = _check_depth(depth)
+    sky = np.isinf(d)
+    m = LOG12_MAX - 1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = m * np.log(np.where(sky, p["near_m"], d) / p["near_m"]) / np.log(p["far_m"] / p["near_m"])
+    return np.where(sky, LOG12_MAX, np.clip(np.rint(u), 0, m)).astype(np.uint16)
+
+
+def _decode_log12(codes: np.ndarray, p: Params) -> np.ndarray:
+    c = np.asarray(codes, dtype=np.float64)
+    m = LOG12_MAX - 1
+    d = p["near_m"] * (p["far_m"] / p["near_m"]) ** (np.minimum(c, m) / m)
+    return np.where(c >= LOG12_MAX, np.inf, d).astype(np.float32)
+
+
+def _bound_log12(depth: np.ndarray, p: Params) -> np.ndarray:
+    step = (p["far_m"] / p["near_m"]) ** (1.0 / (2 * (LOG12_MAX - 1))) - 1.0
+    return np.asarray(depth, dtype=np.float64) * step
+
+
 def _encode_f32(depth: np.ndarray, p: Params) -> np.ndarray:
     return _check_depth(depth).astype(np.float32)
 
@@ -171,7 +202,7 @@ class DepthCodec:
     params: tuple[str, ...]
     """Parameters the manifest's ``depth.params`` must give (metres)."""
     max_code: int
-    """Largest stored code (65535, 255), 0 for float files."""
+    """Largest stored code (65535, 4095, 255), 0 for float files."""
     glsl_id: int
     """Value of ``u_depth_encoding`` selecting it in ``glsl/depth.glsl`` (0: not in GLSL)."""
     encode: Callable[[np.ndarray, Params], np.ndarray]
@@ -182,6 +213,8 @@ class DepthCodec:
     """Largest absolute error (metres) of a round trip at each depth inside ``valid_range``."""
     error: str
     """The documented bound in words."""
+    since: str = "1.0"
+    """First dataset format version (1.x) that has the encoding; an older manifest may not name it."""
 
     def valid_range(self, p: Params) -> tuple[float, float]:
         """Depths (metres) for which ``error_bound`` holds; outside they are clamped."""
@@ -206,6 +239,9 @@ DEPTH_CODECS: dict[str, DepthCodec] = {
                    "absolute ≤ (far − near)/131068 for near ≤ d ≤ far"),
         DepthCodec("png8-linear", ".png", ("near_m", "far_m"), 255, 3, *_LIN8,
                    "absolute ≤ (far − near)/508 for near ≤ d ≤ far"),
+        DepthCodec("webp-log12", ".webp", ("near_m", "far_m"), LOG12_MAX, 4, _encode_log12,
+                   _decode_log12, _bound_log12,
+                   "relative ≤ (far/near)^(1/8188) − 1 for near ≤ d ≤ far", since="1.1"),
     )
 }
 
@@ -218,6 +254,7 @@ DEFAULT_DEPTH_PARAMS: dict[str, dict[str, float]] = {
     "png16-inverse": {"near_m": 1.0},
     "png16-linear": {"near_m": 1.0, "far_m": 2000.0},
     "png8-linear": {"near_m": 1.0, "far_m": 2000.0},
+    "webp-log12": {"near_m": 1.0, "far_m": 2000.0},
 }
 
 

@@ -4,6 +4,10 @@ A point file is ONE image of height 6·S and width S (the six faces stacked top 
 bottom, see ``mrgrid.encodings``). Colour comes back as linear RGB float32 (6S, S, 3),
 depth as radial metres float32 (6S, S) with sky = +inf. PNG and WebP files are written
 with Pillow, EXR files with OpenEXR (ZIP compression), always atomically.
+
+``webp-log12`` depth is a lossless WebP whose R and G hold a 12-bit code (R = low byte,
+G = high 4 bits, B = 0), written at ``method`` 5: the bytes of method 6 (the slowest) in
+a quarter of its time on the demo site's 512² views (docs/online-dataset.md).
 """
 
 from __future__ import annotations
@@ -33,7 +37,11 @@ def _write_png(path: Path, codes: np.ndarray) -> None:
         Image.fromarray(codes).save(tmp, format="PNG")
 
 
-def _write_webp(path: Path, codes: np.ndarray, quality: int | None) -> None:
+#: libwebp effort of webp-log12 depth files (lossless): 5 gave method 6's bytes 3.7× faster.
+LOG12_WEBP_METHOD = 5
+
+
+def _write_webp(path: Path, codes: np.ndarray, quality: int | None, method: int = 6) -> None:
     from PIL import Image
 
     if max(codes.shape[:2]) > WEBP_MAX_SIDE:
@@ -41,8 +49,8 @@ def _write_webp(path: Path, codes: np.ndarray, quality: int | None) -> None:
                          f"(face size ≤ {WEBP_MAX_SIDE // 6})")
     if quality is not None and not 0 <= quality <= 100:
         raise ValueError(f"{quality=} but expected 0 … 100 (or None for lossless)")
-    opts = {"lossless": True, "quality": 100, "method": 6, "exact": True} if quality is None else \
-        {"lossless": False, "quality": int(quality), "method": 6}
+    opts = {"lossless": True, "quality": 100, "method": method, "exact": True} if quality is None else \
+        {"lossless": False, "quality": int(quality), "method": method}
     with atomic_path(path) as tmp:
         Image.fromarray(codes).save(tmp, format="WEBP", **opts)
 
@@ -98,6 +106,9 @@ def write_depth(path: str | Path, encoding: str, depth_m: np.ndarray, params: Pa
     codes = DEPTH_CODECS[encoding].encode(d, params)
     if encoding == "exr-float32":
         write_exr(path, {"Z": codes}, half=False)
+    elif encoding == "webp-log12":
+        rgb = np.stack([codes & 255, codes >> 8, np.zeros_like(codes)], axis=-1).astype(np.uint8)
+        _write_webp(Path(path), rgb, None, method=LOG12_WEBP_METHOD)
     else:
         _write_png(Path(path), codes)
     return Path(path)
@@ -113,10 +124,47 @@ def read_depth_codes(path: str | Path, encoding: str) -> np.ndarray:
         return chans["Z"]
     if encoding == "png8-linear":
         return _read_png(path, ("L",), "an 8-bit greyscale PNG")
+    if encoding == "webp-log12":
+        return read_log12_codes(path)
     codes = _read_png(path, ("I;16", "I;16B", "I"), "a 16-bit greyscale PNG")
     if codes.min(initial=0) < 0 or codes.max(initial=0) > 65535:
         raise InputError(path, "expected 16-bit codes in 0..65535")
     return codes.astype(np.uint16)
+
+
+def read_log12_codes(path: str | Path) -> np.ndarray:
+    """The uint16 codes (0 … 4095) of a ``webp-log12`` file: R + 256·G of a lossless RGB WebP.
+
+    InputError naming the file when it is not a lossless WebP, not a cube strip (S × 6S),
+    or a texel has G > 15 or B ≠ 0 (another encoding, or a lossy file)."""
+    path = Path(path)
+    if (kind := _webp_bitstream(path)) != "VP8L":
+        raise InputError(path, f"expected a lossless WebP (VP8L) for webp-log12, got {kind}")
+    rgb = _read_png(path, ("RGB",), "an 8-bit RGB lossless WebP", fmt="WEBP")
+    if rgb.shape[0] != 6 * rgb.shape[1]:
+        raise InputError(path, f"image is {rgb.shape[1]}×{rgb.shape[0]}, expected a cube strip S × 6S")
+    if (bad := (rgb[..., 1] > 15) | (rgb[..., 2] != 0)).any():
+        y, x = np.argwhere(bad)[0]
+        raise InputError(path, f"{int(bad.sum())} texel(s) with G > 15 or B ≠ 0 (first at x={x}, y={y}: "
+                               f"RGB {rgb[y, x].tolist()}): not webp-log12 codes (a lossy or foreign file)")
+    return rgb[..., 0].astype(np.uint16) | (rgb[..., 1].astype(np.uint16) << 8)
+
+
+def _webp_bitstream(path: Path) -> str:
+    """'VP8L' for a lossless WebP, else what the file is instead (a lossy WebP, not a WebP, …)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(path, f"cannot read WebP: {exc}") from exc
+    if len(data) < 16 or data[:4] != b"RIFF" or data[8:12] != b"WEBP":
+        return "a file that is not WebP"
+    at = 12
+    while at + 8 <= len(data):
+        tag, size = data[at:at + 4], int.from_bytes(data[at + 4:at + 8], "little")
+        if tag in (b"VP8L", b"VP8 "):
+            return "VP8L" if tag == b"VP8L" else "a lossy WebP (VP8)"
+        at += 8 + size + (size & 1)
+    return "a WebP without an image chunk"
 
 
 def read_depth(path: str | Path, encoding: str, params: Params) -> np.ndarray:

@@ -196,6 +196,25 @@ def test_newer_minor_version_accepted_other_major_refused(dataset):
     assert _issues(d) == [f"version: unsupported format version '0.9': mrgrid {__version__} reads 1.x"]
 
 
+def test_versions_1_0_and_1_1_strict_and_log12_needs_1_1(tmp_path):
+    d = json.loads(make_dataset(tmp_path / "ds", GRID, face_size=4, depth_encoding="webp-log12").read_text())
+    assert FORMAT_VERSION == "1.1" and d["version"] == "1.1" and _issues(d) == []
+    assert d["depth"]["params"].keys() == {"near_m", "far_m"}
+    old = copy.deepcopy(d)
+    old["version"] = "1.0"
+    assert _issues(old) == ["depth.encoding: webp-log12 is a format 1.1 encoding; a version 1.0 manifest "
+                            "may not use it (write '1.1')"]
+    old["depth"] = {"encoding": "png16-inverse", "kind": "radial", "units": "m", "params": {"near_m": 1.0}}
+    for p in old["points"]:  # a 1.0 reader's manifest: the same points with .png depth
+        for ref in [p["depth"]] + [v["depth"] for v in p["variants"].values() if "depth" in v]:
+            ref["path"] = ref["path"].replace(".webp", ".png")
+    assert _issues(old) == []
+    for version in ("1.0", "1.1"):  # both checked strictly; only a newer minor may carry unknown fields
+        assert _issues({**old, "version": version, "future": 1}) == ["future: unknown field"]
+    del d["depth"]["params"]["far_m"]
+    assert _issues(d) == ["depth.params.far_m: missing field"]
+
+
 def test_verify_reports_every_missing_and_corrupt_file(copy_ds):
     m = read_manifest(copy_ds)
     (copy_ds / "points/p0000.mr.colour.png").unlink()

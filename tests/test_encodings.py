@@ -19,9 +19,10 @@ from mrgrid.images import image_size
 from mrgrid.pointfiles import read_colour, read_depth, read_depth_codes, write_colour, write_depth
 
 RNG = np.random.default_rng(7)
-QUANTIZED = ("png16-inverse", "png16-linear", "png8-linear")
+QUANTIZED = ("png16-inverse", "png16-linear", "png8-linear", "webp-log12")
 PARAMS = {"exr-float32": {}, "png16-inverse": {"near_m": 0.5},
-          "png16-linear": {"near_m": 2.0, "far_m": 1500.0}, "png8-linear": {"near_m": 2.0, "far_m": 1500.0}}
+          "png16-linear": {"near_m": 2.0, "far_m": 1500.0}, "png8-linear": {"near_m": 2.0, "far_m": 1500.0},
+          "webp-log12": {"near_m": 2.0, "far_m": 1500.0}}
 
 
 def _depths_in_range(name: str, n: int = 200_000) -> np.ndarray:
@@ -82,6 +83,8 @@ def test_depth_sentinel_codes():
     assert DEPTH_CODECS["png16-inverse"].encode(np.array([np.inf]), PARAMS["png16-inverse"])[0] == 0
     assert DEPTH_CODECS["png16-linear"].encode(np.array([np.inf]), PARAMS["png16-linear"])[0] == 65535
     assert DEPTH_CODECS["png8-linear"].encode(np.array([np.inf]), PARAMS["png8-linear"])[0] == 255
+    assert DEPTH_CODECS["webp-log12"].encode(np.array([np.inf, 2.0, 1500.0]), PARAMS["webp-log12"]).tolist() == [
+        4095, 0, 4094]
     assert DEPTH_CODECS["png16-inverse"].encode(np.array([1e12]), PARAMS["png16-inverse"])[0] == 1
 
 
@@ -112,11 +115,26 @@ def test_inverse_depth_bound_property(near, frac):
     assert inv_err <= 1 / (2 * 65535 * near) + 2.0**-23 / d[0]  # + float32 rounding of the output
 
 
+def test_log12_matches_its_definition():
+    """code = clip(round(4094·ln(d/near)/ln(far/near)), 0, 4094); d = near·(far/near)^(code/4094)."""
+    codec, p = DEPTH_CODECS["webp-log12"], {"near_m": 45.0, "far_m": 2437.0}
+    d = np.exp(RNG.uniform(np.log(10.0), np.log(5000.0), 10_000))
+    want = np.clip(np.rint(4094 * np.log(d / 45.0) / np.log(2437.0 / 45.0)), 0, 4094)
+    assert np.array_equal(codec.encode(d, p), want)
+    codes = np.arange(4096)
+    back = codec.decode(codes, p)
+    assert np.isinf(back[4095]) and np.allclose(back[:4095], 45.0 * (2437.0 / 45.0) ** (codes[:4095] / 4094), rtol=1e-7)
+    step = (2437.0 / 45.0) ** (1 / 8188) - 1  # the issue's 4.9e-4 at these parameters
+    assert codec.error_bound(np.array([100.0]), p)[0] == pytest.approx(100.0 * step) and 4.8e-4 < step < 4.9e-4
+
+
 def test_depth_param_problems():
     assert depth_param_problems("png16-linear", {"near_m": 1.0, "far_m": 10.0}) == []
     assert depth_param_problems("png16-linear", {"near_m": 5.0, "far_m": 1.0})[0][0] == "far_m"
     assert depth_param_problems("png16-inverse", {"near_m": 0})[0][0] == "near_m"
     assert depth_param_problems("png8-linear", {"near_m": True, "far_m": 3.0})[0][0] == "near_m"
+    assert depth_param_problems("webp-log12", {"near_m": 2.0, "far_m": 2.0})[0][0] == "far_m"
+    assert depth_param_problems("webp-log12", {"near_m": 2.0})[0][0] == "far_m"
 
 
 def test_registries_agree():
@@ -124,7 +142,7 @@ def test_registries_agree():
     for name, p in DEFAULT_DEPTH_PARAMS.items():
         assert set(p) == set(DEPTH_CODECS[name].params) and not depth_param_problems(name, p)
     ids = [c.glsl_id for c in DEPTH_CODECS.values() if c.glsl_id]
-    assert sorted(ids) == [1, 2, 3]
+    assert sorted(ids) == [1, 2, 3, 4]
 
 
 # ----------------------------------------------------------------------- files
@@ -173,6 +191,53 @@ def test_strip_shape_and_file_kind_are_checked(tmp_path):
         read_colour(depth, "exr-half-linear")
 
 
+def _log12_file(tmp_path, rgb: np.ndarray, lossless: bool = True):
+    from PIL import Image
+
+    path = tmp_path / "d.webp"
+    opts = {"lossless": True, "exact": True} if lossless else {"quality": 90}
+    Image.fromarray(rgb.astype(np.uint8)).save(path, format="WEBP", **opts)
+    return path
+
+
+def test_log12_file_layout_is_r_low_byte_g_high_bits(tmp_path):
+    from PIL import Image
+
+    codes = np.arange(6 * 32 * 32).reshape(6 * 32, 32) % 4096
+    d = DEPTH_CODECS["webp-log12"].decode(codes, PARAMS["webp-log12"])
+    path = write_depth(tmp_path / "d.webp", "webp-log12", d, PARAMS["webp-log12"])
+    with Image.open(path) as im:
+        assert im.format == "WEBP" and im.mode == "RGB"
+        rgb = np.asarray(im).astype(int)
+    assert np.array_equal(rgb[..., 0], codes & 255) and np.array_equal(rgb[..., 1], codes >> 8)
+    assert (rgb[..., 2] == 0).all() and path.read_bytes()[12:16] == b"VP8L"
+    assert np.array_equal(read_depth_codes(path, "webp-log12"), codes)
+
+
+@pytest.mark.parametrize("what, make, message", [
+    ("G > 15", lambda t: _log12_file(t, np.dstack([np.zeros((24, 4)), np.full((24, 4), 16), np.zeros((24, 4))])),
+     "G > 15 or B ≠ 0"),
+    ("B ≠ 0", lambda t: _log12_file(t, np.dstack([np.zeros((24, 4)), np.zeros((24, 4)), np.ones((24, 4))])),
+     "G > 15 or B ≠ 0"),
+    ("lossy", lambda t: _log12_file(t, np.zeros((24, 4, 3)), lossless=False), "lossy WebP"),
+    ("not a strip", lambda t: _log12_file(t, np.zeros((20, 4, 3))), "cube strip"),
+    ("a PNG", lambda t: write_depth(t / "d.webp", "png16-linear", np.ones((24, 4)), PARAMS["png16-linear"]),
+     "not WebP"),
+    ("garbage", lambda t: (t / "d.webp").write_bytes(b"RIFF\x10\0\0\0WEBPVP8L\x04\0\0\0abcd") and t / "d.webp",
+     "cannot read WEBP"),
+])
+def test_log12_reader_refuses_foreign_files_naming_them(tmp_path, what, make, message):
+    path = make(tmp_path)
+    with pytest.raises(InputError, match=message) as exc:
+        read_depth(path, "webp-log12", PARAMS["webp-log12"])
+    assert exc.value.path == path, what
+
+
+def test_log12_face_size_limit(tmp_path):
+    with pytest.raises(ValueError, match="16383"):
+        write_depth(tmp_path / "d.webp", "webp-log12", np.ones((6 * 2731, 2731)), PARAMS["webp-log12"])
+
+
 # ------------------------------------------------------------------------ GLSL
 VERTEX = """#version 330
 in vec2 in_pos;
@@ -186,18 +251,35 @@ void main() {
     f_depth = mrgrid_decode_depth(v);
 }
 """
+# webp-log12 as a browser uploads the decoded WebP (RGBA8 UNORM): code = R + 256·G.
+FRAGMENT_LOG12_RGBA8 = """
+uniform sampler2D u_codes;
+out float f_depth;
+void main() {
+    vec4 t = texelFetch(u_codes, ivec2(gl_FragCoord.xy), 0);
+    float code = floor(t.r * 255.0 + 0.5) + 256.0 * floor(t.g * 255.0 + 0.5);
+    f_depth = mrgrid_depth_webp_log12(code, u_depth_near_m, u_depth_far_m);
+}
+"""
 
 
-def _gl_decode(ctx, name, codes, params):
+def _texture_data(name, codes):
+    """(components, bytes, moderngl dtype) of a texture holding ``codes`` as a viewer uploads them."""
+    if name == "webp-log12":  # an R32F of v = code/4095 for mrgrid_decode_depth
+        return 1, (codes / 4095.0).astype(np.float32).tobytes(), "f4"
+    return 1, np.ascontiguousarray(codes).tobytes(), "nu2" if codes.dtype == np.uint16 else "f1"
+
+
+def _gl_decode(ctx, name, params, components, data, dtype, shape, fragment=FRAGMENT):
     import moderngl
 
-    h, w = codes.shape
-    tex = ctx.texture((w, h), 1, np.ascontiguousarray(codes).tobytes(), dtype="nu2" if codes.dtype == np.uint16 else "f1")
+    h, w = shape
+    tex = ctx.texture((w, h), components, data, dtype=dtype)
     tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
     out = ctx.texture((w, h), 1, dtype="f4")
     fbo = ctx.framebuffer([out])
     src = resources.files("mrgrid").joinpath("glsl", "depth.glsl").read_text("utf-8")
-    prog = ctx.program(vertex_shader=VERTEX, fragment_shader="#version 330\n" + src + FRAGMENT)
+    prog = ctx.program(vertex_shader=VERTEX, fragment_shader="#version 330\n" + src + fragment)
     values = {"u_depth_encoding": DEPTH_CODECS[name].glsl_id, "u_depth_near_m": params["near_m"],
               "u_depth_far_m": params.get("far_m", 0.0), "u_codes": 0}
     for key, value in values.items():
@@ -212,6 +294,13 @@ def _gl_decode(ctx, name, codes, params):
     return np.frombuffer(fbo.read(components=1, dtype="f4"), dtype=np.float32).reshape(h, w)
 
 
+def _assert_decoded(got, want):
+    sky = np.isinf(want)
+    assert sky.any() and np.all(got[sky] >= 0.5e30), "sky must decode to MRGRID_DEPTH_SKY"
+    assert np.all(got[~sky] < 1e29)
+    assert np.abs(got[~sky] / want[~sky] - 1).max() <= 1e-4
+
+
 @pytest.mark.gl
 @pytest.mark.parametrize("name", QUANTIZED)
 def test_glsl_decode_matches_numpy(name):
@@ -221,13 +310,13 @@ def test_glsl_decode_matches_numpy(name):
     except Exception as exc:  # noqa: BLE001 - no EGL here: nothing to test against
         pytest.skip(f"no EGL OpenGL context: {exc}")
     codec, p = DEPTH_CODECS[name], PARAMS[name]
-    dtype = np.uint16 if codec.max_code == 65535 else np.uint8
+    dtype = np.uint8 if codec.max_code == 255 else np.uint16
     codes = RNG.integers(0, codec.max_code + 1, size=(32, 64)).astype(dtype)
     codes.flat[:4] = [0, 1, codec.max_code - 1, codec.max_code]  # sentinels and the range ends
-    got = _gl_decode(ctx, name, codes, p)
     want = codec.decode(codes, p)
-    sky = np.isinf(want)
-    assert sky.any() and np.all(got[sky] >= 0.5e30), "sky must decode to MRGRID_DEPTH_SKY"
-    assert np.all(got[~sky] < 1e29)
-    assert np.abs(got[~sky] / want[~sky] - 1).max() <= 1e-4
+    _assert_decoded(_gl_decode(ctx, name, p, *_texture_data(name, codes), codes.shape), want)
+    if name == "webp-log12":  # and from the file's R, G bytes with the explicit function
+        rgba = np.stack([codes & 255, codes >> 8, np.zeros_like(codes), np.full_like(codes, 255)], -1)
+        got = _gl_decode(ctx, name, p, 4, rgba.astype(np.uint8).tobytes(), "f1", codes.shape, FRAGMENT_LOG12_RGBA8)
+        _assert_decoded(got, want)
     ctx.release()

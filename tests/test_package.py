@@ -130,7 +130,7 @@ def test_rerun_encodes_nothing_and_status_tracks_views_and_options(project):
     assert res.report["points"] == 4 and read_manifest(project.path("online")).missing_points == ()
 
 
-@pytest.mark.parametrize("depth", ["png16-linear", "png8-linear"])
+@pytest.mark.parametrize("depth", ["png16-linear", "png8-linear", "webp-log12"])
 def test_other_depth_encodings_and_png_colour(project, depth):
     _run(project, depth_encoding=depth, colour_encoding="png-srgb8")
     m = read_manifest(project.path("online"))
@@ -194,6 +194,40 @@ def test_info_scales_to_other_areas_and_faces(project):
     assert row["bytes"] == pytest.approx(441 * r["bytes_per_point"] * (512 / S) ** 2 + r["bytes"]["mesh"])
 
 
+def test_webp_log12_package_and_the_viewer_decode_it_like_png16_inverse(project):
+    from online_viewer.decode import decode_view
+
+    out, views = project.path("online"), {}
+    for depth in ("png16-inverse", "webp-log12"):
+        _run(project, depth_encoding=depth)
+        check = check_dataset(out)
+        assert check.ok, check.issues
+        m = check.manifest
+        assert m.version == "1.1" and m.depth.encoding == depth
+        pt = m.point(1)
+        views[depth] = decode_view(out / pt.variants["mr"].colour.path, out / pt.depth_for("mr").path, m,
+                                   (1.0, 4096.0))
+    m = read_manifest(out)
+    p = m.depth.params
+    assert p["near_m"] > 0 and p["far_m"] > p["near_m"] and all(f.endswith(".webp") for f in _depth_files(m))
+    rgb, depth, _ = read_view(project.path("mr_views", "p00001.exr"))
+    from mrgrid.conventions import cube_to_strip
+
+    ds = cube_to_strip(depth[..., None])[..., 0]
+    d = read_depth(out / m.point(1).depth_for("mr").path, "webp-log12", p)
+    fin = np.isfinite(ds)
+    assert np.array_equal(np.isfinite(d), fin)
+    assert np.all(np.abs(d[fin] - ds[fin]) <= DEPTH_CODECS["webp-log12"].error_bound(ds[fin], p) + ds[fin] * 2.0**-23)
+    a, b = views["png16-inverse"], views["webp-log12"]
+    assert np.array_equal(a[..., :3], b[..., :3])
+    diff = np.abs(a[..., 3].astype(int) - b[..., 3].astype(int))
+    assert diff.max() <= 1 and (diff > 0).mean() < 0.02, "the viewer's 8-bit log codes differ only at ties"
+
+
+def _depth_files(m):
+    return [ref.path for pt in m.points for ref in [pt.depth, *(v.depth for v in pt.variants.values())] if ref]
+
+
 # --------------------------------------------------------------------- bench
 def test_bench_measures_every_encoding_and_names_the_default():
     pytest.importorskip("flip_evaluator")
@@ -203,14 +237,19 @@ def test_bench_measures_every_encoding_and_names_the_default():
     row = r["encodings"]["png+png16-inverse"]
     assert row["psnr_db"] > 50 and row["depth_max_rel_error"] < 1e-3 and row["flip"] >= 0
     assert r["encodings"]["png+png8-linear"]["depth_max_rel_error"] > row["depth_max_rel_error"]
+    log12 = r["encodings"]["png+webp-log12"]
+    p = log12["depth_params"]
+    assert log12["depth_max_rel_error"] <= (p["far_m"] / p["near_m"]) ** (1 / 8188) - 1 + 1e-7
     assert all(v["bytes_per_point"] > 0 and v["ratio_vs_raw"] > 1 for v in r["encodings"].values())
 
 
 def test_bench_cli_prints_json(capsys, monkeypatch):
     monkeypatch.setattr(package_bench, "PAPER_FACE", 32)
-    assert cli(["bench", "package", "--points", "1", "--no-flip", "--json"]) == 0
+    assert cli(["bench", "package", "--points", "1", "--no-flip", "--json", "--colour-quality", "80", "90"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert r["face_size"] == 32 and "bytes_per_point" in r["encodings"][r["default"]]
+    assert r["encodings"]["webp-q80+webp-log12"]["colour_quality"] == 80
+    assert sum(k.startswith("webp-q90+") for k in r["encodings"]) == 4, "a listed quality is measured once"
 
 
 # ---------------------------------------------------------------- visibility

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from mrgrid.cli import validate as validate_command
-from mrgrid.dataset import read_manifest
+from mrgrid.dataset import FORMAT_VERSION, read_manifest
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
 from tests.helpers.synth_dataset import make_dataset, tree_snapshot
@@ -103,7 +103,7 @@ def test_valid_dataset_through_the_real_command_line(dataset):
 def test_valid_dataset_ok_line_and_json(dataset, capsys):
     rc, lines, out = _validate_cli(capsys, dataset)
     assert rc == 0 and lines == []
-    assert out.startswith(f"OK {dataset / 'manifest.json'}: mrgrid-dataset 1.0: grid 2×2×1 (4 points, 1 missing)")
+    assert out.startswith(f"OK {dataset / 'manifest.json'}: mrgrid-dataset {FORMAT_VERSION}: grid 2×2×1 (4 points, 1 missing)")
     assert "files checked (sizes and SHA-256)" in out
     rc, _, out = _validate_cli(capsys, dataset / "manifest.json", "--json", "--no-checksums")
     result = json.loads(out)

@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "validate",
         help="check a dataset (manifest.json and its files); writes nothing",
         description="Validate a dataset manifest against the format (docs/dataset-format.md, "
-        "schema mrgrid/schema/dataset-1.0.schema.json), then check that every file it names "
+        "schema mrgrid/schema/dataset-1.schema.json), then check that every file it names "
         "exists with its recorded size and SHA-256 and that point images are S × 6S. "
         "Prints OK with a summary, or each problem on its own line and exits 1.",
     )

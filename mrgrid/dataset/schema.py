@@ -1,6 +1,6 @@
 """The dataset manifest's JSON Schema and the ``Issue`` it reports, in plain words.
 
-``mrgrid/schema/dataset-1.0.schema.json`` is the machine description another reader
+``mrgrid/schema/dataset-1.schema.json`` is the machine description another reader
 (a web viewer) can implement; ``schema_issues`` turns jsonschema's errors into one
 ``Issue`` per problem, named by a dotted field path (``grid.counts``,
 ``points[3].variants.mr.colour.path``), with the expectation and the offending value.
@@ -18,7 +18,7 @@ from typing import Any
 
 from mrgrid.errors import InputError
 
-SCHEMA_FILE = "dataset-1.0.schema.json"
+SCHEMA_FILE = "dataset-1.schema.json"
 
 
 @dataclass(frozen=True)

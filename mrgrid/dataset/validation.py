@@ -2,9 +2,11 @@
 
 Order: (1) ``format`` and ``version`` (an unknown major version stops here), (2) NaN /
 Infinity anywhere (JSON has neither; stops here), (3) the schema
-``mrgrid/schema/dataset-1.0.schema.json``, (4) when the structure is sound, the semantic
-checks: the grid, the point coverage, ijk/position, variants, encoding parameters, safe
-relative paths and file suffixes. Every problem is an ``Issue`` naming the manifest file
+``mrgrid/schema/dataset-1.schema.json``, (4) when the structure is sound, the semantic
+checks: the grid, the point coverage, ijk/position, variants, encodings (known, named by
+a version that has them: webp-log12 needs 1.1) and their parameters, safe relative paths
+and file suffixes. Versions 1.0 and 1.1 are checked strictly (an unknown field is an
+error); a newer 1.x minor with the schema relaxed (unknown fields ignored). Every problem is an ``Issue`` naming the manifest file
 and a dotted field path (``grid.spacing``, ``points[3].variants.mr.colour.path``).
 """
 
@@ -23,7 +25,8 @@ from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
 
 FORMAT_NAME = "mrgrid-dataset"
-FORMAT_VERSION = "1.0"
+FORMAT_VERSION = "1.1"
+"""Version the writer records; readers accept every 1.x (1.0 and 1.1 strictly, newer minors relaxed)."""
 
 
 # ------------------------------------------------------------------ entry point
@@ -33,7 +36,7 @@ def validate_manifest(obj: Any, source: str = "<manifest>", strict: bool = False
     if not issues:
         issues = _check_finite(obj, source, ())
     if not issues:
-        issues = schema_issues(obj, source, relaxed=obj["version"] != FORMAT_VERSION)
+        issues = schema_issues(obj, source, relaxed=_minor(obj["version"]) > _minor(FORMAT_VERSION))
     if not issues:
         issues = _semantic_issues(obj, source)
     if strict and issues:
@@ -56,6 +59,10 @@ def _check_version(obj: Any, source: str) -> list[Issue]:
         return [Issue(source, "version", f"unsupported format version {ver!r}: mrgrid {__version__} "
                                          f"reads {FORMAT_VERSION.split('.')[0]}.x")]
     return []
+
+
+def _minor(version: str) -> int:
+    return int(version.split(".")[1])
 
 
 def _check_finite(v: Any, source: str, path: tuple) -> list[Issue]:
@@ -152,6 +159,10 @@ def _encoding_issues(obj: dict, source: str) -> list[Issue]:
             out.append(Issue(source, "colour.colour_space", f"{c.name} is {c.colour_space!r}"))
         for k, msg in depth_param_problems(obj["depth"]["encoding"], obj["depth"]["params"]):
             out.append(Issue(source, f"depth.params.{k}", msg))
+        d = DEPTH_CODECS[obj["depth"]["encoding"]]
+        if _minor(obj["version"]) < _minor(d.since):
+            out.append(Issue(source, "depth.encoding", f"{d.name} is a format {d.since} encoding; a version "
+                                                       f"{obj['version']} manifest may not use it (write {d.since!r})"))
     return out
 
 

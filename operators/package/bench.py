@@ -34,7 +34,7 @@ import numpy as np
 
 from mrgrid import metrics
 from mrgrid.conventions import cube_to_strip
-from mrgrid.encodings import DEFAULT_DEPTH_PARAMS
+from mrgrid.encodings import DEFAULT_DEPTH_PARAMS, DEPTH_CODECS
 from mrgrid.grid import GridSpec
 from mrgrid.jsonio import read_json
 from mrgrid.metrics import display_srgb, flip_mean
@@ -49,7 +49,7 @@ COLOUR_CANDIDATES = (
     ("webp-q95", "webp-srgb8", 95), ("webp-q90", "webp-srgb8", 90),
     ("webp-q85", "webp-srgb8", 85), ("webp-q75", "webp-srgb8", 75),
 )
-DEPTH_CANDIDATES = ("png16-inverse", "png16-linear", "png8-linear")
+DEPTH_CANDIDATES = ("png16-inverse", "webp-log12", "png16-linear", "png8-linear")
 PAPER_FACE = 512
 
 
@@ -69,6 +69,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--project", type=Path, help="take the views from PROJECT/mr_views (else real_views)")
     p.add_argument("--points", type=int, default=2, help="bench points (default 2)")
     p.add_argument("--no-flip", action="store_true", help="skip FLIP (the slowest measurement)")
+    p.add_argument("--colour-quality", type=int, nargs="+", default=[], metavar="Q",
+                   help="also measure lossy WebP colour at these qualities (0 … 100)")
     p.add_argument("--visibility", action="store_true",
                    help="also measure visibility-test errors of the depth encodings (needs 4 neighbours and a mesh)")
     p.add_argument("--mesh", type=Path, help="mesh for --visibility (glb in glTF axes, or ply/obj ENU); "
@@ -86,7 +88,9 @@ def register(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     folder = _views_folder(args)
     views = load_views(folder, args.points) if folder else synthetic_views(args.points)
-    result = bench_encodings(views, flip=not args.no_flip)
+    extra = tuple((f"webp-q{q}", "webp-srgb8", q) for q in args.colour_quality
+                  if all(q != c[2] for c in COLOUR_CANDIDATES))
+    result = bench_encodings(views, flip=not args.no_flip, colours=COLOUR_CANDIDATES + extra)
     result["source"] = str(folder) if folder else "synthetic scene (checkerboard ground + sky)"
     if args.visibility:
         from operators.package.visibility import bench_visibility
@@ -175,7 +179,7 @@ def measure_colour(views, encoding: str, quality: int | None, tmp: Path, flip: b
 def measure_depth(views, encoding: str, params: dict[str, float], tmp: Path) -> Measured:
     sizes, rel, absolute = [], [], []
     for n, (_, depth) in views.items():
-        path = write_depth(tmp / f"d{n}.png", encoding, depth, params)
+        path = write_depth(tmp / f"d{n}{DEPTH_CODECS[encoding].extension}", encoding, depth, params)
         sizes.append(path.stat().st_size)
         back = read_depth(path, encoding, params)
         fin = np.isfinite(depth)
@@ -197,8 +201,9 @@ def bench_params(views, encoding: str) -> dict[str, float]:
     return depth_params(PackageOptions(depth_encoding=encoding), lo, hi)
 
 
-def bench_encodings(views, flip: bool = True) -> dict[str, Any]:
-    """Measure every colour × depth candidate on ``views`` ({index: (rgb strip, depth strip)})."""
+def bench_encodings(views, flip: bool = True, colours=COLOUR_CANDIDATES) -> dict[str, Any]:
+    """Measure every colour × depth candidate on ``views`` ({index: (rgb strip, depth strip)});
+    ``colours``: (label, encoding, WebP quality or None) triples."""
     import tempfile
 
     t0 = time.monotonic()
@@ -206,11 +211,11 @@ def bench_encodings(views, flip: bool = True) -> dict[str, Any]:
     scale = (PAPER_FACE / face) ** 2
     raw = 6 * PAPER_FACE**2 * 4
     with tempfile.TemporaryDirectory(prefix="mrgrid-bench-") as tmp:
-        colour = {lab: measure_colour(views, enc, q, Path(tmp), flip) for lab, enc, q in COLOUR_CANDIDATES}
+        colour = {lab: measure_colour(views, enc, q, Path(tmp), flip) for lab, enc, q in colours}
         params = {enc: bench_params(views, enc) for enc in DEPTH_CANDIDATES}
         depth = {enc: measure_depth(views, enc, params[enc], Path(tmp)) for enc in DEPTH_CANDIDATES}
     rows = {}
-    for lab, enc, q in COLOUR_CANDIDATES:
+    for lab, enc, q in colours:
         for denc in DEPTH_CANDIDATES:
             c, d = colour[lab], depth[denc]
             bpp = (c.bytes + d.bytes) * scale

@@ -31,6 +31,8 @@ class DepthChoice(enum.StrEnum):
     """16-bit PNG linear in d between near and far."""
     LINEAR8 = "png8-linear"
     """8-bit PNG linear in d (the paper's 8-bit depth)."""
+    LOG12 = "webp-log12"
+    """12-bit log code in a lossless WebP (R, G): decodable by a browser, a third of png16-inverse's bytes."""
     FLOAT32 = "exr-float32"
     """float32 OpenEXR: the views' depth unquantised (large; for measuring what the others lose)."""
 
@@ -57,11 +59,11 @@ class PackageOptions:
     about 2.3× smaller a point at 512² faces, but the evaluation's error budget measures it as one of the
     largest losses of fidelity (docs/evaluate.md)."""
     depth_encoding: DepthChoice = DepthChoice.INVERSE16
-    """Depth files: png16-inverse, png16-linear, or png8-linear (the paper's 8 bits)."""
+    """Depth files: png16-inverse, png16-linear, png8-linear (the paper's 8 bits) or webp-log12 (browser-decodable)."""
     near_m: float | None = None
     """Depth near_m; None = 0.9 × the smallest depth in the views (inverse precision is best there)."""
     far_m: float | None = None
-    """Depth far_m of the linear encodings; None = 1.1 × the largest finite depth in the views."""
+    """Depth far_m of the linear and log encodings; None = 1.1 × the largest finite depth in the views."""
     variants: tuple[str, ...] = ("mr", "real")
     """Variants to package, from mr_views/ (mr) and real_views/ (real); the first is the default view."""
     missing: MissingPolicy = MissingPolicy.LIST

@@ -57,6 +57,9 @@ def check_face_size(options: PackageOptions, face_size: int) -> None:
     if options.colour_encoding == "webp-srgb8" and 6 * face_size > WEBP_MAX_SIDE:
         raise InputError(None, f"webp-srgb8 stores faces up to {WEBP_MAX_SIDE // 6} texels, the views have "
                                f"{face_size}; use --colour-encoding png-srgb8", f"{STEP} option colour_encoding")
+    if options.depth_encoding == "webp-log12" and 6 * face_size > WEBP_MAX_SIDE:
+        raise InputError(None, f"webp-log12 stores faces up to {WEBP_MAX_SIDE // 6} texels, the views have "
+                               f"{face_size}; use --depth-encoding png16-inverse", f"{STEP} option depth_encoding")
 
 
 # --------------------------------------------------------------------------- state

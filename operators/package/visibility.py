@@ -28,6 +28,8 @@ if TYPE_CHECKING:
 
 #: The viewer's defaults (online_viewer/options.py).
 VIEWER_REL_TOL, VIEWER_ABS_TOL = 0.04, 0.25
+#: The dataset's depth encodings ``bench_visibility`` compares (plus the viewer's ``log8``).
+VISIBILITY_ENCODINGS = ("png16-inverse", "webp-log12", "png16-linear", "png8-linear")
 
 
 def cast(mesh: trimesh.Trimesh, origin: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -140,7 +142,7 @@ def bench_visibility(folder: Path | None, mesh_path: Path | None, viewpoints: in
         views[k] = (rgb, depth)
     fin = np.concatenate([v[1][np.isfinite(v[1])] for v in views.values()])
     lo, hi = float(fin.min()), float(fin.max())
-    enc = {e: depth_params(PackageOptions(depth_encoding=e), lo, hi) for e in ("png16-inverse", "png16-linear", "png8-linear")}
+    enc = {e: depth_params(PackageOptions(depth_encoding=e), lo, hi) for e in VISIBILITY_ENCODINGS}
     enc["log8"] = depth_params(PackageOptions(depth_encoding="png16-linear"), lo, hi)
     rng = np.random.default_rng(seed)
     c0 = grid.position(base)
