@@ -267,13 +267,14 @@ def test_request_path():
 
 
 def test_web_dist(tmp_path, monkeypatch):
-    monkeypatch.setattr(web_assets, "__file__", str(tmp_path / "online_viewer" / "web_assets.py"))
+    monkeypatch.setattr(web_assets, "WEB", tmp_path / "online_viewer" / "web")
     with pytest.raises(MrgridError, match=r"not built.*npm ci && npm run build"):
         web_assets.web_dist()
     dist = tmp_path / "online_viewer" / "web" / "dist"
     dist.mkdir(parents=True)
     (dist / "index.html").write_text("x")
-    assert web_assets.web_dist() == dist.resolve()
+    assert web_assets.web_dist() == dist
+    assert web_assets.is_stale()  # no bundle yet: build_web would build
 
 
 def test_serve_command_end_to_end(site):
