@@ -87,6 +87,55 @@ def write_colour(path: str | Path, encoding: str, linear_rgb: np.ndarray, *,
     return Path(path)
 
 
+def _webp_bytes(codes: np.ndarray, quality: int, method: int = 6) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(codes).save(buf, format="WEBP", lossless=False, quality=int(quality), method=method)
+    return buf.getvalue()
+
+
+def write_colour_for_psnr(path: str | Path, linear_rgb: np.ndarray, target_db: float) -> tuple[int | None, float]:
+    """Write a (6S, S, 3) strip as the lossiest ``webp-srgb8`` whose PSNR against its exact
+    8-bit codes is ≥ ``target_db``: bisection over the WebP quality (7 encodes); lossless
+    when even quality 100 falls short. Returns (quality or None, PSNR in dB)."""
+    from PIL import Image
+
+    from .metrics import psnr_db
+
+    rgb = np.asarray(linear_rgb)
+    _strip_shape(rgb, 3)
+    codes = COLOUR_CODECS["webp-srgb8"].encode(rgb)
+    if max(codes.shape[:2]) > WEBP_MAX_SIDE:
+        raise ValueError(f"{codes.shape=} but WebP stores at most {WEBP_MAX_SIDE} pixels a side")
+
+    def trial(q: int) -> tuple[bytes, float]:
+        import io
+
+        data = _webp_bytes(codes, q)
+        with Image.open(io.BytesIO(data)) as im:
+            db = psnr_db(codes, np.asarray(im.convert("RGB")))
+        return data, float("inf") if db is None else db
+
+    best = trial(100)
+    if best[1] < target_db:
+        _write_webp(Path(path), codes, None)
+        return None, float("inf")
+    lo, hi, best_q = 0, 100, 100
+    while lo < hi:
+        mid = (lo + hi) // 2
+        got = trial(mid)
+        if got[1] >= target_db:
+            hi, best_q, best = mid, mid, got
+        else:
+            lo = mid + 1
+    with atomic_path(Path(path)) as tmp:
+        Path(tmp).write_bytes(best[0])
+    return best_q, best[1]
+
+
 def read_colour(path: str | Path, encoding: str) -> np.ndarray:
     """Read a colour strip as linear RGB float32 (6S, S, 3)."""
     path = Path(path)

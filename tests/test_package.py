@@ -264,3 +264,33 @@ def test_depth_encodings_change_no_visibility_decision_of_the_synthetic_scene(ba
                                   rel_tol=0.004)
     assert r["png16-inverse"]["decisions_changed"] == 0 and r["png16-inverse"]["pixels"] > 100
     assert r["png8-linear"]["decisions_changed"] > 0, "8 bits over 5 km: 10 m steps flip decisions"
+
+
+def test_colour_psnr_db_picks_the_lowest_webp_quality_reaching_it(project, tmp_path):
+    import io
+
+    from PIL import Image
+
+    from mrgrid.encodings import COLOUR_CODECS
+    from mrgrid.metrics import psnr_db
+    from mrgrid.pointfiles import _webp_bytes, write_colour_for_psnr
+
+    report = _run(project, lossless=False, colour_psnr_db=24.0).report["colour"]
+    assert check_dataset(project.path("online")).ok
+    assert report["psnr_db_target"] == 24.0 and report["psnr_db"]["min"] >= 24.0, report
+    assert report["chosen_quality"]["lossless"] == 0 and report["chosen_quality"]["max"] < 100
+    # 16² faces of hard checker edges: no lossy quality reaches 60 dB, so the files stay lossless
+    report = _run(project, lossless=False, colour_psnr_db=60.0).report["colour"]
+    assert report["chosen_quality"]["lossless"] > 0 and report["chosen_quality"]["min"] is None
+    rng = np.random.default_rng(1)
+    strip = np.clip(rng.normal(0.3, 0.02, (6 * 32, 32, 3)) + np.linspace(0, 0.4, 32)[None, :, None], 0, 1)
+    q, db = write_colour_for_psnr(tmp_path / "c.webp", strip, 35.0)
+    assert q is not None and db >= 35.0
+    codec = COLOUR_CODECS["webp-srgb8"]
+    codes = codec.encode(strip)
+    assert abs(psnr_db(codes, codec.encode(read_colour(tmp_path / "c.webp", "webp-srgb8"))) - db) < 0.05
+    assert q > 0
+    with Image.open(io.BytesIO(_webp_bytes(codes, q - 1))) as im:  # one step lower misses: q is the lowest
+        assert psnr_db(codes, np.asarray(im.convert("RGB"))) < 35.0
+    with pytest.raises(InputError, match="colour_psnr_db"):
+        PackageOptions(colour_psnr_db=5.0).validate()

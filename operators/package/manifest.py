@@ -98,8 +98,20 @@ def remove_unlisted(out_dir: Path, manifest: Manifest) -> None:
             p.unlink()
 
 
+def _chosen_quality(recs: dict[str, Any]) -> dict[str, Any]:
+    """The qualities ``colour_psnr_db`` chose (per point and variant) and the PSNR they reached."""
+    picks = [v for r in recs.values() for k, v in r["layout"].items() if k != "depth" and "quality" in v]
+    if not picks:
+        return {}
+    qs = sorted(p["quality"] for p in picks if p["quality"] is not None)
+    dbs = [p["psnr_db"] for p in picks if p["psnr_db"] is not None]
+    return {"chosen_quality": {"min": qs[0] if qs else None, "median": qs[len(qs) // 2] if qs else None,
+                               "max": qs[-1] if qs else None, "lossless": len(picks) - len(qs)},
+            "psnr_db": {"min": min(dbs) if dbs else None, "mean": sum(dbs) / len(dbs) if dbs else None}}
+
+
 def package_report(out_dir: Path, manifest: Manifest, sources: Sources, options: PackageOptions,
-                   encoded: int) -> dict[str, Any]:
+                   encoded: int, recs: dict[str, Any] | None = None) -> dict[str, Any]:
     """Sizes per point and per kind, missing points with reasons, encodings."""
     sizes = {"colour": 0, "depth": 0}
     seen = set()
@@ -115,7 +127,8 @@ def package_report(out_dir: Path, manifest: Manifest, sources: Sources, options:
         "summary": manifest_summary(manifest),
         "points": len(manifest.points), "points_encoded_this_run": encoded,
         "missing_points": {f"{k}": v for k, v in sorted(sources.absent.items())},
-        "colour": {"encoding": options.colour_encoding, "quality": options.quality},
+        "colour": {"encoding": options.colour_encoding, "quality": options.quality,
+                   "psnr_db_target": options.colour_psnr_db or None, **_chosen_quality(recs or {})},
         "depth": {"encoding": options.depth_encoding, "params": manifest.depth.params},
         "bytes": {"colour": sizes["colour"], "depth": sizes["depth"], "mesh": manifest.mesh.file.bytes if manifest.mesh else 0,
                   "per_point": (sizes["colour"] + sizes["depth"]) / n,

@@ -58,6 +58,10 @@ class PackageOptions:
     """Lossless WebP colour (the exact 8-bit sRGB codes); --no-lossless for lossy WebP at colour_quality:
     about 2.3× smaller a point at 512² faces, but the evaluation's error budget measures it as one of the
     largest losses of fidelity (docs/evaluate.md)."""
+    colour_psnr_db: float = 0.0
+    """With lossy WebP (--no-lossless): per point and variant the lowest quality whose PSNR against the
+    exact 8-bit codes reaches this many dB (bisection, 7 encodes; e.g. 40 for a network dataset);
+    0 = the fixed colour_quality."""
     depth_encoding: DepthChoice = DepthChoice.INVERSE16
     """Depth files: png16-inverse, png16-linear, png8-linear (the paper's 8 bits) or webp-log12 (browser-decodable)."""
     near_m: float | None = None
@@ -75,6 +79,8 @@ class PackageOptions:
         """Raise InputError naming the option when a value is out of range."""
         checks = [
             ("colour_quality", 0 <= self.colour_quality <= 100, "expected 0 … 100"),
+            ("colour_psnr_db", self.colour_psnr_db == 0 or 20 <= self.colour_psnr_db <= 80,
+             "expected 0 (off) or 20 … 80 dB"),
             ("near_m", self.near_m is None or self.near_m > 0, "expected > 0 metres"),
             ("far_m", self.far_m is None or self.far_m > (self.near_m or 0), "expected > near_m"),
             ("variants", bool(self.variants) and len(set(self.variants)) == len(self.variants)

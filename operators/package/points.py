@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,7 @@ from mrgrid.conventions import cube_to_strip
 from mrgrid.encodings import COLOUR_CODECS, DEPTH_CODECS, WEBP_MAX_SIDE
 from mrgrid.errors import InputError
 from mrgrid.options import options_to_dict
-from mrgrid.pointfiles import write_colour, write_depth
+from mrgrid.pointfiles import write_colour, write_colour_for_psnr, write_depth
 from operators.package.options import STEP, PackageOptions
 
 
@@ -38,7 +39,12 @@ def encode_point(out_dir: Path, index: int, views: dict[str, tuple[np.ndarray, n
     shared_codes = None
     for n, (v, (rgb, depth)) in enumerate(views.items()):
         colour_rel = f"{stem}.{v}.colour{cext}"
-        write_colour(out_dir / colour_rel, options.colour_encoding, cube_to_strip(rgb), quality=options.quality)
+        chosen: dict[str, Any] = {}
+        if options.quality is not None and options.colour_psnr_db > 0:
+            q, db = write_colour_for_psnr(out_dir / colour_rel, cube_to_strip(rgb), options.colour_psnr_db)
+            chosen = {"quality": q, "psnr_db": round(db, 3) if math.isfinite(db) else None}
+        else:
+            write_colour(out_dir / colour_rel, options.colour_encoding, cube_to_strip(rgb), quality=options.quality)
         strip = cube_to_strip(depth[..., None])[..., 0]
         codes = codec.encode(strip, params)
         own = None
@@ -49,7 +55,7 @@ def encode_point(out_dir: Path, index: int, views: dict[str, tuple[np.ndarray, n
         elif not np.array_equal(codes, shared_codes):
             own = f"{stem}.{v}.depth{dext}"
             write_depth(out_dir / own, options.depth_encoding, strip, params)
-        files[v] = {"colour": colour_rel, "depth": own}
+        files[v] = {"colour": colour_rel, "depth": own, **chosen}
     return files
 
 

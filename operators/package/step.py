@@ -102,5 +102,5 @@ def run_package(project: Project, options: PackageOptions, progress: Progress) -
     remove_unlisted(out_dir, manifest)
     write_json(out_dir / STATE_FILE, {"key": key, "options": options_to_dict(options),
                                       "depth_range_cache": cache, "points": recs})
-    report = package_report(out_dir, manifest, sources, options, encoded)
+    report = package_report(out_dir, manifest, sources, options, encoded, recs)
     return StepResult(STEP, outputs=[out_dir / "manifest.json"], report=report)
