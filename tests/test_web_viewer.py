@@ -103,9 +103,10 @@ def test_agrees_with_the_desktop_viewer_on_the_tiny_demo_dataset(browser, tiny_d
 
 
 def test_agrees_on_synthetic_2d_and_3d_grids(browser, tmp_path):
-    ds2 = make_dataset(tmp_path / "d2", GRID, face_size=64, colour_encoding="webp-srgb8")
+    """Also the browser's own depth decoders: webp-log12 (createImageBitmap), png16-linear (fast-png)."""
+    ds2 = make_dataset(tmp_path / "d2", GRID, face_size=64, colour_encoding="webp-srgb8", depth_encoding="webp-log12")
     s2 = agreement(ds2, [Camera.looking([13.0, 7.0, 50.0], 40, -30), Camera.looking([20.0, 20.0, 50.0], 220, -40)])
-    ds3 = make_dataset(tmp_path / "d3", GRID3, face_size=32, variants=("mr",))
+    ds3 = make_dataset(tmp_path / "d3", GRID3, face_size=32, variants=("mr",), depth_encoding="png16-linear")
     s3 = agreement(ds3, [Camera.looking([6.0, 13.0, 41.0], 60, -35), Camera.looking([10.0, 10.0, 30.0], 10, -20)])
     assert s3[0][2] == 8  # the 8-view trilinear program ran
     for mean, p99, _ in s2 + s3:
