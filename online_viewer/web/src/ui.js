@@ -52,15 +52,15 @@ export class Controls {
       return;
     }
     this.heading -= dx * 0.2;
-    this.pitch = Math.min(89, Math.max(-89, this.pitch + dy * 0.2));
+    this.pitch = Math.min(88.8, Math.max(-88.8, this.pitch + dy * 0.2));
   }
 
   /** Move the camera by the held keys over `dt` seconds; returns true when it moved. */
   update(dt) {
     const k = (c) => (this.held.has(c) ? 1 : 0);
-    const turn = 60 * dt;
+    const turn = (1.2 * 180 / Math.PI) * dt; // 1.2 rad/s, as the desktop
     this.heading += turn * (k("ArrowRight") - k("ArrowLeft"));
-    this.pitch = Math.min(89, Math.max(-89, this.pitch + turn * (k("ArrowUp") - k("ArrowDown"))));
+    this.pitch = Math.min(88.8, Math.max(-88.8, this.pitch + turn * (k("ArrowUp") - k("ArrowDown"))));
     const h = rad(this.heading);
     const fwd = [Math.sin(h), Math.cos(h), 0];
     const right = [Math.cos(h), -Math.sin(h), 0];
@@ -78,13 +78,12 @@ export class Controls {
     return f !== 0 || r !== 0 || u !== 0;
   }
 
-  /** Inside the grid's box, horizontally half a spacing beyond it (the desktop's rule). */
+  /** Inside the grid's box, horizontally half a spacing beyond it (the desktop's rule: a 2D grid's plane). */
   limit(p) {
     const g = this.viewer.m.grid;
     const [lo, hi] = g.bounds();
     const m = [g.spacing[0] / 2, g.spacing[1] / 2, 0];
     const out = p.map((v, c) => Math.min(Math.max(v, lo[c] - m[c]), hi[c] + m[c]));
-    if (!g.is3d) out[2] = p[2];
     return out;
   }
 

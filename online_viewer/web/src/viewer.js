@@ -1,7 +1,7 @@
 // The web viewer's frame logic: which neighbours to blend (resident ones only: a view not
 // yet on the GPU is renormalised away and faded in once it arrives, so no frame waits and
 // none is blank once any view is resident), what to prefetch (the cells along the motion,
-// then the ring around the cell; nothing beyond the blend's own corners while the camera
+// then the ring around the cell, those ahead first; nothing beyond the blend's own corners while the camera
 // rests), and the draw.
 import { Camera } from "./camera.js";
 import { Renderer } from "./renderer.js";
@@ -57,13 +57,16 @@ export class Viewer {
     const c = g.cell(p);
     const [i0, j0, k0] = c.base;
     const q = g.clamp(p);
+    const speed = Math.hypot(...this.velocity);
     const out = [];
     for (const k of new Set(g.is3d ? [k0, Math.min(k0 + 1, g.nz - 1)] : [0])) {
       for (let j = Math.max(j0 - 1, 0); j < Math.min(j0 + 3, g.ny); j++) {
         for (let i = Math.max(i0 - 1, 0); i < Math.min(i0 + 3, g.nx); i++) {
           const idx = g.index(i, j, k);
-          const pos = g.position(idx);
-          out.push([Math.hypot(pos[0] - q[0], pos[1] - q[1], pos[2] - q[2]), idx]);
+          const d = g.position(idx).map((v, c) => v - q[c]);
+          const dist = Math.hypot(...d);
+          const ahead = speed > 0 && dist > 0 ? (d[0] * this.velocity[0] + d[1] * this.velocity[1] + d[2] * this.velocity[2]) / (dist * speed) : 0;
+          out.push([dist * (1 - 0.5 * ahead), idx]); // nearest first, those the camera heads for before those behind
         }
       }
     }
