@@ -29,6 +29,7 @@ function meanAbsDiff(a, b) {
 
 export function installApi(started, net) {
   const api = {
+    Camera, CameraPath, // for tests and the console
     ready: started.then((app) => {
       api.app = app;
       const m = app.viewer.m;
@@ -43,8 +44,8 @@ export function installApi(started, net) {
     async settle(timeoutMs = 30000) {
       const v = api.app.viewer;
       const t0 = performance.now();
-      for (;;) {
-        const info = v.frame(api.app.size(), 0, performance.now(), false);
+      for (;;) { // only the CPU part while waiting: a frame drawn per wait would queue up on a software GPU
+        const info = v.prepare(0, performance.now(), false);
         if (info.waiting === 0 && v.store.idle()) break;
         if (performance.now() - t0 > timeoutMs) throw new Error(`settle: ${info.waiting} views still loading after ${timeoutMs} ms`);
         await sleep(5);
@@ -101,21 +102,37 @@ export function installApi(started, net) {
       }
       return { frames: frameMs.length, waitingFrames: waiting, frameMs, stats: api.stats() };
     },
-    /** Milliseconds to draw `n` frames along a path (each finished), after an untimed pass making the views resident. */
+    /** Milliseconds to draw `n` frames along a path (each finished), after untimed passes making every view they want resident. */
     async timeFrames(pathObj, n) {
       const path = new CameraPath(pathObj);
       const v = api.app.viewer;
       const times = Array.from({ length: n }, (_, i) => path.start + (i * path.duration) / n);
-      for (const t of times) { api.app.setCamera(path.sample(t)); await api.settle(); }
-      const one = new Uint8Array(4);
       const dt = path.duration / n;
-      const t0 = performance.now();
+      for (let pass = 0; pass < 2; pass++) { // the timed frames' own wishes (prefetch included) resident first
+        for (const t of times) {
+          api.app.setCamera(path.sample(t));
+          v.prepare(dt, performance.now(), false);
+          while (!v.store.idle() || v.info.waiting) { await sleep(5); v.prepare(dt, performance.now(), false); }
+        }
+      }
+      const one = new Uint8Array(4);
+      v.gl.readPixels(0, 0, 1, 1, v.gl.RGBA, v.gl.UNSIGNED_BYTE, one); // nothing queued before the clock starts
+      const jobs0 = v.store.stats.requested;
+      let prep = 0;
+      let draw = 0;
+      const each = [];
       for (const t of times) {
         api.app.setCamera(path.sample(t));
-        v.frame(api.app.size(), dt, performance.now(), false);
+        const a = performance.now();
+        const info = v.prepare(dt, a, false);
+        const b = performance.now();
+        v.renderer.draw(v.camera, info.blend, api.app.size(), v.flags);
         v.gl.readPixels(0, 0, 1, 1, v.gl.RGBA, v.gl.UNSIGNED_BYTE, one);
+        prep += b - a;
+        draw += performance.now() - b;
+        each.push(performance.now() - a);
       }
-      return { ms: performance.now() - t0, frames: n, uploads: v.store.stats.uploads };
+      return { ms: prep + draw, prepMs: prep, drawMs: draw, frameMs: each, frames: n, fetchesTimed: v.store.stats.requested - jobs0 };
     },
     /** A camera path's pose at time t (position, heading/pitch/roll degrees), to compare with Python's. */
     samplePath(pathObj, t) {
