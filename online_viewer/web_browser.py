@@ -96,13 +96,24 @@ class WebSession:
 
 
 @contextmanager
-def web_session(dataset: str | Path, assets: str | Path | None = None) -> Iterator[WebSession]:
-    """Serve ``dataset`` with the built viewer and drive it in headless Chromium (module docstring)."""
+def chromium() -> Iterator[Any]:
+    """A headless Chromium (Playwright ``Browser``) on the system executable (module docstring)."""
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
         raise MrgridError("driving the web viewer needs Playwright: pip install playwright "
                           "(its browser download is not needed: the system Chromium is used)") from None
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium_path(), args=list(CHROMIUM_ARGS))
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+@contextmanager
+def web_session(dataset: str | Path, assets: str | Path | None = None) -> Iterator[WebSession]:
+    """Serve ``dataset`` with the built viewer and drive it in headless Chromium (module docstring)."""
     from .web_serve import ServeOptions, make_server
 
     server = make_server(dataset, ServeOptions(port=0), assets)
@@ -110,12 +121,8 @@ def web_session(dataset: str | Path, assets: str | Path | None = None) -> Iterat
     thread.start()
     host, port = server.server_address[:2]
     try:
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=chromium_path(), args=list(CHROMIUM_ARGS))
-            try:
-                yield WebSession(browser, f"http://{host}:{port}")
-            finally:
-                browser.close()
+        with chromium() as browser:
+            yield WebSession(browser, f"http://{host}:{port}")
     finally:
         server.shutdown()
         server.server_close()

@@ -243,3 +243,31 @@ def test_use_keys_hud_variant_toggle_screenshot_and_paths(browser, tmp_path):
         with s.page.expect_download() as shot:
             s.page.click("#btn-shot")
         assert shot.value.suggested_filename.endswith(".png")
+
+
+def test_export_web_works_from_a_plain_static_server(browser, tmp_path):
+    """export-web's folder needs no server code: Python's own http.server serves it."""
+    import functools
+    import threading
+    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+    from mrgrid.cli import main
+    from online_viewer.web_browser import WebSession, chromium
+
+    ds = make_dataset(tmp_path / "d", GRID, face_size=32, colour_encoding="webp-srgb8")
+    out = tmp_path / "site"
+    assert main(["export-web", str(ds.parent), str(out), "--progress", "none"]) == 0
+    class Quiet(SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(out)))
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        with chromium() as b:
+            s = WebSession(b, f"http://127.0.0.1:{server.server_address[1]}")
+            s.open(W, H, pos="10,10,50", hpr="45,-40,0")
+            assert len(s.settle()["blend"]) == 4 and s.pixels().std() > 5 and not s.messages()
+    finally:
+        server.shutdown()
+        server.server_close()
