@@ -7,7 +7,8 @@ pixel in the browser, ``finish`` on the desktop; views made resident in an untim
 first, so drawing is timed, not streaming); then a cold page flies the path in real
 time as a visitor would (streaming, prefetch, fade-in) and the bytes of point files it
 fetched are divided by the metres flown (``bytes_per_100m``), with the frames that had
-a neighbour not yet resident; and the bundle's size (raw and gzip). Without a GPU both
+a neighbour not yet resident; the WebGL2 limits the viewer designs around and the time of
+one 512² layer upload; and the bundle's size (raw and gzip). Without a GPU both
 browsers and EGL render on the CPU (SwiftShader, llvmpipe): the numbers say so in
 ``renderer``.
 """
@@ -101,6 +102,7 @@ def bench_web(dataset: str | Path, path: Path | None = None, frames: int = 60) -
             s.open(w, h, slots=slots)
             r = s.eval("([p, n]) => window.mrgrid.timeFrames(p, n)", [cam_path.to_dict(), frames])
             out["web"][f"{w}x{h}"] = {"fps": 1000.0 * r["frames"] / r["ms"]}
+        out["gl"] = s.eval("window.mrgrid.glFacts()")
         out["renderer"] = {"web": s.eval("""() => { const gl = window.mrgrid.app.viewer.gl;
             const e = gl.getExtension('WEBGL_debug_renderer_info');
             return e ? gl.getParameter(e.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER); }""")}
@@ -140,6 +142,7 @@ def format_table(r: dict[str, Any]) -> str:
     lines.append(f"fly-through {r['path_m']:.0f} m: {f['point_bytes'] / 1e6:.2f} MB of point files "
                  f"({f['bytes_per_100m'] / 1e6:.3f} MB per 100 m), {f['frames']} frames, "
                  f"{f['frames_with_a_neighbour_loading']} with a neighbour loading")
+    lines.append("WebGL2: " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in r["gl"].items()))
     lines.append(f"bundle {r['bundle']['bytes'] / 1e3:.0f} kB ({r['bundle']['gzip_bytes'] / 1e3:.0f} kB gzip); "
                  f"renderers: web {r['renderer']['web']}, desktop {r['renderer']['desktop']}")
     return "\n".join(lines)

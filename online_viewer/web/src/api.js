@@ -134,6 +134,35 @@ export function installApi(started, net) {
       }
       return { ms: prep + draw, prepMs: prep, drawMs: draw, frameMs: each, frames: n, fetchesTimed: v.store.stats.requested - jobs0 };
     },
+    /** The WebGL2 limits the viewer designs around, and the time of one texSubImage3D of a 512² RGBA8 layer. */
+    glFacts() {
+      const gl = api.app.viewer.gl;
+      const tex = gl.createTexture();
+      gl.activeTexture(gl.TEXTURE2);
+      gl.bindTexture(gl.TEXTURE_2D_ARRAY, tex);
+      gl.texStorage3D(gl.TEXTURE_2D_ARRAY, 1, gl.RGBA8, 512, 512, 8);
+      const layer = new Uint8Array(512 * 512 * 4).fill(128);
+      const one = new Uint8Array(4);
+      const fb = gl.createFramebuffer();
+      gl.bindFramebuffer(gl.READ_FRAMEBUFFER, fb);
+      const times = [];
+      for (let i = 0; i < 8; i++) {
+        const t0 = performance.now();
+        gl.texSubImage3D(gl.TEXTURE_2D_ARRAY, 0, 0, 0, i, 512, 512, 1, gl.RGBA, gl.UNSIGNED_BYTE, layer);
+        gl.framebufferTextureLayer(gl.READ_FRAMEBUFFER, gl.COLOR_ATTACHMENT0, tex, 0, i);
+        gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, one); // the upload done
+        times.push(performance.now() - t0);
+      }
+      gl.bindFramebuffer(gl.READ_FRAMEBUFFER, null);
+      gl.deleteFramebuffer(fb);
+      gl.deleteTexture(tex);
+      gl.activeTexture(gl.TEXTURE1);
+      times.sort((a, b) => a - b);
+      return {
+        max_texture_size: gl.getParameter(gl.MAX_TEXTURE_SIZE), max_array_texture_layers: gl.getParameter(gl.MAX_ARRAY_TEXTURE_LAYERS),
+        max_3d_texture_size: gl.getParameter(gl.MAX_3D_TEXTURE_SIZE), upload_512_layer_ms_median: times[4],
+      };
+    },
     /** A camera path's pose at time t (position, heading/pitch/roll degrees), to compare with Python's. */
     samplePath(pathObj, t) {
       const cam = new CameraPath(pathObj).sample(t);
