@@ -4,8 +4,9 @@
 // URL parameters: manifest (default data/manifest.json, relative to the page), w and h
 // (a fixed canvas size in pixels), pos=x,y,z and hpr=h,p,r (the start pose, degrees),
 // variant, path (a camera path URL to play with P), verify=1 (check SHA-256 of every
-// file), slots, layers (texture layers uploaded per frame), auto=0 (no frame loop: frames
-// only when the API asks, for tests).
+// file), slots, layers (texture layers uploaded per frame), scale (auto, or a fixed
+// fraction of the window's pixels), auto=0 (no frame loop: frames only when the API asks,
+// for tests).
 import { installApi } from "./api.js";
 import { Camera, CameraPath } from "./camera.js";
 import { parseGlb } from "./glb.js";
@@ -48,6 +49,8 @@ class App {
     this.viewer = viewer;
     this.canvas = canvas;
     this.fixed = params.has("w") && params.has("h");
+    this.autoScale = !params.has("scale") || params.get("scale") === "auto";
+    this.scale = this.autoScale ? 1 : Math.min(1, Math.max(0.1, Number(params.get("scale")) || 1));
     this.times = [];
     this.last = performance.now();
     this.path = null;
@@ -66,10 +69,11 @@ class App {
     this.updateVariantButton();
   }
 
+  /** Drawing-buffer size: fixed (w, h), else the window's × devicePixelRatio × the render scale. */
   size() {
     if (this.fixed) return [this.canvas.width, this.canvas.height];
-    const dpr = Math.min(window.devicePixelRatio || 1, 2);
-    const [w, h] = [Math.round(this.canvas.clientWidth * dpr), Math.round(this.canvas.clientHeight * dpr)];
+    const dpr = Math.min(window.devicePixelRatio || 1, 2) * this.scale;
+    const [w, h] = [Math.max(1, Math.round(this.canvas.clientWidth * dpr)), Math.max(1, Math.round(this.canvas.clientHeight * dpr))];
     if (this.canvas.width !== w || this.canvas.height !== h) [this.canvas.width, this.canvas.height] = [w, h];
     return [w, h];
   }
@@ -88,11 +92,26 @@ class App {
     this.viewer.frame(this.size(), dt, now);
     this.times.push(now);
     while (this.times.length > 60) this.times.shift();
+    this.adaptScale(now);
     if (this.showHud && (!this.hudAt || now - this.hudAt > 100)) {
       this.hudAt = now;
-      drawHud(this.viewer, this.fps(), this.recording ? "  ● REC" : "");
+      drawHud(this.viewer, this.fps(), { text: this.recording ? "  ● REC" : "", scale: this.fixed ? 1 : this.scale });
       drawMinimap(document.getElementById("minimap"), this.viewer);
     }
+  }
+
+  /**
+   * scale=auto (default): keep the frame time near 33 ms on a slow GPU (or a software one)
+   * by drawing fewer pixels (down to 0.35 of the window's), stretched by CSS; back up
+   * when there is headroom. A number fixes the scale.
+   */
+  adaptScale(now) {
+    if (!this.autoScale || this.times.length < 8 || now - (this.scaledAt ?? 0) < 500) return;
+    const ms = 1000 / this.fps();
+    if (ms < 45 && (ms > 22 || this.scale >= 1)) return;
+    // the frame time goes with the pixels, i.e. with the scale squared
+    const next = Math.min(1, Math.max(0.35, this.scale * Math.sqrt(33 / ms)));
+    if (Math.abs(next - this.scale) > 0.02) { this.scale = next; this.scaledAt = now; this.times.length = 0; }
   }
 
   fps() {
@@ -143,8 +162,11 @@ class App {
     download(new Blob([JSON.stringify(obj, null, 1)], { type: "application/json" }), `path_${stamp()}.json`);
   }
 
-  screenshot() { // drawn and captured in one task: the drawing buffer is not preserved
+  screenshot() { // at full resolution, drawn and captured in one task: the drawing buffer is not preserved
+    const scale = this.scale;
+    this.scale = 1;
     this.viewer.frame(this.size(), 0, performance.now());
+    this.scale = scale;
     this.canvas.toBlob((b) => download(b, `mrgrid_${stamp()}.png`), "image/png");
   }
 }

@@ -100,8 +100,8 @@ export function drawHud(viewer, fps, extra) {
     `pos ${p.map((v) => v.toFixed(1)).join(" ")} m  heading ${h.toFixed(0)}  pitch ${pt.toFixed(0)}\n` +
     `cell ${info.cell.join(",")}  blend ${blend || "—"}${info.waiting ? `  (${info.waiting} loading)` : ""}\n` +
     `${viewer.m.labels[viewer.variant] ?? viewer.variant}  visibility ${viewer.flags.visibility ? "on" : "off"}${viewer.flags.nearestOnly ? "  nearest only" : ""}\n` +
-    `${fps.toFixed(1)} fps  resident ${viewer.store.residentKeys().length}/${viewer.store.nSlots}  ` +
-    `fetched ${(st.bytes / 2 ** 20).toFixed(1)} MiB${extra}`;
+    `${fps.toFixed(1)} fps${extra.scale < 1 ? ` (render scale ${Math.round(100 * extra.scale)} %)` : ""}  resident ${viewer.store.residentKeys().length}/${viewer.store.nSlots}  ` +
+    `fetched ${(st.bytes / 2 ** 20).toFixed(1)} MiB${extra.text}`;
 }
 
 export function drawMinimap(canvas, viewer) {
