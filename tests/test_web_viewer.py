@@ -211,7 +211,7 @@ def test_bad_data_shows_a_message_and_keeps_running(browser, tmp_path):
         assert "elsewhere/manifest.json: HTTP 404" in s.messages()
 
 
-def test_use_keys_hud_variant_toggle_screenshot_and_paths(browser, tmp_path):
+def test_use_keys_mouse_touch_hud_variant_toggle_screenshot_and_paths(browser, tmp_path):
     from online_viewer.web_browser import web_session
 
     ds = make_dataset(tmp_path / "d", GRID, face_size=32)
@@ -240,6 +240,22 @@ def test_use_keys_hud_variant_toggle_screenshot_and_paths(browser, tmp_path):
         s.page.wait_for_timeout(300)
         hud = s.page.inner_text("#hud")
         assert "pos " in hud and "cell " in hud and "fps" in hud and "Real only" in hud
+        h0 = s.eval("window.mrgrid.app.controls.heading")
+        box = s.page.locator("#view").bounding_box()
+        s.page.mouse.move(box["x"] + 100, box["y"] + 90)
+        s.page.mouse.down()
+        s.page.mouse.move(box["x"] + 150, box["y"] + 90, steps=5)
+        s.page.mouse.up()
+        assert s.eval("window.mrgrid.app.controls.heading") == pytest.approx(h0 - 50 * 0.2)  # drag right: turn
+        y0 = s.eval("window.mrgrid.app.viewer.camera.position[1]")
+        s.eval("""() => { const c = document.getElementById('view');  // two fingers dragged up: forward
+            const ev = (type, id, y) => c.dispatchEvent(new PointerEvent(type, {pointerId: id, pointerType: 'touch',
+                clientX: 100 + 40 * id, clientY: y, bubbles: true}));
+            ev('pointerdown', 11, 150); ev('pointerdown', 12, 150);
+            for (let y = 145; y >= 60; y -= 5) { ev('pointermove', 11, y); ev('pointermove', 12, y); }
+            ev('pointerup', 11, 60); ev('pointerup', 12, 60); }""")
+        s.page.wait_for_timeout(300)
+        assert s.eval("window.mrgrid.app.viewer.camera.position[1]") > y0 + 0.5
         with s.page.expect_download() as shot:
             s.page.click("#btn-shot")
         assert shot.value.suggested_filename.endswith(".png")

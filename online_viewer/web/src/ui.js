@@ -35,7 +35,11 @@ export class Controls {
     });
     window.addEventListener("keyup", (e) => this.held.delete(e.code));
     window.addEventListener("blur", () => this.held.clear());
-    canvas.addEventListener("pointerdown", (e) => { canvas.setPointerCapture(e.pointerId); this.touches.set(e.pointerId, [e.clientX, e.clientY]); canvas.focus(); });
+    canvas.addEventListener("pointerdown", (e) => {
+      try { canvas.setPointerCapture(e.pointerId); } catch { /* a pointer the browser does not track */ }
+      this.touches.set(e.pointerId, [e.clientX, e.clientY]);
+      canvas.focus();
+    });
     canvas.addEventListener("pointermove", (e) => this.pointerMove(e));
     const up = (e) => this.touches.delete(e.pointerId);
     canvas.addEventListener("pointerup", up);
