@@ -32,12 +32,14 @@ export function depthOfCode(encoding, params, c) {
       return c >= 255 ? Infinity : f(params.near_m + (Math.min(c, 254) * (params.far_m - params.near_m)) / 254);
     case "webp-log12":
       return c >= 4095 ? Infinity : f(params.near_m * (params.far_m / params.near_m) ** (c / 4094));
+    case "webp-log16":
+      return c >= 65535 ? Infinity : f(params.near_m * (params.far_m / params.near_m) ** (c / 65534));
     default:
       throw new Error(`depth encoding '${encoding}' is not for browsers`);
   }
 }
 
-export const MAX_CODE = { "png16-inverse": 65535, "png16-linear": 65535, "png8-linear": 255, "webp-log12": 4095 };
+export const MAX_CODE = { "png16-inverse": 65535, "png16-linear": 65535, "png8-linear": 255, "webp-log12": 4095, "webp-log16": 65535 };
 
 const tables = new Map();
 export function logTable(encoding, params, range) {

@@ -8,7 +8,7 @@ import { Grid } from "./grid.js";
 
 export const READS_MAJOR = 1;
 export const COLOUR_ENCODINGS = ["png-srgb8", "webp-srgb8"];
-export const DEPTH_ENCODINGS = ["png16-inverse", "png16-linear", "png8-linear", "webp-log12"];
+export const DEPTH_ENCODINGS = ["png16-inverse", "png16-linear", "png8-linear", "webp-log12", "webp-log16"];
 
 export class ViewerError extends Error {}
 
@@ -55,7 +55,7 @@ export function parseManifest(obj, url) {
     throw new ViewerError(`${url}: colour.encoding: '${obj.colour.encoding}' is not for browsers (package the dataset with webp-srgb8 or png-srgb8)`);
   }
   if (!DEPTH_ENCODINGS.includes(obj.depth.encoding)) {
-    throw new ViewerError(`${url}: depth.encoding: '${obj.depth.encoding}' is not for browsers (package with webp-log12 or png16-inverse)`);
+    throw new ViewerError(`${url}: depth.encoding: '${obj.depth.encoding}' is not for browsers (package with webp-log16, webp-log12 or png16-inverse)`);
   }
   const grid = new Grid(obj.grid);
   const points = new Map();

@@ -4,7 +4,7 @@
 // alpha is written here into a typed array and uploaded as bytes, never through an image
 // decoder or a canvas, so no browser premultiplies or converts it. 16-bit PNG depth is
 // decoded by fast-png (browsers decode 16-bit PNGs to 8 bits); WebP and 8-bit PNG colour
-// and webp-log12 depth by the browser (createImageBitmap, no colour-space conversion).
+// and webp-log12 / webp-log16 depth by the browser (createImageBitmap, no colour-space conversion).
 import { decode as decodePng } from "fast-png";
 import { logTable } from "./depthcodes.js";
 
@@ -76,12 +76,13 @@ async function decodeColour(buf, ref, s, encoding) {
 }
 
 async function decodeDepthCodes(buf, ref, s, encoding) {
-  if (encoding === "webp-log12") {
+  if (encoding === "webp-log12" || encoding === "webp-log16") {
     const px = await imagePixels(buf, ref, s, "image/webp");
     const codes = new Uint16Array(s * s * 6);
+    const gMax = encoding === "webp-log12" ? 15 : 255;
     for (let i = 0; i < codes.length; i++) {
       const g = px[4 * i + 1];
-      if (g > 15 || px[4 * i + 2] !== 0) throw new Error(`${ref.path}: not a webp-log12 depth image (texel ${i} has G ${g}, B ${px[4 * i + 2]})`);
+      if (g > gMax || px[4 * i + 2] !== 0) throw new Error(`${ref.path}: not a ${encoding} depth image (texel ${i} has G ${g}, B ${px[4 * i + 2]})`);
       codes[i] = px[4 * i] + 256 * g;
     }
     return codes;
