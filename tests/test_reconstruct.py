@@ -271,3 +271,18 @@ def test_views_exposed_for_the_sky_are_brightened_for_sift_and_never_darkened():
     bright = rng.integers(0, 256, (32, 32, 3)).astype(np.uint8)
     assert np.array_equal(normalise_contrast(bright, keep), bright)  # already spans the range
     assert np.array_equal(normalise_contrast(dark, np.zeros_like(keep)), dark)  # nothing kept: unchanged
+
+
+@pytest.mark.parametrize("content, why", [
+    (b"", "not a readable mesh|holds no triangles"),
+    (b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+     b"element face 1\nproperty list uchar int vertex_indices\nend_header\nnan 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+     "has NaN or infinite vertex"),
+])
+def test_a_broken_mesh_stops_the_step_before_sfm_writes_anything(project, content, why):
+    p, _, _ = project
+    p.path("inputs", "real_mesh.ply").write_bytes(content)
+    with pytest.raises(InputError, match=rf"real_mesh.ply: ({why})"):
+        run_reconstruct(p, ReconstructOptions(), Progress.silent())  # SfM would run: no existing model
+    rec = p.path("reconstruction")
+    assert not rec.exists() or not any(rec.rglob("*")), sorted(rec.rglob("*"))

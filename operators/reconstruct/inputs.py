@@ -6,6 +6,7 @@ import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -53,6 +54,8 @@ class Inputs:
     """Ground control points and their observations (validated, ENU), or None."""
     files: list[Path] = field(default_factory=list)
     """Every input file, for the fingerprints."""
+    mesh: Any = None
+    """The mesh file read and checked (``operators.reconstruct.mesh.check_mesh``) before any work, or None."""
 
 
 def load_inputs(project: Project, options: ReconstructOptions) -> Inputs:
@@ -66,6 +69,11 @@ def load_inputs(project: Project, options: ReconstructOptions) -> Inputs:
     if not mask.is_file():
         raise InputError(mask, "vehicle mask not found (white = vehicle; all black when nothing is occluded)")
     mesh = _mesh_path(project, options)
+    loaded = None
+    if mesh is not None:  # a broken mesh stops the step before SfM writes anything
+        from operators.reconstruct.mesh import check_mesh
+
+        loaded = check_mesh(mesh)
     model = _project_path(project, options.existing_model)
     gcps = _load_gcps(project, options, captures, (site.lat_deg, site.lon_deg, site.height_m))
     files = [project.settings_file, gps.path, mask, *(project.root / c for c in captures)]
@@ -75,7 +83,7 @@ def load_inputs(project: Project, options: ReconstructOptions) -> Inputs:
         files += [gcps.path, gcps.obs_path]
     if model is not None:
         files += sorted(p for p in model.glob("*") if p.is_file())
-    return Inputs(captures, gps, gps_enu, mask, mesh, model, gcps, files)
+    return Inputs(captures, gps, gps_enu, mask, mesh, model, gcps, files, loaded)
 
 
 def _load_gcps(project: Project, options: ReconstructOptions, captures: list[str],

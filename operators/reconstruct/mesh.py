@@ -61,20 +61,32 @@ class MeshImport:
     """Stats, frame decision, extent and fit figures."""
 
 
-def import_mesh(
-    path: Path, frame: MeshFrame, enu_from_sfm: Sim3, centres_enu: np.ndarray,
-    points_enu: np.ndarray, max_extent_ratio: float, max_fit_share: float, same_frame_m: float = 10.0,
-) -> MeshImport:
-    """Load ``path`` (any of mrgrid.meshes.MESH_SUFFIXES), validate it and return it in ENU.
-
-    With ``frame`` auto, a similarity that moves no camera by more than ``same_frame_m`` (the
-    SfM model is already georeferenced) cannot tell the frames apart: the file is read as site."""
+def check_mesh(path: Path) -> Any:
+    """The mesh file read and checked on its own (readable, triangles, finite vertices, few
+    degenerate faces); ``InputError`` naming the file. Runs before SfM (``load_inputs``)."""
     from mrgrid import meshes
 
     loaded = meshes.load_mesh(path)
     stats = meshes.mesh_stats(loaded)
     if stats.degenerate_faces > MAX_DEGENERATE_SHARE * stats.triangles:
         raise InputError(path, f"{stats.degenerate_faces} of {stats.triangles} faces are degenerate (zero area)")
+    return loaded
+
+
+def import_mesh(
+    path: Path, frame: MeshFrame, enu_from_sfm: Sim3, centres_enu: np.ndarray,
+    points_enu: np.ndarray, max_extent_ratio: float, max_fit_share: float, same_frame_m: float = 10.0,
+    loaded: Any = None,
+) -> MeshImport:
+    """Load ``path`` (any of mrgrid.meshes.MESH_SUFFIXES; or take ``loaded``, ``check_mesh``'s
+    result), validate it against the cameras and return it in ENU.
+
+    With ``frame`` auto, a similarity that moves no camera by more than ``same_frame_m`` (the
+    SfM model is already georeferenced) cannot tell the frames apart: the file is read as site."""
+    from mrgrid import meshes
+
+    loaded = check_mesh(path) if loaded is None else loaded
+    stats = meshes.mesh_stats(loaded)
     mesh, dropped = meshes.clean(loaded)
     scale = _camera_scale(centres_enu)
     if frame == MeshFrame.AUTO and _moves_at_most(enu_from_sfm, centres_enu, same_frame_m):

@@ -137,7 +137,8 @@ def _import_mesh(inputs: Inputs, options: ReconstructOptions, model: Model, alig
     points_sfm = _sparse_points(model.equirect)
     centres = np.array([aligned.world_pose(p)[1] for p in model.poses.values()])
     imp = import_mesh(inputs.mesh_path, options.mesh_frame, aligned.sim3, centres, aligned.sim3.apply(points_sfm),
-                      options.max_extent_ratio, options.max_mesh_fit_share, options.max_gps_error_m)
+                      options.max_extent_ratio, options.max_mesh_fit_share, options.max_gps_error_m,
+                      loaded=inputs.mesh)
     if options.mesh_align != MeshAlign.OFF and imp.report["frame_in_file"] == MeshFrame.SITE.value and len(points_sfm):
         from operators.reconstruct.icp import refine_on_mesh
 
