@@ -55,12 +55,24 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--full-frames", type=int, default=24, help="frames per full-mesh configuration")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds over the configurations")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--fly", action="store_true", help="instead: stream while flying in real time, on the "
+                        "dataset and on a --replicate grid (online_viewer/bench_fly.py)")
+    parser.add_argument("--replicate", type=int, nargs=2, default=(41, 41), metavar=("NX", "NY"),
+                        help="--fly: the big replica's grid (0 0 = none)")
+    parser.add_argument("--speed", type=float, default=1.4, help="--fly: m/s along the default straight path")
+    parser.add_argument("--seconds", type=float, default=20.0, help="--fly: seconds of the default straight path")
     add_options_arguments(parser, ViewerOptions, "viewer options")
     parser.set_defaults(func=_main)
 
 
 def _main(args: argparse.Namespace) -> int:
     options = options_from_args(ViewerOptions, args)
+    if args.fly:
+        from .bench_fly import bench_fly
+
+        rep = tuple(args.replicate) if all(args.replicate) else None
+        print(json.dumps(bench_fly(args.dataset, options.checked(), args.path, args.speed, args.seconds, rep), indent=2))
+        return 0
     result = bench_viewer(args.dataset, options, full_mesh=args.full_mesh, full_mesh_axes=args.full_mesh_axes,
                           path=args.path, frames=args.frames, full_frames=args.full_frames, rounds=args.rounds)
     if args.json:

@@ -49,6 +49,12 @@ class ViewerOptions:
     """How far ahead of the motion the viewer prefetches views, seconds."""
     uploads_per_frame: int = 1
     """Prefetched views uploaded to the GPU per frame (required views are always uploaded)."""
+    wait_for_views: bool = True
+    """Each frame waits until every neighbour is decoded and on the GPU (deterministic frames: render,
+    tests); off: the render thread never waits, a view not yet resident is left out and faded in
+    (online_viewer/residency.py). The window always streams (off)."""
+    fade_s: float = 0.25
+    """Without wait_for_views: seconds over which a view that just became resident fades in."""
 
     def checked(self) -> ViewerOptions:
         """``self`` after checking every field; raises ``ValueError`` naming the field."""
@@ -67,6 +73,8 @@ class ViewerOptions:
             bad("depth_range_m", "expected two numbers 0 < near < far")
         if self.gpu_slots < 0 or self.gpu_slots == 1:
             bad("gpu_slots", "must be 0 (automatic) or ≥ 2")
+        if self.fade_s < 0:
+            bad("fade_s", "must be ≥ 0 seconds")
         if self.cache_mb <= 0 or self.decode_threads < 1 or self.uploads_per_frame < 0:
             bad("cache_mb", "cache_mb > 0, decode_threads ≥ 1 and uploads_per_frame ≥ 0 are needed")
         return self

@@ -36,6 +36,7 @@ from .camera import Camera
 from .dataset import MeshData, ViewerDataset
 from .decode import LOG_CODES
 from .options import ViewerOptions
+from .residency import Residency
 from .slots import ViewSlots
 from .streaming import ViewCache, ViewKey, neighbourhood
 
@@ -56,6 +57,8 @@ class FrameInfo:
     variant: str = ""
     mode: str = "ibr"
     uploads: int = 0
+    waiting: int = 0
+    """Views the blend wanted that were not resident (left out; only without wait_for_views)."""
 
 
 class GpuMesh:
@@ -98,9 +101,12 @@ class Renderer:
         self.visibility = self.options.visibility
         self.nearest_only = self.options.nearest_only
         self.cache = cache or ViewCache(dataset, int(self.options.cache_mb * 2**20),
-                                        tuple(self.options.depth_range_m), self.options.decode_threads)
+                                        tuple(self.options.depth_range_m), self.options.decode_threads,
+                                        processes=not self.options.wait_for_views)
         n_slots = self.options.gpu_slots or (32 if dataset.grid.is_3d else 16)
         self.slots = ViewSlots(ctx, self.cache, n_slots, unit=1)
+        self.residency = Residency(dataset, self.cache, self.slots, self.options.fade_s,
+                                   self.options.uploads_per_frame)
         self.depth_prog = program(ctx, "depth")
         self.simple_prog = program(ctx, "simple")
         self._blend_progs: dict[tuple[str, int], object] = {}
@@ -155,7 +161,12 @@ class Renderer:
         if self._last_pos is not None and dt:
             self._velocity = 0.7 * self._velocity + 0.3 * (pos - self._last_pos) / dt
         self._last_pos = pos.copy()
-        blend, slots = self._resident_blend(pos)
+        waiting = 0
+        if self.options.wait_for_views or self.slots.count == 0:  # streaming, the first frame still waits
+            blend, slots = self._resident_blend(pos)
+        else:
+            sb = self.residency.blend(pos, self.variant, self.nearest_only)
+            blend, slots, waiting = sb.blend, sb.slots, sb.waiting
         grid = self.dataset.grid
         cell = grid.cell(pos)
         ahead = grid.cell(pos + self._velocity * self.options.lookahead_s).base
@@ -170,7 +181,7 @@ class Renderer:
             uploads = self.slots.prefetch(self._wanted, keep, self.options.uploads_per_frame)
             if uploads < self.options.uploads_per_frame:  # all decoded wishes are resident
                 self._uploaded_at, self._uploads_key = self.cache.stats.decoded, key
-        self.frame = FrameInfo(pos, cell.base, blend, slots, self.variant, self.frame.mode, uploads)
+        self.frame = FrameInfo(pos, cell.base, blend, slots, self.variant, self.frame.mode, uploads, waiting)
         return self.frame
 
     def _resident_blend(self, pos: np.ndarray) -> tuple[list[tuple[int, float]], list[int]]:

@@ -42,6 +42,11 @@ class ViewSlots:
             self.texture.use(self.unit)
             _BOUND[key] = self
 
+    @property
+    def count(self) -> int:
+        """Views resident now."""
+        return len(self._slot_of)
+
     def resident(self, key: ViewKey) -> bool:
         return key in self._slot_of
 

@@ -8,7 +8,9 @@ decoded views up to a byte budget and drops the least recently used.
 
 ``ViewCache.prefetch(keys)`` replaces the wish list of the decode threads (first =
 most urgent); ``ViewCache.get(key)`` returns a view, decoding it in the calling thread
-when no worker has it yet. A file that is missing or cannot be decoded marks its view
+when no worker has it yet. With ``processes`` (the streaming viewer: window, ``bench
+viewer --fly``) the decode threads run each decode in a worker process and wait for it
+without holding the GIL. A file that is missing or cannot be decoded marks its view
 *bad*: one warning names the file and the reason, ``get`` returns None from then on,
 and the renderer blends the remaining neighbours.
 """
@@ -60,8 +62,11 @@ class ViewCache:
     """LRU cache of decoded views with background decoding (see the module docstring)."""
 
     def __init__(self, dataset: ViewerDataset, capacity_bytes: int, depth_range: tuple[float, float],
-                 threads: int = 2):
+                 threads: int = 2, processes: bool = False):
         self.dataset = dataset
+        # processes: the decode threads hand each decode to a worker process and wait for it
+        # without the GIL, so a render thread holding the GIL (GL calls) cannot starve them
+        self._pool = _process_pool(threads) if processes else None
         self.capacity = int(capacity_bytes)
         self.depth_range = (float(depth_range[0]), float(depth_range[1]))
         self.stats = CacheStats()
@@ -142,6 +147,8 @@ class ViewCache:
             self._cond.notify_all()
         for w in self._workers:
             w.join(timeout=5.0)
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
 
     # ---------------------------------------------------------------- internals
     def _work(self) -> None:
@@ -173,7 +180,11 @@ class ViewCache:
             for f in files:
                 if not f.is_file():
                     raise InputError(f, "file not found")
-            view = decode_view(files[0], files[1], self.dataset.manifest, self.depth_range)
+            if self._pool is not None and threading.current_thread() in self._workers:
+                view = self._pool.submit(decode_view, files[0], files[1], self.dataset.manifest,
+                                         self.depth_range).result()
+            else:
+                view = decode_view(files[0], files[1], self.dataset.manifest, self.depth_range)
         except (InputError, ValueError, OSError) as exc:
             problem = str(exc)
         except Exception as exc:  # noqa: BLE001 - a corrupt file must not stop the viewer
@@ -205,6 +216,14 @@ class ViewCache:
             self.stats.bytes -= old.nbytes
             self.stats.evicted += 1
         self.stats.peak_bytes = max(self.stats.peak_bytes, self.stats.bytes)
+
+
+def _process_pool(workers: int):
+    """Decode processes, started by ``forkserver`` (never forked from a process holding a GL context)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("forkserver"))
 
 
 def neighbourhood(dataset: ViewerDataset, position: np.ndarray, velocity: np.ndarray, variant: str,

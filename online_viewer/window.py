@@ -25,6 +25,7 @@ highest level.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -244,7 +245,7 @@ class ViewerWindow(mglw.WindowConfig):
         stats = r.cache.stats
         lines = [f"{self.fps:5.1f} fps   {r.variant}   {flags}{rec}",
                  f"pos {p[0]:.1f} {p[1]:.1f} {p[2]:.1f} m  heading {h:.0f}  pitch {pt:.0f}  speed {self.speed:.0f} m/s",
-                 f"cell {info.cell}  weights {weights}",
+                 f"cell {info.cell}  weights {weights}" + (f"  ({info.waiting} loading)" if info.waiting else ""),
                  f"cache {stats.bytes / 2**20:.0f} MB  decoded {stats.decoded}  gpu uploads {r.slots.uploads}"]
         bad = {k.index for k in stats.bad_keys if k.variant == r.variant}
         img = hud_image(lines, self.ds.grid, p, self.heading, info.blend, bad, set(self.ds.manifest.missing_points))
@@ -260,7 +261,7 @@ def run_viewer(dataset: str | Path, options: ViewerOptions, path: Path | None = 
                start: tuple[float, float, float] | None = None, heading_deg: float = 0.0,
                backend: str = "glfw", exit_after: float | None = None) -> int:
     """Open the window and run until it closes; returns the exit code."""
-    options = options.checked()
+    options = dataclasses.replace(options.checked(), wait_for_views=False)  # the window streams: never waits
     record_dir.mkdir(parents=True, exist_ok=True)
     screenshot_dir.mkdir(parents=True, exist_ok=True)
     ViewerWindow.session = ViewerSession(Path(dataset), options, path, record_dir, screenshot_dir,

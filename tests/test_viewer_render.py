@@ -292,3 +292,35 @@ def test_render_and_bench_commands(ctx, ds2, tmp_path, capsys):
     assert result["ibr_to_simple_full"] == pytest.approx(
         result["ibr_simplified_fps"] / result["simple_full_fps"], rel=0.01)
     assert result["gpu_slots"] == 16 and result["gpu_uploads_timed"] >= 0  # 9 points: one slot each
+
+
+def test_streaming_never_waits_and_fades_late_views_in(ctx, tmp_path):
+    """wait_for_views off: after the first frame, a frame uses only resident views (renormalised),
+    counts the ones it lacks, and a late view enters with a weight that grows over fade_s."""
+    import time
+
+    ds = make_dataset(tmp_path / "ds", GridSpec((0.0, 0.0), (20.0, 20.0), (4, 1), (50.0,)), face_size=32,
+                      variants=("mr",))
+    renderer, target = make_renderer(ctx, ds, wait_for_views=False, fade_s=0.5, cache_mb=64)
+    try:
+        info = renderer.render(Camera.looking([0.0, 0.0, 50.0], 90, -30), target)  # opening: waits for point 0
+        assert [i for i, _ in info.blend] == [0] and info.waiting == 0
+        t0 = time.perf_counter()
+        info = renderer.render(Camera.looking([50.0, 0.0, 50.0], 90, -30), target)  # points 2 and 3, not decoded
+        assert time.perf_counter() - t0 < 0.5  # no decode on the render thread
+        assert info.waiting == 2 and [i for i, _ in info.blend] == [0]  # the nearest resident view stands in
+        weights = []
+        deadline = time.perf_counter() + 20
+        while time.perf_counter() < deadline:
+            info = renderer.render(Camera.looking([50.0, 0.0, 50.0], 90, -30), target)
+            weights.append(dict(info.blend))
+            if info.waiting == 0 and abs(dict(info.blend).get(3, 0) - 0.5) < 1e-6:
+                break
+            time.sleep(0.02)
+        assert info.waiting == 0 and dict(info.blend) == pytest.approx({2: 0.5, 3: 0.5})  # point 0 faded out
+        late = min((2, 3), key=lambda i: sum(i in w for w in weights))  # the view that arrived last
+        ramp = [w[late] for w in weights if late in w]
+        assert len(ramp) >= 2 and ramp[0] < 0.5 * ramp[-1]  # it faded in, it did not pop in
+    finally:
+        renderer.release()
+        target.release()

@@ -12,9 +12,9 @@ import pytest
 from mrgrid.grid import GridSpec
 from online_viewer.dataset import ViewerDataset
 from online_viewer.decode import decode_log_depth, decode_view, encode_log_depth
+from online_viewer.replicate import replicate_dataset
 from online_viewer.streaming import ViewCache, ViewKey, neighbourhood
 from tests.helpers.synth_dataset import expected_strips, make_dataset
-from tests.helpers.viewer_data import replicate_dataset
 
 GRID = GridSpec((0.0, 0.0), (20.0, 20.0), (3, 3), (50.0,))
 FACE = 16

@@ -154,8 +154,8 @@ def test_network_fetches_only_what_the_pose_needs(browser, tmp_path):
 
 
 def test_bounded_memory_over_a_41x41_fly_through(browser, tmp_path):
+    from online_viewer.replicate import replicate_dataset
     from online_viewer.web_browser import web_session
-    from tests.helpers.viewer_data import replicate_dataset
 
     src = make_dataset(tmp_path / "src", GRID, face_size=32, variants=("mr",))
     big = replicate_dataset(src, tmp_path / "big", (41, 41))

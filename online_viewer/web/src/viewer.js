@@ -93,8 +93,11 @@ export class Viewer {
     const resident = (i) => this.usable(i) && this.store.resident(this.key(i));
     const candidates = this.store.residentKeys().filter((k) => k.endsWith(`:${this.variant}`)).map((k) => Number(k.split(":")[0]));
     let blend = this.m.grid.blend(p, resident, candidates);
+    const standsIn = blend.length === 1 && !required.includes(this.key(blend[0][0]));
     if (this.flags.nearestOnly && blend.length) blend = [[blend[0][0], 1]];
     blend = this.fade(blend, now, fade);
+    if (standsIn) this.standin = blend[0][0];
+    else blend = this.fadeOutStandin(blend, now, fade);
     this.info = { blend, cell: cell.base, waiting: required.filter((k) => !this.store.resident(k)).length, required };
     return this.info;
   }
@@ -107,6 +110,20 @@ export class Viewer {
     });
     const total = f.reduce((s, [, w]) => s + w, 0);
     return f.map(([i, w]) => [i, w / total, this.store.slot(this.key(i))]);
+  }
+
+  /** While the wanted views fade in, the view that stood in for them fades out: no pop. */
+  fadeOutStandin(blend, now, on) {
+    const k = this.standin;
+    if (k === undefined || !on || blend.some(([i]) => i === k) || !this.store.resident(this.key(k))) {
+      this.standin = undefined;
+      return blend;
+    }
+    const progress = Math.max(...blend.map(([i]) => Math.min(1, (now - (this.since.get(this.key(i)) ?? now)) / this.opts.fadeMs)));
+    if (!(progress < 1)) { this.standin = undefined; return blend; }
+    const out = blend.map(([i, w, slot]) => [i, w * progress, slot]);
+    out.push([k, 1 - progress, this.store.slot(this.key(k))]);
+    return out;
   }
 
   frame(size, dt, now, fade = true) {

@@ -1,4 +1,4 @@
-"""Datasets for the viewer tests: a large grid made fast by hard-linking a small one's files.
+"""Big grids for the viewer's streaming tests and bench: a large grid made fast by hard-linking a small one's files.
 
 ``replicate_dataset(src, out, counts)`` writes an ``nx × ny`` grid over the same box as
 the dataset ``src`` whose every point hard-links the files of ``src``'s nearest point
@@ -37,6 +37,10 @@ def _link(src_root: Path, out_root: Path, ref: FileRef, path: str) -> FileRef:
     return FileRef(path, ref.sha256, ref.bytes)
 
 
+def _suffix(ref: FileRef) -> str:
+    return Path(ref.path).suffix
+
+
 def replicate_dataset(src: str | Path, out: str | Path, counts: tuple[int, int]) -> Path:
     """Write the replicated dataset (module docstring); returns its manifest path."""
     src_manifest = read_manifest(src)
@@ -53,10 +57,10 @@ def replicate_dataset(src: str | Path, out: str | Path, counts: tuple[int, int])
         stem = f"points/p{index:05d}"
         files = {}
         for name, vf in entry.variants.items():
-            colour = _link(src_root, out, vf.colour, f"{stem}.{name}.colour.png")
-            depth = None if vf.depth is None else _link(src_root, out, vf.depth, f"{stem}.{name}.depth.png")
+            colour = _link(src_root, out, vf.colour, f"{stem}.{name}.colour{_suffix(vf.colour)}")
+            depth = None if vf.depth is None else _link(src_root, out, vf.depth, f"{stem}.{name}.depth{_suffix(vf.depth)}")
             files[name] = VariantFiles(colour, depth)
-        shared = None if entry.depth is None else _link(src_root, out, entry.depth, f"{stem}.depth.png")
+        shared = None if entry.depth is None else _link(src_root, out, entry.depth, f"{stem}.depth{_suffix(entry.depth)}")
         points.append(PointEntry(index, grid.ijk(index), tuple(float(x) for x in grid.position(index)),
                                  files, shared))
     mesh = src_manifest.mesh
