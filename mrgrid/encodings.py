@@ -33,6 +33,8 @@ Depth values in memory are radial distances in metres, float, sky/background = +
   G = code >> 8, B = 0, which a browser decodes natively (16-bit PNGs it decodes to 8
   bits). For near ≤ d ≤ far the relative error is ≤ (far/near)^(1/8188) − 1; outside, d
   is clamped to [near, far]. S ≤ 2730 (WebP's 16383-pixel limit).
+- ``webp-log16`` (``near_m``, ``far_m``; dataset format 1.1): the same with N = 65535
+  (code ≤ 65534, 65535 = sky, G = 0 … 255): relative error ≤ (far/near)^(1/131068) − 1.
 
 ``mrgrid.pointfiles`` reads and writes the files; ``mrgrid/glsl/depth.glsl`` decodes the
 integer depth encodings in a shader.
@@ -156,27 +158,31 @@ def _linear_codec(n: int, dtype: type) -> tuple[Callable, Callable, Callable]:
 
 LOG12_MAX = 4095
 """Largest code of webp-log12: the sky; finite depths take 0 … 4094."""
+LOG16_MAX = 65535
+"""Largest code of webp-log16: the sky; finite depths take 0 … 65534."""
 
 
-def _encode_log12(depth: np.ndarray, p: Params) -> np.ndarray:
-    d = _check_depth(depth)
-    sky = np.isinf(d)
-    m = LOG12_MAX - 1
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = m * np.log(np.where(sky, p["near_m"], d) / p["near_m"]) / np.log(p["far_m"] / p["near_m"])
-    return np.where(sky, LOG12_MAX, np.clip(np.rint(u), 0, m)).astype(np.uint16)
+def _log_codec(n: int) -> tuple[Callable, Callable, Callable]:
+    """(encode, decode, bound) of the log code with sky = ``n`` (webp-log12, webp-log16)."""
+    m = n - 1
 
+    def encode(depth: np.ndarray, p: Params) -> np.ndarray:
+        d = _check_depth(depth)
+        sky = np.isinf(d)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = m * np.log(np.where(sky, p["near_m"], d) / p["near_m"]) / np.log(p["far_m"] / p["near_m"])
+        return np.where(sky, n, np.clip(np.rint(u), 0, m)).astype(np.uint16)
 
-def _decode_log12(codes: np.ndarray, p: Params) -> np.ndarray:
-    c = np.asarray(codes, dtype=np.float64)
-    m = LOG12_MAX - 1
-    d = p["near_m"] * (p["far_m"] / p["near_m"]) ** (np.minimum(c, m) / m)
-    return np.where(c >= LOG12_MAX, np.inf, d).astype(np.float32)
+    def decode(codes: np.ndarray, p: Params) -> np.ndarray:
+        c = np.asarray(codes, dtype=np.float64)
+        d = p["near_m"] * (p["far_m"] / p["near_m"]) ** (np.minimum(c, m) / m)
+        return np.where(c >= n, np.inf, d).astype(np.float32)
 
+    def bound(depth: np.ndarray, p: Params) -> np.ndarray:
+        step = (p["far_m"] / p["near_m"]) ** (1.0 / (2 * m)) - 1.0
+        return np.asarray(depth, dtype=np.float64) * step
 
-def _bound_log12(depth: np.ndarray, p: Params) -> np.ndarray:
-    step = (p["far_m"] / p["near_m"]) ** (1.0 / (2 * (LOG12_MAX - 1))) - 1.0
-    return np.asarray(depth, dtype=np.float64) * step
+    return encode, decode, bound
 
 
 def _encode_f32(depth: np.ndarray, p: Params) -> np.ndarray:
@@ -239,11 +245,15 @@ DEPTH_CODECS: dict[str, DepthCodec] = {
                    "absolute ≤ (far − near)/131068 for near ≤ d ≤ far"),
         DepthCodec("png8-linear", ".png", ("near_m", "far_m"), 255, 3, *_LIN8,
                    "absolute ≤ (far − near)/508 for near ≤ d ≤ far"),
-        DepthCodec("webp-log12", ".webp", ("near_m", "far_m"), LOG12_MAX, 4, _encode_log12,
-                   _decode_log12, _bound_log12,
+        DepthCodec("webp-log12", ".webp", ("near_m", "far_m"), LOG12_MAX, 4, *_log_codec(LOG12_MAX),
                    "relative ≤ (far/near)^(1/8188) − 1 for near ≤ d ≤ far", since="1.1"),
+        DepthCodec("webp-log16", ".webp", ("near_m", "far_m"), LOG16_MAX, 5, *_log_codec(LOG16_MAX),
+                   "relative ≤ (far/near)^(1/131068) − 1 for near ≤ d ≤ far", since="1.1"),
     )
 }
+
+#: The depth encodings stored as a log code in the R, G bytes of a lossless WebP.
+WEBP_LOG_DEPTHS = ("webp-log12", "webp-log16")
 
 #: Largest image side WebP can store (the format's 14-bit dimensions).
 WEBP_MAX_SIDE = 16383
@@ -255,6 +265,7 @@ DEFAULT_DEPTH_PARAMS: dict[str, dict[str, float]] = {
     "png16-linear": {"near_m": 1.0, "far_m": 2000.0},
     "png8-linear": {"near_m": 1.0, "far_m": 2000.0},
     "webp-log12": {"near_m": 1.0, "far_m": 2000.0},
+    "webp-log16": {"near_m": 1.0, "far_m": 2000.0},
 }
 
 

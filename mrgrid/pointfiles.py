@@ -5,9 +5,10 @@ bottom, see ``mrgrid.encodings``). Colour comes back as linear RGB float32 (6S, 
 depth as radial metres float32 (6S, S) with sky = +inf. PNG and WebP files are written
 with Pillow, EXR files with OpenEXR (ZIP compression), always atomically.
 
-``webp-log12`` depth is a lossless WebP whose R and G hold a 12-bit code (R = low byte,
-G = high 4 bits, B = 0), written at ``method`` 5: the bytes of method 6 (the slowest) in
-a quarter of its time on the demo site's 512² views (docs/online-dataset.md).
+``webp-log12`` / ``webp-log16`` depth is a lossless WebP whose R and G hold a 12- or
+16-bit code (R = low byte, G = high bits, B = 0), written at libwebp ``method`` 5 / 4:
+the bytes of method 6 (the slowest) in a quarter of its time (webp-log16: method 4 is
+0.7 % smaller than 5 and 1.5× faster) on the demo site's 512² views (docs/online-dataset.md).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path
-from .encodings import COLOUR_CODECS, DEPTH_CODECS, WEBP_MAX_SIDE, Params
+from .encodings import COLOUR_CODECS, DEPTH_CODECS, WEBP_LOG_DEPTHS, WEBP_MAX_SIDE, Params
 from .errors import InputError
 from .exr import read_exr, read_exr_rgb, write_exr
 from .images import image_size  # noqa: F401  (re-exported: the dataset check reads sizes here)
@@ -37,8 +38,9 @@ def _write_png(path: Path, codes: np.ndarray) -> None:
         Image.fromarray(codes).save(tmp, format="PNG")
 
 
-#: libwebp effort of webp-log12 depth files (lossless): 5 gave method 6's bytes 3.7× faster.
-LOG12_WEBP_METHOD = 5
+#: libwebp effort of the lossless log depth files: webp-log12 5 (method 6's bytes 3.7× faster),
+#: webp-log16 4 (0.7 % smaller than 5 and 6 on the 512² views, 1.5× faster than 5).
+WEBP_LOG_METHOD = {"webp-log12": 5, "webp-log16": 4}
 
 
 def _write_webp(path: Path, codes: np.ndarray, quality: int | None, method: int = 6) -> None:
@@ -155,9 +157,9 @@ def write_depth(path: str | Path, encoding: str, depth_m: np.ndarray, params: Pa
     codes = DEPTH_CODECS[encoding].encode(d, params)
     if encoding == "exr-float32":
         write_exr(path, {"Z": codes}, half=False)
-    elif encoding == "webp-log12":
+    elif encoding in WEBP_LOG_DEPTHS:
         rgb = np.stack([codes & 255, codes >> 8, np.zeros_like(codes)], axis=-1).astype(np.uint8)
-        _write_webp(Path(path), rgb, None, method=LOG12_WEBP_METHOD)
+        _write_webp(Path(path), rgb, None, method=WEBP_LOG_METHOD[encoding])
     else:
         _write_png(Path(path), codes)
     return Path(path)
@@ -173,30 +175,37 @@ def read_depth_codes(path: str | Path, encoding: str) -> np.ndarray:
         return chans["Z"]
     if encoding == "png8-linear":
         return _read_png(path, ("L",), "an 8-bit greyscale PNG")
-    if encoding == "webp-log12":
-        return read_log12_codes(path)
+    if encoding in WEBP_LOG_DEPTHS:
+        return read_webp_log_codes(path, encoding)
     codes = _read_png(path, ("I;16", "I;16B", "I"), "a 16-bit greyscale PNG")
     if codes.min(initial=0) < 0 or codes.max(initial=0) > 65535:
         raise InputError(path, "expected 16-bit codes in 0..65535")
     return codes.astype(np.uint16)
 
 
-def read_log12_codes(path: str | Path) -> np.ndarray:
-    """The uint16 codes (0 … 4095) of a ``webp-log12`` file: R + 256·G of a lossless RGB WebP.
+def read_webp_log_codes(path: str | Path, encoding: str) -> np.ndarray:
+    """The uint16 codes (0 … N) of a ``webp-log12`` (N = 4095) or ``webp-log16`` (N = 65535)
+    file: R + 256·G of a lossless RGB WebP.
 
     InputError naming the file when it is not a lossless WebP, not a cube strip (S × 6S),
-    or a texel has G > 15 or B ≠ 0 (another encoding, or a lossy file)."""
-    path = Path(path)
+    or a texel has G > N >> 8 (15 for webp-log12) or B ≠ 0 (another encoding, or a lossy file)."""
+    path, g_max = Path(path), DEPTH_CODECS[encoding].max_code >> 8
     if (kind := _webp_bitstream(path)) != "VP8L":
-        raise InputError(path, f"expected a lossless WebP (VP8L) for webp-log12, got {kind}")
+        raise InputError(path, f"expected a lossless WebP (VP8L) for {encoding}, got {kind}")
     rgb = _read_png(path, ("RGB",), "an 8-bit RGB lossless WebP", fmt="WEBP")
     if rgb.shape[0] != 6 * rgb.shape[1]:
         raise InputError(path, f"image is {rgb.shape[1]}×{rgb.shape[0]}, expected a cube strip S × 6S")
-    if (bad := (rgb[..., 1] > 15) | (rgb[..., 2] != 0)).any():
+    if (bad := (rgb[..., 1] > g_max) | (rgb[..., 2] != 0)).any():
         y, x = np.argwhere(bad)[0]
-        raise InputError(path, f"{int(bad.sum())} texel(s) with G > 15 or B ≠ 0 (first at x={x}, y={y}: "
-                               f"RGB {rgb[y, x].tolist()}): not webp-log12 codes (a lossy or foreign file)")
+        what = "B ≠ 0" if g_max == 255 else f"G > {g_max} or B ≠ 0"
+        raise InputError(path, f"{int(bad.sum())} texel(s) with {what} (first at x={x}, y={y}: "
+                               f"RGB {rgb[y, x].tolist()}): not {encoding} codes (a lossy or foreign file)")
     return rgb[..., 0].astype(np.uint16) | (rgb[..., 1].astype(np.uint16) << 8)
+
+
+def read_log12_codes(path: str | Path) -> np.ndarray:
+    """``read_webp_log_codes(path, "webp-log12")``."""
+    return read_webp_log_codes(path, "webp-log12")
 
 
 def _webp_bitstream(path: Path) -> str:

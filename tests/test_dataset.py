@@ -196,13 +196,14 @@ def test_newer_minor_version_accepted_other_major_refused(dataset):
     assert _issues(d) == [f"version: unsupported format version '0.9': mrgrid {__version__} reads 1.x"]
 
 
-def test_versions_1_0_and_1_1_strict_and_log12_needs_1_1(tmp_path):
-    d = json.loads(make_dataset(tmp_path / "ds", GRID, face_size=4, depth_encoding="webp-log12").read_text())
+@pytest.mark.parametrize("log", ["webp-log12", "webp-log16"])
+def test_versions_1_0_and_1_1_strict_and_webp_logs_need_1_1(tmp_path, log):
+    d = json.loads(make_dataset(tmp_path / "ds", GRID, face_size=4, depth_encoding=log).read_text())
     assert FORMAT_VERSION == "1.1" and d["version"] == "1.1" and _issues(d) == []
     assert d["depth"]["params"].keys() == {"near_m", "far_m"}
     old = copy.deepcopy(d)
     old["version"] = "1.0"
-    assert _issues(old) == ["depth.encoding: webp-log12 is a format 1.1 encoding; a version 1.0 manifest "
+    assert _issues(old) == [f"depth.encoding: {log} is a format 1.1 encoding; a version 1.0 manifest "
                             "may not use it (write '1.1')"]
     old["depth"] = {"encoding": "png16-inverse", "kind": "radial", "units": "m", "params": {"near_m": 1.0}}
     for p in old["points"]:  # a 1.0 reader's manifest: the same points with .png depth

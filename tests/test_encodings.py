@@ -19,10 +19,11 @@ from mrgrid.images import image_size
 from mrgrid.pointfiles import read_colour, read_depth, read_depth_codes, write_colour, write_depth
 
 RNG = np.random.default_rng(7)
-QUANTIZED = ("png16-inverse", "png16-linear", "png8-linear", "webp-log12")
+QUANTIZED = ("png16-inverse", "png16-linear", "png8-linear", "webp-log12", "webp-log16")
+WEBP_LOG = ("webp-log12", "webp-log16")
 PARAMS = {"exr-float32": {}, "png16-inverse": {"near_m": 0.5},
           "png16-linear": {"near_m": 2.0, "far_m": 1500.0}, "png8-linear": {"near_m": 2.0, "far_m": 1500.0},
-          "webp-log12": {"near_m": 2.0, "far_m": 1500.0}}
+          "webp-log12": {"near_m": 2.0, "far_m": 1500.0}, "webp-log16": {"near_m": 2.0, "far_m": 1500.0}}
 
 
 def _depths_in_range(name: str, n: int = 200_000) -> np.ndarray:
@@ -85,6 +86,8 @@ def test_depth_sentinel_codes():
     assert DEPTH_CODECS["png8-linear"].encode(np.array([np.inf]), PARAMS["png8-linear"])[0] == 255
     assert DEPTH_CODECS["webp-log12"].encode(np.array([np.inf, 2.0, 1500.0]), PARAMS["webp-log12"]).tolist() == [
         4095, 0, 4094]
+    assert DEPTH_CODECS["webp-log16"].encode(np.array([np.inf, 2.0, 1500.0]), PARAMS["webp-log16"]).tolist() == [
+        65535, 0, 65534]
     assert DEPTH_CODECS["png16-inverse"].encode(np.array([1e12]), PARAMS["png16-inverse"])[0] == 1
 
 
@@ -115,17 +118,21 @@ def test_inverse_depth_bound_property(near, frac):
     assert inv_err <= 1 / (2 * 65535 * near) + 2.0**-23 / d[0]  # + float32 rounding of the output
 
 
-def test_log12_matches_its_definition():
-    """code = clip(round(4094·ln(d/near)/ln(far/near)), 0, 4094); d = near·(far/near)^(code/4094)."""
-    codec, p = DEPTH_CODECS["webp-log12"], {"near_m": 45.0, "far_m": 2437.0}
+@pytest.mark.parametrize("name, n, step_range", [("webp-log12", 4095, (4.8e-4, 4.9e-4)),
+                                                  ("webp-log16", 65535, (3.0e-5, 3.1e-5))])
+def test_log_codes_match_their_definition(name, n, step_range):
+    """code = clip(round((N−1)·ln(d/near)/ln(far/near)), 0, N−1); d = near·(far/near)^(code/(N−1))."""
+    codec, p, m = DEPTH_CODECS[name], {"near_m": 45.0, "far_m": 2437.0}, n - 1
+    assert codec.max_code == n
     d = np.exp(RNG.uniform(np.log(10.0), np.log(5000.0), 10_000))
-    want = np.clip(np.rint(4094 * np.log(d / 45.0) / np.log(2437.0 / 45.0)), 0, 4094)
+    want = np.clip(np.rint(m * np.log(d / 45.0) / np.log(2437.0 / 45.0)), 0, m)
     assert np.array_equal(codec.encode(d, p), want)
-    codes = np.arange(4096)
+    codes = np.arange(n + 1)
     back = codec.decode(codes, p)
-    assert np.isinf(back[4095]) and np.allclose(back[:4095], 45.0 * (2437.0 / 45.0) ** (codes[:4095] / 4094), rtol=1e-7)
-    step = (2437.0 / 45.0) ** (1 / 8188) - 1  # the issue's 4.9e-4 at these parameters
-    assert codec.error_bound(np.array([100.0]), p)[0] == pytest.approx(100.0 * step) and 4.8e-4 < step < 4.9e-4
+    assert np.isinf(back[n]) and np.allclose(back[:n], 45.0 * (2437.0 / 45.0) ** (codes[:n] / m), rtol=1e-7)
+    step = (2437.0 / 45.0) ** (1 / (2 * m)) - 1  # webp-log12: the issue's 4.9e-4 at these parameters
+    assert codec.error_bound(np.array([100.0]), p)[0] == pytest.approx(100.0 * step)
+    assert step_range[0] < step < step_range[1]
 
 
 def test_depth_param_problems():
@@ -135,6 +142,7 @@ def test_depth_param_problems():
     assert depth_param_problems("png8-linear", {"near_m": True, "far_m": 3.0})[0][0] == "near_m"
     assert depth_param_problems("webp-log12", {"near_m": 2.0, "far_m": 2.0})[0][0] == "far_m"
     assert depth_param_problems("webp-log12", {"near_m": 2.0})[0][0] == "far_m"
+    assert depth_param_problems("webp-log16", {"near_m": 2.0})[0][0] == "far_m"
 
 
 def test_registries_agree():
@@ -142,7 +150,7 @@ def test_registries_agree():
     for name, p in DEFAULT_DEPTH_PARAMS.items():
         assert set(p) == set(DEPTH_CODECS[name].params) and not depth_param_problems(name, p)
     ids = [c.glsl_id for c in DEPTH_CODECS.values() if c.glsl_id]
-    assert sorted(ids) == [1, 2, 3, 4]
+    assert sorted(ids) == [1, 2, 3, 4, 5]
 
 
 # ----------------------------------------------------------------------- files
@@ -200,18 +208,22 @@ def _log12_file(tmp_path, rgb: np.ndarray, lossless: bool = True):
     return path
 
 
-def test_log12_file_layout_is_r_low_byte_g_high_bits(tmp_path):
+@pytest.mark.parametrize("name", WEBP_LOG)
+def test_log_file_layout_is_r_low_byte_g_high_bits(tmp_path, name):
     from PIL import Image
 
-    codes = np.arange(6 * 32 * 32).reshape(6 * 32, 32) % 4096
-    d = DEPTH_CODECS["webp-log12"].decode(codes, PARAMS["webp-log12"])
-    path = write_depth(tmp_path / "d.webp", "webp-log12", d, PARAMS["webp-log12"])
+    n = DEPTH_CODECS[name].max_code + 1
+    codes = (np.arange(6 * 64 * 64).reshape(6 * 64, 64) * (n // 4096 * 3 + 1)) % n  # every G value
+    codes.flat[:2] = [n - 2, n - 1]
+    d = DEPTH_CODECS[name].decode(codes, PARAMS[name])
+    path = write_depth(tmp_path / "d.webp", name, d, PARAMS[name])
     with Image.open(path) as im:
         assert im.format == "WEBP" and im.mode == "RGB"
         rgb = np.asarray(im).astype(int)
     assert np.array_equal(rgb[..., 0], codes & 255) and np.array_equal(rgb[..., 1], codes >> 8)
+    assert set(np.unique(rgb[..., 1])) == set(range(n >> 8))
     assert (rgb[..., 2] == 0).all() and path.read_bytes()[12:16] == b"VP8L"
-    assert np.array_equal(read_depth_codes(path, "webp-log12"), codes)
+    assert np.array_equal(read_depth_codes(path, name), codes)
 
 
 @pytest.mark.parametrize("what, make, message", [
@@ -233,9 +245,34 @@ def test_log12_reader_refuses_foreign_files_naming_them(tmp_path, what, make, me
     assert exc.value.path == path, what
 
 
-def test_log12_face_size_limit(tmp_path):
+@pytest.mark.parametrize("what, make, message", [
+    ("B ≠ 0", lambda t: _log12_file(t, np.dstack([np.zeros((24, 4)), np.full((24, 4), 255), np.ones((24, 4))])),
+     "texel\\(s\\) with B ≠ 0 .*not webp-log16 codes"),
+    ("lossy", lambda t: _log12_file(t, np.zeros((24, 4, 3)), lossless=False), "lossy WebP"),
+    ("not a strip", lambda t: _log12_file(t, np.zeros((20, 4, 3))), "cube strip"),
+    ("a PNG", lambda t: write_depth(t / "d.webp", "png16-linear", np.ones((24, 4)), PARAMS["png16-linear"]),
+     "not WebP"),
+])
+def test_log16_reader_refuses_foreign_files_naming_them(tmp_path, what, make, message):
+    path = make(tmp_path)
+    with pytest.raises(InputError, match=message) as exc:
+        read_depth(path, "webp-log16", PARAMS["webp-log16"])
+    assert exc.value.path == path, what
+
+
+def test_log16_reads_every_g_value(tmp_path):
+    """G is the high byte, 0 … 255 (webp-log12's G > 15 is a webp-log16 file's normal texel)."""
+    rgb = np.dstack([np.full((24, 4), 7), np.arange(96).reshape(24, 4) + 160, np.zeros((24, 4))])
+    path = _log12_file(tmp_path, rgb)
+    assert np.array_equal(read_depth_codes(path, "webp-log16"), 7 + 256 * rgb[..., 1])
+    with pytest.raises(InputError, match="G > 15"):
+        read_depth_codes(path, "webp-log12")
+
+
+@pytest.mark.parametrize("name", WEBP_LOG)
+def test_log_face_size_limit(tmp_path, name):
     with pytest.raises(ValueError, match="16383"):
-        write_depth(tmp_path / "d.webp", "webp-log12", np.ones((6 * 2731, 2731)), PARAMS["webp-log12"])
+        write_depth(tmp_path / "d.webp", name, np.ones((6 * 2731, 2731)), PARAMS[name])
 
 
 # ------------------------------------------------------------------------ GLSL
@@ -251,14 +288,14 @@ void main() {
     f_depth = mrgrid_decode_depth(v);
 }
 """
-# webp-log12 as a browser uploads the decoded WebP (RGBA8 UNORM): code = R + 256·G.
-FRAGMENT_LOG12_RGBA8 = """
+# webp-log12 / webp-log16 as a browser uploads the decoded WebP (RGBA8 UNORM): code = R + 256·G.
+FRAGMENT_LOG_RGBA8 = """
 uniform sampler2D u_codes;
 out float f_depth;
 void main() {
     vec4 t = texelFetch(u_codes, ivec2(gl_FragCoord.xy), 0);
     float code = floor(t.r * 255.0 + 0.5) + 256.0 * floor(t.g * 255.0 + 0.5);
-    f_depth = mrgrid_depth_webp_log12(code, u_depth_near_m, u_depth_far_m);
+    f_depth = mrgrid_depth_FUNCTION(code, u_depth_near_m, u_depth_far_m);
 }
 """
 
@@ -315,8 +352,9 @@ def test_glsl_decode_matches_numpy(name):
     codes.flat[:4] = [0, 1, codec.max_code - 1, codec.max_code]  # sentinels and the range ends
     want = codec.decode(codes, p)
     _assert_decoded(_gl_decode(ctx, name, p, *_texture_data(name, codes), codes.shape), want)
-    if name == "webp-log12":  # and from the file's R, G bytes with the explicit function
+    if name in WEBP_LOG:  # and from the file's R, G bytes with the explicit function
         rgba = np.stack([codes & 255, codes >> 8, np.zeros_like(codes), np.full_like(codes, 255)], -1)
-        got = _gl_decode(ctx, name, p, 4, rgba.astype(np.uint8).tobytes(), "f1", codes.shape, FRAGMENT_LOG12_RGBA8)
+        fragment = FRAGMENT_LOG_RGBA8.replace("FUNCTION", name.replace("-", "_"))
+        got = _gl_decode(ctx, name, p, 4, rgba.astype(np.uint8).tobytes(), "f1", codes.shape, fragment)
         _assert_decoded(got, want)
     ctx.release()

@@ -50,7 +50,7 @@ def test_package_writes_a_valid_dataset_that_decodes_to_the_views(project):
     check = check_dataset(out)
     assert check.ok, check.issues
     m = check.manifest
-    assert m.colour.encoding == "webp-srgb8" and m.depth.encoding == "png16-inverse"
+    assert m.colour.encoding == "webp-srgb8" and m.depth.encoding == "webp-log16" and m.version == "1.1"
     assert [v.name for v in m.views.variants] == ["mr", "real"] and m.views.default == "mr"
     assert m.mesh is not None and m.mesh.axes == "gltf-y-up" and "quadric" in m.mesh.source
     assert [s.step for s in m.provenance.steps] == ["simplify", "package"]
@@ -66,9 +66,9 @@ def test_package_writes_a_valid_dataset_that_decodes_to_the_views(project):
     ds = cube_to_strip(depth[..., None])[..., 0]
     fin = np.isfinite(ds)
     assert np.array_equal(np.isfinite(d), fin)
-    bound = DEPTH_CODECS["png16-inverse"].error_bound(ds[fin], m.depth.params)
+    bound = DEPTH_CODECS["webp-log16"].error_bound(ds[fin], m.depth.params)
     assert np.all(np.abs(d[fin] - ds[fin]) <= bound + ds[fin] * 2.0**-23)
-    assert m.depth.params["near_m"] <= ds[fin].min(), "near_m from the views"
+    assert m.depth.params["near_m"] <= ds[fin].min() and m.depth.params["far_m"] >= ds[fin].max(), "from the views"
     assert res.report["bytes"]["per_point"] > 0 and res.report["points"] == 3
 
 
@@ -117,7 +117,7 @@ def test_rerun_encodes_nothing_and_status_tracks_views_and_options(project):
     assert run_package(project, opts, Progress.silent()).report["points_encoded_this_run"] == 0
     assert files == {p.name: p.stat().st_mtime_ns for p in project.path("online", "points").iterdir()}
     assert not package_status(project, PackageOptions(colour_quality=70)).complete
-    damaged = project.path("online", "points", "p00000.depth.png")
+    damaged = project.path("online", "points", "p00000.depth.webp")
     damaged.write_bytes(damaged.read_bytes()[:-1] + b"\x00")
     assert run_package(project, opts, Progress.silent()).report["points_encoded_this_run"] == 1, "re-made"
     assert check_dataset(project.path("online")).ok
@@ -130,7 +130,7 @@ def test_rerun_encodes_nothing_and_status_tracks_views_and_options(project):
     assert res.report["points"] == 4 and read_manifest(project.path("online")).missing_points == ()
 
 
-@pytest.mark.parametrize("depth", ["png16-linear", "png8-linear", "webp-log12"])
+@pytest.mark.parametrize("depth", ["png16-linear", "png8-linear", "webp-log12", "webp-log16"])
 def test_other_depth_encodings_and_png_colour(project, depth):
     _run(project, depth_encoding=depth, colour_encoding="png-srgb8")
     m = read_manifest(project.path("online"))
@@ -194,11 +194,12 @@ def test_info_scales_to_other_areas_and_faces(project):
     assert row["bytes"] == pytest.approx(441 * r["bytes_per_point"] * (512 / S) ** 2 + r["bytes"]["mesh"])
 
 
-def test_webp_log12_package_and_the_viewer_decode_it_like_png16_inverse(project):
+@pytest.mark.parametrize("log", ["webp-log12", "webp-log16"])
+def test_webp_log_package_and_the_viewer_decode_it_like_png16_inverse(project, log):
     from online_viewer.decode import decode_view
 
     out, views = project.path("online"), {}
-    for depth in ("png16-inverse", "webp-log12"):
+    for depth in ("png16-inverse", log):
         _run(project, depth_encoding=depth)
         check = check_dataset(out)
         assert check.ok, check.issues
@@ -214,14 +215,24 @@ def test_webp_log12_package_and_the_viewer_decode_it_like_png16_inverse(project)
     from mrgrid.conventions import cube_to_strip
 
     ds = cube_to_strip(depth[..., None])[..., 0]
-    d = read_depth(out / m.point(1).depth_for("mr").path, "webp-log12", p)
+    d = read_depth(out / m.point(1).depth_for("mr").path, log, p)
     fin = np.isfinite(ds)
     assert np.array_equal(np.isfinite(d), fin)
-    assert np.all(np.abs(d[fin] - ds[fin]) <= DEPTH_CODECS["webp-log12"].error_bound(ds[fin], p) + ds[fin] * 2.0**-23)
-    a, b = views["png16-inverse"], views["webp-log12"]
+    assert np.all(np.abs(d[fin] - ds[fin]) <= DEPTH_CODECS[log].error_bound(ds[fin], p) + ds[fin] * 2.0**-23)
+    a, b = views["png16-inverse"], views[log]
     assert np.array_equal(a[..., :3], b[..., :3])
     diff = np.abs(a[..., 3].astype(int) - b[..., 3].astype(int))
     assert diff.max() <= 1 and (diff > 0).mean() < 0.02, "the viewer's 8-bit log codes differ only at ties"
+
+
+@pytest.mark.parametrize("depth", ["webp-log12", "webp-log16"])
+def test_webp_depth_face_size_limit_names_the_option(depth):
+    from operators.package.points import check_face_size
+
+    opts = PackageOptions(colour_encoding="png-srgb8", depth_encoding=depth)
+    check_face_size(opts, 2730)
+    with pytest.raises(InputError, match=f"{depth} stores faces up to 2730.*png16-inverse"):
+        check_face_size(opts, 2731)
 
 
 def _depth_files(m):
@@ -233,13 +244,17 @@ def test_bench_measures_every_encoding_and_names_the_default():
     pytest.importorskip("flip_evaluator")
     views = package_bench.synthetic_views(1, face=32)
     r = package_bench.bench_encodings(views, flip=True)
-    assert r["default"] in r["encodings"] and r["default"] == "webp-lossless+png16-inverse"
+    assert r["default"] in r["encodings"] and r["default"] == "webp-lossless+webp-log16"
     row = r["encodings"]["png+png16-inverse"]
     assert row["psnr_db"] > 50 and row["depth_max_rel_error"] < 1e-3 and row["flip"] >= 0
     assert r["encodings"]["png+png8-linear"]["depth_max_rel_error"] > row["depth_max_rel_error"]
     log12 = r["encodings"]["png+webp-log12"]
     p = log12["depth_params"]
     assert log12["depth_max_rel_error"] <= (p["far_m"] / p["near_m"]) ** (1 / 8188) - 1 + 1e-7
+    log16 = r["encodings"]["png+webp-log16"]
+    p = log16["depth_params"]
+    assert log16["depth_max_rel_error"] <= (p["far_m"] / p["near_m"]) ** (1 / 131068) - 1 + 1e-7
+    assert log16["depth_max_rel_error"] < log12["depth_max_rel_error"] / 8
     assert all(v["bytes_per_point"] > 0 and v["ratio_vs_raw"] > 1 for v in r["encodings"].values())
 
 
@@ -249,7 +264,7 @@ def test_bench_cli_prints_json(capsys, monkeypatch):
     r = json.loads(capsys.readouterr().out)
     assert r["face_size"] == 32 and "bytes_per_point" in r["encodings"][r["default"]]
     assert r["encodings"]["webp-q80+webp-log12"]["colour_quality"] == 80
-    assert sum(k.startswith("webp-q90+") for k in r["encodings"]) == 4, "a listed quality is measured once"
+    assert sum(k.startswith("webp-q90+") for k in r["encodings"]) == 5, "a listed quality is measured once"
 
 
 # ---------------------------------------------------------------- visibility
@@ -259,10 +274,12 @@ def test_depth_encodings_change_no_visibility_decision_of_the_synthetic_scene(ba
     grid = GridSpec((0.0, 0.0), (20.0, 20.0), (2, 2), (30.0,))
     views = {n: view_arrays(grid, n, 32, "mr") for n in range(4)}
     mesh = load_mesh(base.path("online", "mesh.glb"))
-    params = {"png16-inverse": {"near_m": 20.0}, "png8-linear": {"near_m": 20.0, "far_m": 5000.0}}
+    params = {"png16-inverse": {"near_m": 20.0}, "webp-log16": {"near_m": 20.0, "far_m": 5000.0},
+              "png8-linear": {"near_m": 20.0, "far_m": 5000.0}}
     r = visibility.compare_depths(mesh, grid, views, np.array([[10.0, 10.0, 30.0]]), params, size=24,
                                   rel_tol=0.004)
     assert r["png16-inverse"]["decisions_changed"] == 0 and r["png16-inverse"]["pixels"] > 100
+    assert r["webp-log16"]["decisions_changed"] == 0
     assert r["png8-linear"]["decisions_changed"] > 0, "8 bits over 5 km: 10 m steps flip decisions"
 
 

@@ -100,7 +100,8 @@ class DepthEncoding(Encoding):
     """The depth files' encoding; depth is radial distance in metres, sky = +inf."""
 
     encoding: str = "png16-inverse"
-    """``exr-float32``, ``png16-inverse``, ``png16-linear``, ``png8-linear`` or ``webp-log12`` (format 1.1)."""
+    """``exr-float32``, ``png16-inverse``, ``png16-linear``, ``png8-linear``, ``webp-log12`` or
+    ``webp-log16`` (the last two format 1.1)."""
     kind: str = "radial"
     """Always ``radial`` (distance along the texel's direction, not z-depth)."""
     units: str = "m"

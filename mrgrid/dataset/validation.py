@@ -4,8 +4,8 @@ Order: (1) ``format`` and ``version`` (an unknown major version stops here), (2)
 Infinity anywhere (JSON has neither; stops here), (3) the schema
 ``mrgrid/schema/dataset-1.schema.json``, (4) when the structure is sound, the semantic
 checks: the grid, the point coverage, ijk/position, variants, encodings (known, named by
-a version that has them: webp-log12 needs 1.1) and their parameters, safe relative paths
-and file suffixes. Versions 1.0 and 1.1 are checked strictly (an unknown field is an
+a version that has them: webp-log12 and webp-log16 need 1.1) and their parameters, safe
+relative paths and file suffixes. Versions 1.0 and 1.1 are checked strictly (an unknown field is an
 error); a newer 1.x minor with the schema relaxed (unknown fields ignored). Every problem is an ``Issue`` naming the manifest file
 and a dotted field path (``grid.spacing``, ``points[3].variants.mr.colour.path``).
 """

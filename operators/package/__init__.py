@@ -7,8 +7,8 @@ cube strip per grid point, linear colour + radial float depth — and ``online/m
 
     online/manifest.json                 encodings, grid, points, checksums, provenance
     online/points/p00004.mr.colour.webp  8-bit sRGB colour per point and variant
-    online/points/p00004.depth.png       16-bit depth shared by the variants …
-    online/points/p00004.real.depth.png  … or the variant's own where it differs
+    online/points/p00004.depth.webp      16-bit log depth (webp-log16) shared by the variants …
+    online/points/p00004.real.depth.webp … or the variant's own where it differs
     online/package.json                  resume state: per point its sources and outputs
 
 Points missing from a source folder (not recorded in ``views.json``, file absent, or

@@ -49,7 +49,7 @@ COLOUR_CANDIDATES = (
     ("webp-q95", "webp-srgb8", 95), ("webp-q90", "webp-srgb8", 90),
     ("webp-q85", "webp-srgb8", 85), ("webp-q75", "webp-srgb8", 75),
 )
-DEPTH_CANDIDATES = ("png16-inverse", "webp-log12", "png16-linear", "png8-linear")
+DEPTH_CANDIDATES = ("png16-inverse", "webp-log16", "webp-log12", "png16-linear", "png8-linear")
 PAPER_FACE = 512
 
 

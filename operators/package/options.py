@@ -33,6 +33,9 @@ class DepthChoice(enum.StrEnum):
     """8-bit PNG linear in d (the paper's 8-bit depth)."""
     LOG12 = "webp-log12"
     """12-bit log code in a lossless WebP (R, G): decodable by a browser, a third of png16-inverse's bytes."""
+    LOG16 = "webp-log16"
+    """16-bit log code in a lossless WebP (R, G), the default: decodable by a browser, a quarter smaller
+    than png16-inverse and fewer visibility decisions changed (docs/online-dataset.md)."""
     FLOAT32 = "exr-float32"
     """float32 OpenEXR: the views' depth unquantised (large; for measuring what the others lose)."""
 
@@ -62,10 +65,11 @@ class PackageOptions:
     """With lossy WebP (--no-lossless): per point and variant the lowest quality whose PSNR against the
     exact 8-bit codes reaches this many dB (bisection, 7 encodes; e.g. 40 for a network dataset);
     0 = the fixed colour_quality."""
-    depth_encoding: DepthChoice = DepthChoice.INVERSE16
-    """Depth files: png16-inverse, png16-linear, png8-linear (the paper's 8 bits) or webp-log12 (browser-decodable)."""
+    depth_encoding: DepthChoice = DepthChoice.LOG16
+    """Depth files: webp-log16 (browser-decodable, the default), webp-log12 (smaller, coarser), png16-inverse,
+    png16-linear or png8-linear (the paper's 8 bits)."""
     near_m: float | None = None
-    """Depth near_m; None = 0.9 × the smallest depth in the views (inverse precision is best there)."""
+    """Depth near_m; None = 0.9 × the smallest depth in the views (rounded down to two digits)."""
     far_m: float | None = None
     """Depth far_m of the linear and log encodings; None = 1.1 × the largest finite depth in the views."""
     variants: tuple[str, ...] = ("mr", "real")

@@ -12,7 +12,7 @@ import numpy as np
 
 from mrgrid.atomic import sha256_file
 from mrgrid.conventions import cube_to_strip
-from mrgrid.encodings import COLOUR_CODECS, DEPTH_CODECS, WEBP_MAX_SIDE
+from mrgrid.encodings import COLOUR_CODECS, DEPTH_CODECS, WEBP_LOG_DEPTHS, WEBP_MAX_SIDE
 from mrgrid.errors import InputError
 from mrgrid.options import options_to_dict
 from mrgrid.pointfiles import write_colour, write_colour_for_psnr, write_depth
@@ -63,8 +63,8 @@ def check_face_size(options: PackageOptions, face_size: int) -> None:
     if options.colour_encoding == "webp-srgb8" and 6 * face_size > WEBP_MAX_SIDE:
         raise InputError(None, f"webp-srgb8 stores faces up to {WEBP_MAX_SIDE // 6} texels, the views have "
                                f"{face_size}; use --colour-encoding png-srgb8", f"{STEP} option colour_encoding")
-    if options.depth_encoding == "webp-log12" and 6 * face_size > WEBP_MAX_SIDE:
-        raise InputError(None, f"webp-log12 stores faces up to {WEBP_MAX_SIDE // 6} texels, the views have "
+    if options.depth_encoding in WEBP_LOG_DEPTHS and 6 * face_size > WEBP_MAX_SIDE:
+        raise InputError(None, f"{options.depth_encoding} stores faces up to {WEBP_MAX_SIDE // 6} texels, the views have "
                                f"{face_size}; use --depth-encoding png16-inverse", f"{STEP} option depth_encoding")
 
 

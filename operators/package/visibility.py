@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 #: The viewer's defaults (online_viewer/options.py).
 VIEWER_REL_TOL, VIEWER_ABS_TOL = 0.04, 0.25
 #: The dataset's depth encodings ``bench_visibility`` compares (plus the viewer's ``log8``).
-VISIBILITY_ENCODINGS = ("png16-inverse", "webp-log12", "png16-linear", "png8-linear")
+VISIBILITY_ENCODINGS = ("png16-inverse", "webp-log16", "webp-log12", "png16-linear", "png8-linear")
 
 
 def cast(mesh: trimesh.Trimesh, origin: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
