@@ -127,6 +127,34 @@ def load_mesh(path: str | Path) -> trimesh.Trimesh:
     return trimesh.Trimesh(vertices, np.asarray(loaded.faces), process=False)
 
 
+#: Largest extent of a site mesh along any axis, metres: a larger one is in the wrong units (millimetres?) or frame.
+MAX_SITE_EXTENT_M = 100_000.0
+#: Smallest share of the grid's extent (along x and y) the real mesh spans: a smaller one is in the wrong units.
+MIN_GRID_SHARE = 0.5
+
+
+def check_site_mesh(mesh: trimesh.Trimesh, path: str | Path, grid=None) -> None:
+    """``InputError`` naming ``path`` when an ENU mesh cannot be in metres in the site frame: larger than
+    ``MAX_SITE_EXTENT_M``, or (with the project's ``grid``, for the real mesh) beside the grid's box or
+    spanning less than ``MIN_GRID_SHARE`` of it (wrong units, e.g. kilometres, or the wrong frame)."""
+    lo, hi = (np.asarray(b, dtype=float) for b in mesh.bounds)
+    span = hi - lo
+    if span.max() > MAX_SITE_EXTENT_M:
+        raise InputError(path, f"spans {span.max() / 1000:,.0f} km, more than a site's "
+                               f"{MAX_SITE_EXTENT_M / 1000:,.0f} km: wrong units (millimetres?) or frame; "
+                               "a mesh is in metres, in the site's ENU frame")
+    if grid is None:
+        return
+    glo, ghi = grid.bounds()
+    where = f"x {lo[0]:.4g} … {hi[0]:.4g} m, y {lo[1]:.4g} … {hi[1]:.4g} m"
+    grid_at = f"x {glo[0]:.4g} … {ghi[0]:.4g} m, y {glo[1]:.4g} … {ghi[1]:.4g} m"
+    if (np.minimum(hi[:2], ghi[:2]) < np.maximum(lo[:2], glo[:2])).any():
+        raise InputError(path, f"lies at {where}, beside the grid at {grid_at}: wrong frame or units")
+    if (span[:2] < MIN_GRID_SHARE * (ghi[:2] - glo[:2])).any():
+        raise InputError(path, f"spans only {span[0]:.3g} m × {span[1]:.3g} m, less than half the grid's "
+                               f"{ghi[0] - glo[0]:.4g} m × {ghi[1] - glo[1]:.4g} m: wrong units (kilometres?)")
+
+
 def merge(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:
     """One mesh holding every input's triangles (same frame), duplicate vertices welded."""
     import trimesh

@@ -10,6 +10,8 @@ from mrgrid.project import Project
 REAL_MESH_SUFFIXES = (".ply", ".obj", ".glb", ".gltf", ".fbx", ".stl")
 #: Formats of virtual models, in order of preference when one model comes in several.
 VIRTUAL_SUFFIXES = (".blend", ".glb", ".gltf", ".fbx", ".obj")
+#: How a .blend file starts: plain, gzip-compressed, or zstd-compressed (Blender ≥ 3.0).
+BLEND_MAGIC = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
 
 
 def real_mesh_source(project: Project) -> Path | None:
@@ -42,3 +44,24 @@ def virtual_sources(project: Project) -> list[Path]:
             if cur is None or VIRTUAL_SUFFIXES.index(s) < VIRTUAL_SUFFIXES.index(cur.suffix.lower()):
                 best[p.stem] = p
     return [best[k] for k in sorted(best)]
+
+
+def check_sources(project: Project, grid) -> None:
+    """Read and check what the bake imports, before Blender starts: the real mesh (when trimesh reads its
+    format: readable, triangles, finite, in metres where the grid is: ``mrgrid.meshes.check_site_mesh``), each
+    glTF/OBJ virtual model (readable, with triangles, of a site's size) and each .blend's header; an
+    ``InputError`` names the file."""
+    from mrgrid import meshes
+
+    real = real_mesh_source(project)
+    if real is not None and real.suffix.lower() in meshes.MESH_SUFFIXES:
+        meshes.check_site_mesh(meshes.load_mesh(real), real, grid)
+    for path in virtual_sources(project):
+        suffix = path.suffix.lower()
+        if suffix == ".blend":
+            with open(path, "rb") as fh:
+                head = fh.read(len(BLEND_MAGIC[0]))
+            if not head.startswith(BLEND_MAGIC):
+                raise InputError(path, "not a Blender file (no BLENDER header, nor a gzip or zstd compressed one)")
+        elif suffix in meshes.MESH_SUFFIXES:
+            meshes.check_site_mesh(meshes.load_mesh(path), path)

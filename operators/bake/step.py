@@ -44,7 +44,13 @@ def why_listing(reasons: dict[int, list[str]]) -> str:
 
 
 def run_bake(project: Project, options: BakeOptions, progress: Progress) -> StepResult:
-    """Bake the selected points through the bpy module (``mrgrid bake PROJECT``)."""
+    """Bake the selected points through the bpy module (``mrgrid bake PROJECT``); bad input (options,
+    views, meshes, virtual models) fails before bpy is imported or anything is written."""
+    from operators.bake.sources import check_sources
+
+    plan = plan_bake(project, options)
+    if plan.todo or options.save_blend:
+        check_sources(project, plan.grid)
     from operators.bake.blender import render as bake_render  # imports bpy
 
-    return bake_render.run_bake_headless(project, options, progress)
+    return bake_render.run_bake_headless(project, options, progress, first=plan)

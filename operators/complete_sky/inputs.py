@@ -15,7 +15,7 @@ import numpy as np
 
 from mrgrid.conventions import decode_srgb8
 from mrgrid.errors import InputError
-from mrgrid.images import EXPOSURE_FILE, read_exposures, read_mask
+from mrgrid.images import EXPOSURE_FILE, check_capture, image_size, read_exposures, read_mask
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 from mrgrid.solar import SolarPosition, parse_time, solar_position
@@ -65,8 +65,9 @@ def completed_capture_path(project: Project, image: str) -> Path:
     """
     return project.path("sky", "captures", f"{Path(image).stem}.exr")
 
-def load_inputs(project: Project, skip_unregistered: bool = False) -> SkyInputs:
-    """Read and validate the step's inputs; every error names the file (and field)."""
+def load_inputs(project: Project, skip_unregistered: bool = False, verify: bool = True) -> SkyInputs:
+    """Read and validate the step's inputs; every error names the file (and field). ``verify``: read
+    every capture whole (a truncated one fails before anything is written); status reads headers only."""
     settings = project.load()
     poses_path = project.path("reconstruction", "poses.json")
     poses = PoseSet.read(poses_path)
@@ -74,7 +75,7 @@ def load_inputs(project: Project, skip_unregistered: bool = False) -> SkyInputs:
     mask_path = project.path("inputs", "mask.png")
     missing = _read_mask(mask_path)
     for cap in captures:
-        _check_size(cap.path, missing.shape)
+        _check_size(cap.path, missing.shape, verify)
     sun = solar_position(
         _capture_time(project, settings.site.capture_time_utc, poses),
         settings.site.lat_deg, settings.site.lon_deg, settings.site.height_m,
@@ -135,18 +136,12 @@ def _read_mask(path: Path) -> np.ndarray:
     return missing
 
 
-def _check_size(path: Path, shape: tuple[int, ...]) -> None:
-    from PIL import Image, UnidentifiedImageError
-
-    try:
-        with Image.open(path) as im:
-            size = im.size
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(path, f"not a readable image ({exc})") from None
+def _check_size(path: Path, shape: tuple[int, ...], verify: bool) -> None:
+    """An 8-bit colour equirect (``check_capture``; with ``verify`` read whole) of the mask's size."""
+    size = image_size(path)  # first: a mask of another size is named before the capture's own problems
     if size != (shape[1], shape[0]):
         raise InputError(path, f"size {size[0]}×{size[1]} differs from inputs/mask.png {shape[1]}×{shape[0]}")
-    if size[0] != 2 * size[1]:
-        raise InputError(path, f"size {size[0]}×{size[1]} is not equirectangular (width = 2 × height)")
+    check_capture(path, verify)
 
 
 def _capture_time(project: Project, site_time: str | None, poses: PoseSet) -> datetime:

@@ -115,7 +115,7 @@ def _sky_current(sky_dir: Path, fp: str) -> dict[str, Any] | None:
 def complete_sky_status(project: Project, options: CompleteSkyOptions) -> StepStatus:
     """Complete when the sky images and every capture's EXR exist, validate and match the inputs."""
     try:
-        inputs = load_inputs(project, options.skip_unregistered)
+        inputs = load_inputs(project, options.skip_unregistered, verify=False)
     except InputError as exc:
         return StepStatus(False, f"inputs not ready: {exc}")
     fp = fingerprint(inputs, options)

@@ -57,8 +57,8 @@ class SunEstimate:
     irradiance_rgb: list[float] | None
     """E_sun per channel (linear RGB, the captures' units × sr; a sun lamp's strength × colour);
     None when too few shadow pairs were found."""
-    spread: list[float] | None
-    """Per channel, the interquartile range of the pairs' estimates over their median."""
+    spread: list[float | None] | None
+    """Per channel, the interquartile range of the pairs' estimates over their median (None where it is 0)."""
     pairs: int
     """Lit/umbra pairs used."""
     points: dict[str, int]
@@ -214,14 +214,15 @@ def pair_estimates(pts: dict[str, np.ndarray], u: np.ndarray, v: np.ndarray, e_s
     return (r * e_sky[u] - e_sky[v]) / (pts["n"][v] @ s)[:, None]
 
 
-def summarise(estimates: np.ndarray, min_pairs: int) -> tuple[list[float] | None, list[float] | None]:
-    """Per-channel median and IQR / median of the pair estimates (None when fewer than ``min_pairs``)."""
+def summarise(estimates: np.ndarray, min_pairs: int) -> tuple[list[float] | None, list[float | None] | None]:
+    """Per-channel median and IQR / median of the pair estimates (None when fewer than ``min_pairs``; a
+    channel's spread None when its median is 0: undefined, and JSON has no infinity)."""
     finite = estimates[np.isfinite(estimates).all(1)]
     if len(finite) < min_pairs:
         return None, None
     q1, med, q3 = np.percentile(finite, [25, 50, 75], axis=0)
     med = np.maximum(med, 0.0)
-    spread = [float((b - a) / m) if m > 0 else float("inf") for a, b, m in zip(q1, q3, med, strict=True)]
+    spread = [float((b - a) / m) if m > 0 else None for a, b, m in zip(q1, q3, med, strict=True)]
     return [float(m) for m in med], spread
 
 

@@ -58,10 +58,12 @@ class Inputs:
     """The mesh file read and checked (``operators.reconstruct.mesh.check_mesh``) before any work, or None."""
 
 
-def load_inputs(project: Project, options: ReconstructOptions) -> Inputs:
-    """Read and validate the inputs; errors name the file and field."""
+def load_inputs(project: Project, options: ReconstructOptions, verify: bool = True) -> Inputs:
+    """Read and validate the inputs; errors name the file and field. ``verify``: read every capture
+    whole (a truncated one fails here, before SfM writes anything); the status check only reads headers."""
     site = project.load().site
     captures = capture_names(project)
+    check_captures(project, captures, verify)
     gps = read_gps_csv(project.path("inputs", "gps.csv"), captures)
     enu = enu_from_wgs84(gps.lla(), site.lat_deg, site.lon_deg, site.height_m)
     gps_enu = {f.image: enu[i] for i, f in enumerate(gps.fixes)}
@@ -112,6 +114,21 @@ def _load_gcps(project: Project, options: ReconstructOptions, captures: list[str
         raise InputError(None, f"unknown GCP(s) {', '.join(unknown)}; {gcp.name} has {', '.join(gcps.names)}",
                          f"{STEP} option gcp_check")
     return gcps
+
+
+def check_captures(project: Project, captures: list[str], verify: bool = True) -> tuple[int, int]:
+    """The captures' common (width, height); ``InputError`` naming the first one that is not an 8-bit
+    colour equirect (``mrgrid.images.check_capture``) or differs in size from the first."""
+    from mrgrid.images import check_capture
+
+    size = None
+    for c in captures:
+        s = check_capture(project.root / c, verify)
+        if size is not None and s != size:
+            raise InputError(project.root / c, f"size {s[0]}×{s[1]} differs from the first capture's {size[0]}×{size[1]}")
+        size = s
+    assert size is not None
+    return size
 
 
 def check_names(options: ReconstructOptions) -> list[str]:

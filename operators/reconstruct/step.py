@@ -29,7 +29,7 @@ from operators.reconstruct.options import STATE_FILE, STEP, ReconstructOptions
 def reconstruct_status(project: Project, options: ReconstructOptions) -> StepStatus:
     """Complete when poses.json validates and state.json matches the current inputs and options."""
     try:
-        inputs = load_inputs(project, options)
+        inputs = load_inputs(project, options, verify=False)
     except InputError as exc:
         return StepStatus(False, f"inputs not ready: {exc}")
     rec = project.path("reconstruction")

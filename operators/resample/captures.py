@@ -24,7 +24,14 @@ import numpy as np
 from mrgrid.conventions import decode_srgb8, equirect_dirs
 from mrgrid.errors import InputError
 from mrgrid.exr import read_exr_rgb
-from mrgrid.images import EXPOSURE_FILE, image_size, read_exposures, read_mask, read_rgb8
+from mrgrid.images import (
+    EXPOSURE_FILE,
+    check_capture,
+    image_size,
+    read_exposures,
+    read_mask,
+    read_rgb8,
+)
 from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 from operators.complete_sky.inputs import completed_capture_path
@@ -79,8 +86,9 @@ class CaptureSet:
         return np.stack([c.centre for c in self.captures])
 
 
-def resolve_captures(project: Project, source: CaptureSource) -> CaptureSet:
-    """Match poses to files, check that every file exists and has one size; errors name the file."""
+def resolve_captures(project: Project, source: CaptureSource, verify: bool = False) -> CaptureSet:
+    """Match poses to files, check that every file exists and has one size; errors name the file.
+    ``verify``: read every raw capture whole (``check_capture``), so a truncated one fails before work."""
     poses_path = project.path("reconstruction", "poses.json")
     poses = PoseSet.read(poses_path)
     regs = poses.registered()
@@ -103,7 +111,7 @@ def resolve_captures(project: Project, source: CaptureSource) -> CaptureSet:
             raise InputError(path, f"capture image not found ({hint})")
         refs.append(CaptureRef(p.image, path, np.asarray(p.rotation, float), np.asarray(p.centre, float),
                                exposures.get(p.image, 0.0)))
-    size = _common_size(refs)
+    size = _common_size(refs, verify)
     mask_path = project.path("inputs", "mask.png")
     mask = _read_mask(mask_path, size) if mask_path.is_file() else None
     if mask is None:
@@ -131,10 +139,10 @@ def _resolve_source(project: Project, images: list[str], source: CaptureSource, 
     return CaptureSource.RAW
 
 
-def _common_size(refs: list[CaptureRef]) -> tuple[int, int]:
+def _common_size(refs: list[CaptureRef], verify: bool = False) -> tuple[int, int]:
     size = None
     for r in refs:
-        s = image_size(r.path)
+        s = image_size(r.path) if r.path.suffix.lower() == ".exr" else check_capture(r.path, verify)
         if s[0] != 2 * s[1]:
             raise InputError(r.path, f"size {s[0]}×{s[1]} is not equirectangular (width = 2 × height)")
         if size is not None and s != size:

@@ -71,12 +71,15 @@ class Resampler:
     """The GPU session of one project (module docstring); use as a context manager."""
 
     def __init__(self, project: Project, options: ResampleOptions, captures: CaptureSet | None = None,
-                 mesh_path: Path | None = None):
+                 mesh_path: Path | None = None, mesh: Any = None):
         self.project, self.options = project, options
         self.captures = captures or resolve_captures(project, options.source)
         self.mesh_path = mesh_path or real_mesh_path(project)
         t0 = time.monotonic()
-        vertices, faces = load_mesh(self.mesh_path)
+        if mesh is not None:  # already read and checked (the step's load_inputs)
+            vertices, faces = np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.uint32)
+        else:
+            vertices, faces = load_mesh(self.mesh_path)
         self.mesh_seconds = time.monotonic() - t0
         self.n_triangles = len(faces)
         native_w = self.captures.size[0]

@@ -37,16 +37,25 @@ class ResampleInputs:
     mesh_path: Path
     wanted: list[int]
     """Grid point indices this run is responsible for."""
+    mesh: Any = None
+    """The real mesh read and checked (``load_inputs(verify=True)``), or None (the Resampler reads it)."""
 
 
-def load_inputs(project: Project, options: ResampleOptions) -> ResampleInputs:
-    """Read and check everything before any work; every error names the file (or option)."""
+def load_inputs(project: Project, options: ResampleOptions, verify: bool = False) -> ResampleInputs:
+    """Read and check everything before any work; every error names the file (or option). ``verify``
+    (the run): read raw captures whole and the real mesh, checked against the grid (``check_site_mesh``)."""
     grid = project.load().grid
     options.validate(grid)
-    captures = resolve_captures(project, options.source)
+    captures = resolve_captures(project, options.source, verify)
     mesh_path = real_mesh_path(project)
     wanted = sorted(set(options.points)) if options.points else list(range(grid.n_points))
-    return ResampleInputs(grid, captures, mesh_path, wanted)
+    mesh = None
+    if verify:
+        from mrgrid.meshes import check_site_mesh, load_mesh
+
+        mesh = load_mesh(mesh_path)
+        check_site_mesh(mesh, mesh_path, grid)
+    return ResampleInputs(grid, captures, mesh_path, wanted, mesh)
 
 
 def fingerprint(inputs: ResampleInputs, options: ResampleOptions) -> str:
@@ -81,7 +90,7 @@ def resample_status(project: Project, options: ResampleOptions) -> StepStatus:
 
 def run_resample(project: Project, options: ResampleOptions, progress: Progress) -> StepResult:
     """Render every wanted grid point not yet done (module docstring)."""
-    inputs = load_inputs(project, options)
+    inputs = load_inputs(project, options, verify=True)
     for w in inputs.captures.warnings:
         log.warning(w)
     fp = fingerprint(inputs, options)
@@ -101,7 +110,7 @@ def run_resample(project: Project, options: ResampleOptions, progress: Progress)
 def _render_all(project: Project, inputs: ResampleInputs, options: ResampleOptions, idx: ViewIndex, fp: str,
                 todo: list[int], progress: Progress, run: dict[str, Any]) -> None:
     t0 = time.monotonic()
-    with Resampler(project, options, inputs.captures, inputs.mesh_path) as rs:
+    with Resampler(project, options, inputs.captures, inputs.mesh_path, inputs.mesh) as rs:
         run["gl_renderer"], run["mesh_triangles"] = rs.gl_renderer, rs.n_triangles
         run["capture_size"], run["setup_s"] = list(rs.image_size), round(time.monotonic() - t0, 3)
         idx.meta.update({"step": STEP, "fingerprint": fp, "options": options_to_dict(options),

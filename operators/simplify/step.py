@@ -92,13 +92,15 @@ def run_simplify(project: Project, options: SimplifyOptions, progress: Progress)
     progress.set_total(len(files) + 3)
     state = _current_state(project, fp)
     if state is None:
+        grid = project.load().grid
         parts = {}
-        for kind, paths in inputs.items():
+        for kind, paths in inputs.items():  # every part read and checked before anything is written
             parts[kind] = []
             for p in paths:
                 parts[kind].append(meshes.load_mesh(p))
+                meshes.check_site_mesh(parts[kind][-1], p, grid if kind == "real" else None)
                 progress.advance(note=p.name)
-        mesh, report = simplify_meshes(parts, options, progress, project.load().grid)
+        mesh, report = simplify_meshes(parts, options, progress, grid)
         meshes.write_glb(mesh_path, mesh)
         rel = {k: [p.relative_to(project.root).as_posix() for p in v] for k, v in inputs.items()}
         state = {"fingerprint": fp, "mesh_sha256": sha256_file(mesh_path), "inputs": rel, **report,

@@ -154,9 +154,12 @@ def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOpt
                       report=report, seconds=time.perf_counter() - t0)
 
 
-def run_bake_headless(project: Project, options: BakeOptions, progress: Progress) -> StepResult:
-    """``mrgrid bake PROJECT``: open the .blend (or the template, set up in memory) and bake."""
-    first = plan_bake(project, options)  # fail on bad input before loading anything
+def run_bake_headless(project: Project, options: BakeOptions, progress: Progress,
+                      first: BakePlan | None = None) -> StepResult:
+    """``mrgrid bake PROJECT``: open the .blend (or the template, set up in memory) and bake; ``first``:
+    the plan ``run_bake`` made (and checked the inputs of) just before."""
+    if first is None:
+        first = plan_bake(project, options)  # fail on bad input before loading anything
     if first.done and not first.todo and not options.save_blend:  # nothing changed: Blender is not started
         report = {**report_dict(first, [], [], options, blender_version()), "cycles_device": None}
         return StepResult("bake", outputs=[first.mr.path(n) for n in first.done], report=report, seconds=0.0)
