@@ -28,6 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("path", metavar="PATH", help="a manifest file, or a dataset folder holding manifest.json")
     p.add_argument("--no-checksums", action="store_true",
                    help="skip the SHA-256 of the files (existence, sizes and image sizes are still checked)")
+    p.add_argument("--decode", action="store_true",
+                   help="also decode every point image whole (finds truncated or wrong-bit-depth files; slower)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
     p.set_defaults(func=_validate, parser=p)
 
@@ -37,11 +39,11 @@ def _validate(args: argparse.Namespace) -> int:
 
     if not Path(args.path).exists():
         args.parser.error(f"{args.path}: no such file or folder")
-    result = check_dataset(args.path, checksums=not args.no_checksums)
+    result = check_dataset(args.path, checksums=not args.no_checksums, decode=args.decode)
     if args.json:
         print(json.dumps(result.to_dict(), indent=2, ensure_ascii=False))
     elif result.ok:
-        how = "sizes" if args.no_checksums else "sizes and SHA-256"
+        how = ("sizes" if args.no_checksums else "sizes and SHA-256") + (", decoded" if args.decode else "")
         print(f"OK {result.manifest_path}: {manifest_summary(result.manifest)}; "
               f"{result.files_checked} files checked ({how})")
     else:

@@ -57,8 +57,9 @@ class DatasetCheck:
         }
 
 
-def check_dataset(path: str | Path, checksums: bool = True) -> DatasetCheck:
-    """Validate the manifest at ``path`` (file or dataset folder), then its files. Writes nothing."""
+def check_dataset(path: str | Path, checksums: bool = True, decode: bool = False) -> DatasetCheck:
+    """Validate the manifest at ``path`` (file or dataset folder), then its files (decoding every
+    point image with ``decode``). Writes nothing."""
     mp = manifest_path(path)
     result = DatasetCheck(mp)
     try:
@@ -70,6 +71,6 @@ def check_dataset(path: str | Path, checksums: bool = True) -> DatasetCheck:
     if result.issues:
         return result
     result.manifest = manifest_from_dict(obj)
-    result.issues = verify_files(result.manifest, mp.parent, checksums=checksums)
+    result.issues = verify_files(result.manifest, mp.parent, checksums=checksums, decode=decode)
     result.files_checked = len({ref.path for _, _, ref in manifest_file_refs(result.manifest)})
     return result

@@ -164,11 +164,13 @@ def write_manifest(manifest: Manifest, dataset_dir: str | Path, verify: bool = T
 
 
 def verify_files(manifest: Manifest, dataset_dir: str | Path, checksums: bool = True,
-                 images: bool = True) -> list[Issue]:
+                 images: bool = True, decode: bool = False) -> list[Issue]:
     """Every problem with the files ``manifest`` names under ``dataset_dir``; [] when all fine.
 
     Checks existence, staying inside the folder (symbolic links), size, the SHA-256 when
-    ``checksums``, and when ``images`` that point images are S × 6S (S = face_size).
+    ``checksums``, when ``images`` that point images are S × 6S (S = face_size), and when
+    ``decode`` that every point image decodes whole in its encoding (a truncated file, or
+    8-bit depth where 16 bits are declared, passes the header checks but not this one).
     """
     root = Path(dataset_dir)
     source = str(root / "manifest.json")
@@ -178,9 +180,26 @@ def verify_files(manifest: Manifest, dataset_dir: str | Path, checksums: bool = 
     for where, role, ref in manifest_file_refs(manifest):
         if ref.path not in seen:
             seen[ref.path] = _file_problem(root, ref, checksums, want if images and role != "mesh" else None)
+            if decode and not seen[ref.path] and role in ("colour", "depth"):
+                seen[ref.path] = _decode_problem(root / ref.path, role, manifest)
         if seen[ref.path]:
             issues.append(Issue(source, where, f"{ref.path}: {seen[ref.path]}"))
     return issues
+
+
+def _decode_problem(path: Path, role: str, manifest: Manifest) -> str | None:
+    from mrgrid.pointfiles import read_colour, read_depth_codes
+
+    try:
+        if role == "colour":
+            read_colour(path, manifest.colour.encoding)
+        else:
+            read_depth_codes(path, manifest.depth.encoding)
+    except InputError as exc:
+        return exc.message
+    except (OSError, ValueError, SyntaxError) as exc:  # a decoder's own complaint about a broken file
+        return f"does not decode: {type(exc).__name__}: {exc}"
+    return None
 
 
 def _file_problem(root: Path, ref: FileRef, checksums: bool, size_px: tuple[int, int] | None) -> str | None:

@@ -13,7 +13,6 @@ from tests.helpers.bad_inputs_base import Case, edit_json, truncate
 
 MF = "manifest.json"
 COLOUR, DEPTH = "points/p0001.mr.colour.png", "points/p0001.depth.png"
-OWNED = "mrgrid/dataset/io.py (another engineer's) checks a point file's header only (its size in pixels)"
 
 
 def _mf(edit):
@@ -111,12 +110,12 @@ def _point_cases() -> list[Case]:
              lambda d: (truncate(d / COLOUR, 0.05), _rerecord(d, COLOUR)), r"not a readable image",
              "p0001.mr.colour.png", base="dataset"),
         Case("point-truncated", "validate", c, COLOUR, "cut to half its bytes",
-             lambda d: (truncate(d / COLOUR), _rerecord(d, COLOUR)), r"truncated|not a readable image",
-             "p0001.mr.colour.png", base="dataset", xfail=OWNED),
+             lambda d: (truncate(d / COLOUR), _rerecord(d, COLOUR)), r"truncated|not a readable|does not decode|cannot read",
+             "p0001.mr.colour.png", base="dataset", cli_args=("--decode",)),
         Case("point-wrong-size", "validate", c, COLOUR, "a strip of 5 faces (S × 5S)", lambda d: _strip(d, COLOUR, 5),
              r"image is 8×40, expected 8×48", "p0001.mr.colour.png", base="dataset"),
         Case("point-depth-8-bit", "validate", c, DEPTH, "8-bit depth where png16-inverse needs 16 bits",
-             _depth8, r"8-bit|16-bit|bit depth", "p0001.depth.png", base="dataset", xfail=OWNED),
+             _depth8, r"8-bit|16-bit|bit depth", "p0001.depth.png", base="dataset", cli_args=("--decode",)),
         Case("point-not-an-image", "validate", c, COLOUR, "text where the PNG was",
              lambda d: ((d / COLOUR).write_text("not a png\n"), _rerecord(d, COLOUR)), r"not a readable image",
              "p0001.mr.colour.png", base="dataset"),
