@@ -76,7 +76,8 @@ class Residency:
         weighted = [(i, w * self._fade(k, now), k) for i, w, k in have]
         progress = max(self._fade(k, now) for _, _, k in have)
         stand = self._standin
-        if stand is not None and progress < 1.0 and self.slots.resident(stand) and stand not in keys:
+        if stand is not None and progress < 1.0 and self.slots.resident(stand) and stand not in keys \
+                and len(weighted) < 8:  # the shaders take 8 views at most
             # the view that stood in fades out while the wanted ones fade in: no pop
             weighted.append((stand.index, (1.0 - progress) * sum(w for _, w, _ in have), stand))
         else:

@@ -115,7 +115,7 @@ export class Viewer {
   /** While the wanted views fade in, the view that stood in for them fades out: no pop. */
   fadeOutStandin(blend, now, on) {
     const k = this.standin;
-    if (k === undefined || !on || blend.some(([i]) => i === k) || !this.store.resident(this.key(k))) {
+    if (k === undefined || !on || blend.length >= 8 || blend.some(([i]) => i === k) || !this.store.resident(this.key(k))) {
       this.standin = undefined;
       return blend;
     }
