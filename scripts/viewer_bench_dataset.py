@@ -225,7 +225,7 @@ def main(argv=None) -> int:
     manifest = _manifest(grid, a.face_size, tuple(points), mesh, o, a)
     write_manifest(manifest, a.out)
     if a.replicate:
-        from tests.helpers.viewer_data import replicate_dataset
+        from online_viewer.replicate import replicate_dataset
 
         big = replicate_dataset(a.out, a.out.parent / f"{a.out.name}-{a.replicate}x{a.replicate}",
                                 (a.replicate, a.replicate))
