@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path
+from .atomic import atomic_path, write_bytes
 from .encodings import COLOUR_CODECS, DEPTH_CODECS, WEBP_LOG_DEPTHS, WEBP_MAX_SIDE, Params
 from .errors import InputError
 from .exr import read_exr, read_exr_rgb, write_exr
@@ -43,7 +43,10 @@ def _write_png(path: Path, codes: np.ndarray) -> None:
 WEBP_LOG_METHOD = {"webp-log12": 5, "webp-log16": 4}
 
 
-def _write_webp(path: Path, codes: np.ndarray, quality: int | None, method: int = 6) -> None:
+def _webp_bytes(codes: np.ndarray, quality: int | None, method: int = 6) -> bytes:
+    """The WebP file of ``codes``: lossy at ``quality`` (0 … 100), lossless (exact) for None."""
+    import io
+
     from PIL import Image
 
     if max(codes.shape[:2]) > WEBP_MAX_SIDE:
@@ -53,8 +56,13 @@ def _write_webp(path: Path, codes: np.ndarray, quality: int | None, method: int 
         raise ValueError(f"{quality=} but expected 0 … 100 (or None for lossless)")
     opts = {"lossless": True, "quality": 100, "method": method, "exact": True} if quality is None else \
         {"lossless": False, "quality": int(quality), "method": method}
-    with atomic_path(path) as tmp:
-        Image.fromarray(codes).save(tmp, format="WEBP", **opts)
+    buf = io.BytesIO()
+    Image.fromarray(codes).save(buf, format="WEBP", **opts)
+    return buf.getvalue()
+
+
+def _write_webp(path: Path, codes: np.ndarray, quality: int | None, method: int = 6) -> None:
+    write_bytes(path, _webp_bytes(codes, quality, method))
 
 
 def _read_png(path: Path, modes: tuple[str, ...], what: str, fmt: str = "PNG") -> np.ndarray:
@@ -89,16 +97,6 @@ def write_colour(path: str | Path, encoding: str, linear_rgb: np.ndarray, *,
     return Path(path)
 
 
-def _webp_bytes(codes: np.ndarray, quality: int, method: int = 6) -> bytes:
-    import io
-
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(codes).save(buf, format="WEBP", lossless=False, quality=int(quality), method=method)
-    return buf.getvalue()
-
-
 def write_colour_for_psnr(path: str | Path, linear_rgb: np.ndarray, target_db: float) -> tuple[int | None, float]:
     """Write a (6S, S, 3) strip as the lossiest ``webp-srgb8`` whose PSNR against its exact
     8-bit codes is ≥ ``target_db``: bisection over the WebP quality (7 encodes); lossless
@@ -110,8 +108,6 @@ def write_colour_for_psnr(path: str | Path, linear_rgb: np.ndarray, target_db: f
     rgb = np.asarray(linear_rgb)
     _strip_shape(rgb, 3)
     codes = COLOUR_CODECS["webp-srgb8"].encode(rgb)
-    if max(codes.shape[:2]) > WEBP_MAX_SIDE:
-        raise ValueError(f"{codes.shape=} but WebP stores at most {WEBP_MAX_SIDE} pixels a side")
 
     def trial(q: int) -> tuple[bytes, float]:
         import io
@@ -133,8 +129,7 @@ def write_colour_for_psnr(path: str | Path, linear_rgb: np.ndarray, target_db: f
             hi, best_q, best = mid, mid, got
         else:
             lo = mid + 1
-    with atomic_path(Path(path)) as tmp:
-        Path(tmp).write_bytes(best[0])
+    write_bytes(Path(path), best[0])
     return best_q, best[1]
 
 
