@@ -55,12 +55,14 @@ class Inputs:
     files: list[Path] = field(default_factory=list)
     """Every input file, for the fingerprints."""
     mesh: Any = None
-    """The mesh file read and checked (``operators.reconstruct.mesh.check_mesh``) before any work, or None."""
+    """The mesh file read and checked (``operators.reconstruct.mesh.check_mesh``) before any work, or None
+    (no mesh, or ``load_inputs(verify=False)``: the import reads it)."""
 
 
 def load_inputs(project: Project, options: ReconstructOptions, verify: bool = True) -> Inputs:
-    """Read and validate the inputs; errors name the file and field. ``verify``: read every capture
-    whole (a truncated one fails here, before SfM writes anything); the status check only reads headers."""
+    """Read and validate the inputs; errors name the file and field. ``verify``: read every capture and
+    the real mesh whole (a broken one fails here, before SfM writes anything); the status check only
+    reads headers and does not load the mesh."""
     site = project.load().site
     captures = capture_names(project)
     check_captures(project, captures, verify)
@@ -72,7 +74,7 @@ def load_inputs(project: Project, options: ReconstructOptions, verify: bool = Tr
         raise InputError(mask, "vehicle mask not found (white = vehicle; all black when nothing is occluded)")
     mesh = _mesh_path(project, options)
     loaded = None
-    if mesh is not None:  # a broken mesh stops the step before SfM writes anything
+    if mesh is not None and verify:  # a broken mesh stops the step before SfM writes anything
         from operators.reconstruct.mesh import check_mesh
 
         loaded = check_mesh(mesh)
