@@ -82,6 +82,12 @@ def _main(args: argparse.Namespace) -> int:
     return 0
 
 
+def bench_slots(dataset) -> int:
+    """GPU view slots of a bench: the viewer's default, or one per grid point up to ``BENCH_MAX_SLOTS``,
+    so a small grid's views all stay resident and drawing is timed, not uploads."""
+    return max(32 if dataset.grid.is_3d else 16, min(len(dataset.manifest.points), BENCH_MAX_SLOTS))
+
+
 def default_path(dataset) -> Any:
     from .camera import orbit_path
 
@@ -106,9 +112,8 @@ def bench_viewer(dataset_path: str | Path, options: ViewerOptions | None = None,
     t0 = time.perf_counter()
     ds = ViewerDataset.open(dataset_path)
     manifest_s = time.perf_counter() - t0
-    if options.gpu_slots == 0:  # every view of a small grid stays resident: time drawing, not uploads
-        default = 32 if ds.grid.is_3d else 16
-        options = dataclasses.replace(options, gpu_slots=max(default, min(len(ds.manifest.points), BENCH_MAX_SLOTS)))
+    if options.gpu_slots == 0:
+        options = dataclasses.replace(options, gpu_slots=bench_slots(ds))
     ctx = create_context()
     renderer = Renderer(ctx, ds, options)
     target = offscreen_target(ctx, (options.width, options.height))

@@ -56,18 +56,16 @@ def bundle_bytes() -> dict[str, int]:
             "gzip_bytes": sum(len(gzip.compress(f.read_bytes(), 9)) for f in files)}
 
 
-def desktop_fps(dataset: str | Path, cam_path, size: tuple[int, int], frames: int) -> float:
-    from .bench import BENCH_MAX_SLOTS, _run, _times
-    from .dataset import ViewerDataset
+def desktop_fps(ds, cam_path, size: tuple[int, int], frames: int) -> tuple[float, str]:
+    """(fps, GL renderer) of the desktop viewer on the opened dataset ``ds`` along ``cam_path``."""
+    from .bench import _run, _times, bench_slots
     from .gl import offscreen_target
     from .headless import create_context
     from .options import ViewerOptions
     from .renderer import Renderer
 
-    ds = ViewerDataset.open(dataset)
-    slots = max(32 if ds.grid.is_3d else 16, min(len(ds.manifest.points), BENCH_MAX_SLOTS))
     ctx = create_context()
-    renderer = Renderer(ctx, ds, ViewerOptions(width=size[0], height=size[1], gpu_slots=slots))
+    renderer = Renderer(ctx, ds, ViewerOptions(width=size[0], height=size[1], gpu_slots=bench_slots(ds)))
     target = offscreen_target(ctx, size)
     try:
         ts = _times(cam_path, frames)
@@ -75,7 +73,7 @@ def desktop_fps(dataset: str | Path, cam_path, size: tuple[int, int], frames: in
             renderer.render(cam_path.sample(float(t)), target)
             renderer.cache.wait_idle()
         n, wall, _ = _run(ctx, renderer, target, cam_path, ts, "ibr", "simplified")
-        return n / wall
+        return n / wall, str(ctx.info.get("GL_RENDERER", ""))
     finally:
         renderer.release()
         target.release()
@@ -84,7 +82,7 @@ def desktop_fps(dataset: str | Path, cam_path, size: tuple[int, int], frames: in
 
 def bench_web(dataset: str | Path, path: Path | None = None, frames: int = 60) -> dict[str, Any]:
     """Run the benchmark (module docstring); a JSON-ready dict."""
-    from .bench import default_path
+    from .bench import bench_slots, default_path
     from .camera import CameraPath
     from .dataset import ViewerDataset
     from .web_assets import build_web
@@ -93,7 +91,7 @@ def bench_web(dataset: str | Path, path: Path | None = None, frames: int = 60) -
     build_web()
     ds = ViewerDataset.open(dataset)
     cam_path = CameraPath.read(path) if path else default_path(ds)
-    slots = max(32 if ds.grid.is_3d else 16, min(len(ds.manifest.points), 32))
+    slots = bench_slots(ds)
     out: dict[str, Any] = {"dataset": str(dataset), "points": len(ds.manifest.points), "face_size": ds.face_size,
                            "frames": frames, "path_seconds": cam_path.duration, "path_m": path_length_m(cam_path),
                            "web": {}, "desktop": {}, "bundle": bundle_bytes()}
@@ -118,19 +116,9 @@ def bench_web(dataset: str | Path, path: Path | None = None, frames: int = 60) -
                       "bytes_per_100m": 100.0 * store["bytes"] / max(out["path_m"], 1e-9),
                       "js_heap_bytes": fly["stats"]["heapBytes"]}
     for w, h in SIZES:
-        out["desktop"][f"{w}x{h}"] = {"fps": desktop_fps(dataset, cam_path, (w, h), frames)}
-    out["renderer"]["desktop"] = _desktop_renderer()
+        fps, out["renderer"]["desktop"] = desktop_fps(ds, cam_path, (w, h), frames)
+        out["desktop"][f"{w}x{h}"] = {"fps": fps}
     return out
-
-
-def _desktop_renderer() -> str:
-    from .headless import create_context
-
-    ctx = create_context()
-    try:
-        return str(ctx.info.get("GL_RENDERER", ""))
-    finally:
-        ctx.release()
 
 
 def format_table(r: dict[str, Any]) -> str:
