@@ -226,37 +226,34 @@ def test_log_file_layout_is_r_low_byte_g_high_bits(tmp_path, name):
     assert np.array_equal(read_depth_codes(path, name), codes)
 
 
-@pytest.mark.parametrize("what, make, message", [
-    ("G > 15", lambda t: _log12_file(t, np.dstack([np.zeros((24, 4)), np.full((24, 4), 16), np.zeros((24, 4))])),
-     "G > 15 or B ≠ 0"),
-    ("B ≠ 0", lambda t: _log12_file(t, np.dstack([np.zeros((24, 4)), np.zeros((24, 4)), np.ones((24, 4))])),
-     "G > 15 or B ≠ 0"),
+_FOREIGN = [  # files that are no log depth strip, for both webp-log readers
     ("lossy", lambda t: _log12_file(t, np.zeros((24, 4, 3)), lossless=False), "lossy WebP"),
     ("not a strip", lambda t: _log12_file(t, np.zeros((20, 4, 3))), "cube strip"),
     ("a PNG", lambda t: write_depth(t / "d.webp", "png16-linear", np.ones((24, 4)), PARAMS["png16-linear"]),
      "not WebP"),
-    ("garbage", lambda t: (t / "d.webp").write_bytes(b"RIFF\x10\0\0\0WEBPVP8L\x04\0\0\0abcd") and t / "d.webp",
+]
+
+
+@pytest.mark.parametrize("encoding, what, make, message", [
+    ("webp-log12", "G > 15",
+     lambda t: _log12_file(t, np.dstack([np.zeros((24, 4)), np.full((24, 4), 16), np.zeros((24, 4))])),
+     "G > 15 or B ≠ 0"),
+    ("webp-log12", "B ≠ 0",
+     lambda t: _log12_file(t, np.dstack([np.zeros((24, 4)), np.zeros((24, 4)), np.ones((24, 4))])),
+     "G > 15 or B ≠ 0"),
+    *[("webp-log12", *case) for case in _FOREIGN],
+    ("webp-log12", "garbage",
+     lambda t: (t / "d.webp").write_bytes(b"RIFF\x10\0\0\0WEBPVP8L\x04\0\0\0abcd") and t / "d.webp",
      "cannot read WEBP"),
-])
-def test_log12_reader_refuses_foreign_files_naming_them(tmp_path, what, make, message):
-    path = make(tmp_path)
-    with pytest.raises(InputError, match=message) as exc:
-        read_depth(path, "webp-log12", PARAMS["webp-log12"])
-    assert exc.value.path == path, what
-
-
-@pytest.mark.parametrize("what, make, message", [
-    ("B ≠ 0", lambda t: _log12_file(t, np.dstack([np.zeros((24, 4)), np.full((24, 4), 255), np.ones((24, 4))])),
+    ("webp-log16", "B ≠ 0",
+     lambda t: _log12_file(t, np.dstack([np.zeros((24, 4)), np.full((24, 4), 255), np.ones((24, 4))])),
      "texel\\(s\\) with B ≠ 0 .*not webp-log16 codes"),
-    ("lossy", lambda t: _log12_file(t, np.zeros((24, 4, 3)), lossless=False), "lossy WebP"),
-    ("not a strip", lambda t: _log12_file(t, np.zeros((20, 4, 3))), "cube strip"),
-    ("a PNG", lambda t: write_depth(t / "d.webp", "png16-linear", np.ones((24, 4)), PARAMS["png16-linear"]),
-     "not WebP"),
+    *[("webp-log16", *case) for case in _FOREIGN],
 ])
-def test_log16_reader_refuses_foreign_files_naming_them(tmp_path, what, make, message):
+def test_log_readers_refuse_foreign_files_naming_them(tmp_path, encoding, what, make, message):
     path = make(tmp_path)
     with pytest.raises(InputError, match=message) as exc:
-        read_depth(path, "webp-log16", PARAMS["webp-log16"])
+        read_depth(path, encoding, PARAMS[encoding])
     assert exc.value.path == path, what
 
 
