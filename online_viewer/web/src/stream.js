@@ -58,14 +58,15 @@ export class ViewStore {
       }
     }
     const readyKeys = [...this.views].filter(([k, v]) => v.state === "ready" && !wished.has(k));
-    for (const [k] of readyKeys.slice(0, Math.max(0, this.readyCount() - this.opts.readyMax))) this.views.delete(k);
+    for (const [k] of readyKeys.slice(0, Math.max(0, this.inMemoryCount() - this.opts.readyMax))) this.views.delete(k);
     for (const key of this.wish) {
       if (this.jobs.size >= this.opts.inFlight) break;
       if (!this.views.has(key)) this.start(key);
     }
   }
 
-  readyCount() { let n = 0; for (const v of this.views.values()) n += v.state === "ready" || v.state === "loading"; return n; }
+  /** Views decoded or being decoded, not yet on the GPU (what the ready queue bounds). */
+  inMemoryCount() { let n = 0; for (const v of this.views.values()) n += v.state === "ready" || v.state === "loading"; return n; }
 
   start(key) {
     const [index, variant] = [Number(key.split(":")[0]), key.slice(key.indexOf(":") + 1)];
