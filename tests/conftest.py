@@ -10,6 +10,8 @@ own copy (``tiny_project``).
 
 import shutil
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -39,12 +41,27 @@ def tiny_project(tiny_site_master, tmp_path):
     return dst
 
 
+@dataclass(frozen=True)
+class DemoRun:
+    """The tiny demo site after its main job (``tiny_demo_run``)."""
+
+    project: Path
+    """The run project; read-only (``tiny_run_project`` gives a private copy)."""
+    run_out: str
+    """What ``mrgrid run`` printed: every step, with ``truth/`` moved out of the project."""
+    demo_out: str
+    """What ``mrgrid demo --size tiny`` printed afterwards (site reused, steps complete, fly-through)."""
+
+
 @pytest.fixture(scope="session")
 def tiny_demo_run(tiny_site_master, tmp_path_factory):
-    """``mrgrid demo --size tiny`` run once on a copy of the tiny site: (project, stdout).
+    """The tiny site's main job, once per session, with no step able to read the truth.
 
-    The end-to-end test checks the run; the web viewer's tests compare both viewers on its
-    online dataset. Treat the project as read-only.
+    ``mrgrid run`` runs every step with ``truth/`` moved out of the project (no pipeline step
+    may read it); then ``truth/`` goes back and ``mrgrid demo --size tiny`` (the README's main
+    job) reuses the site, finds every step complete and renders the fly-through. The
+    end-to-end, sun-estimate and web viewer tests check this one run; the evaluation and
+    GPU-check tests start from copies of it (``tiny_run_project``).
     """
     import contextlib
     import io
@@ -53,10 +70,26 @@ def tiny_demo_run(tiny_site_master, tmp_path_factory):
 
     project = tmp_path_factory.mktemp("demo_run") / "tiny"
     shutil.copytree(tiny_site_master.root, project)
-    args = ["demo", "--size", "tiny", "--out", str(project), "--progress", "none", "--flythrough-seconds", "1"]
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        code = main(args)
-    print(out.getvalue())
-    assert code == 0, out.getvalue()
-    return project, out.getvalue()
+    aside = tmp_path_factory.mktemp("truth_aside") / "truth"
+    outs = []
+    for args in (["run", str(project), "--progress", "none"],
+                 ["demo", "--size", "tiny", "--out", str(project), "--progress", "none", "--flythrough-seconds", "1"]):
+        if args[0] == "run":
+            shutil.move(str(project / "truth"), str(aside))
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            code = main(args)
+        if args[0] == "run":
+            shutil.move(str(aside), str(project / "truth"))
+        print(out.getvalue())
+        assert code == 0, out.getvalue()
+        outs.append(out.getvalue())
+    return DemoRun(project, *outs)
+
+
+@pytest.fixture
+def tiny_run_project(tiny_demo_run, tmp_path):
+    """A private copy of the tiny demo site after its main job (every step complete)."""
+    dst = tmp_path / "tiny"
+    shutil.copytree(tiny_demo_run.project, dst, symlinks=True)
+    return dst

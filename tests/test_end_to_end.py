@@ -1,8 +1,9 @@
 """The main job end to end on the smallest demo site: ``mrgrid demo --size tiny``.
 
-Every registered step must run (none unavailable), the online dataset must validate
-with its checksums, and the fly-through must be rendered from it. A second run must
-skip every step (resume: outputs complete and valid).
+The session's ``tiny_demo_run``: every registered step must run (none unavailable) with
+``truth/`` out of the project; the main job, ``mrgrid demo``, run after it must skip every
+step (resume: outputs complete and valid) and render the fly-through from the online
+dataset, which must validate with its checksums.
 """
 
 import pytest
@@ -14,18 +15,13 @@ pytestmark = pytest.mark.blender
 
 
 def test_demo_main_job_on_the_tiny_site(tiny_demo_run, capsys):
-    tiny_project, out = tiny_demo_run
-    args = ["demo", "--size", "tiny", "--out", str(tiny_project), "--progress", "none",
-            "--flythrough-seconds", "1"]
-    assert "reusing the demo site" in out
-    for info in steps.STEPS:
-        assert f"{info.name}" in out and "unavailable" not in out
-    assert (tiny_project / "reports" / "flythrough.mp4").stat().st_size > 1000
+    run = tiny_demo_run
+    ran = {line.split()[0] for line in run.run_out.splitlines() if " ran " in line}
+    assert ran == {info.name for info in steps.STEPS}, run.run_out  # every step, none unavailable
+    assert "reusing the demo site" in run.demo_out
+    for info in steps.STEPS:  # the main job found the run's outputs complete and valid
+        assert f"{info.name}" in run.demo_out and "unavailable" not in run.demo_out
+    assert not [line for line in run.demo_out.splitlines() if " ran " in line], run.demo_out
+    assert (run.project / "reports" / "flythrough.mp4").stat().st_size > 1000
     capsys.readouterr()
-    assert main(["validate", str(tiny_project / "online")]) == 0
-    capsys.readouterr()
-
-    assert main(args[:-2] + ["--flythrough-seconds", "0"]) == 0
-    again = capsys.readouterr().out
-    ran = [line for line in again.splitlines() if " ran " in line]
-    assert not ran, f"a second run redid work: {ran}"
+    assert main(["validate", str(run.project / "online")]) == 0

@@ -215,13 +215,13 @@ def _check_report(report: dict, spacings: list[float], baselines: list[str]) -> 
 
 
 @pytest.mark.blender
-def test_evaluate_the_tiny_demo_site_in_one_command(tiny_project, capsys):
+def test_evaluate_the_tiny_demo_site_in_one_command(tiny_run_project, capsys):
     from mrgrid.cli import main
 
-    args = ["evaluate", str(tiny_project), "--progress", "none", "--viewpoints", "2", "--spacings-m", "20", "80",
+    args = ["evaluate", str(tiny_run_project), "--progress", "none", "--viewpoints", "2", "--spacings-m", "20", "80",
             "--reference-samples", "16", "--fps-frames", "4", "--texture-size", "512"]
     assert main(args) == 0
-    out = tiny_project / "evaluation"
+    out = tiny_run_project / "evaluation"
     report = json.loads((out / "report.json").read_text())
     _check_report(report, [20.0, 80.0], ["nearest", "no_visibility", "textured_mesh"])
     for name in ("report.md", "quality_vs_spacing.png", "data_vs_spacing.png", "views_downward.png",
@@ -291,21 +291,21 @@ def test_a_view_moved_onto_its_nearest_grid_point_keeps_its_direction():
 
 
 @pytest.mark.blender
-def test_the_error_budget_on_the_tiny_demo_site(tiny_project):
+def test_the_error_budget_on_the_tiny_demo_site(tiny_run_project):
     """``evaluate --budget``: every row computed, rows differ where their stages differ, and at the
     grid points the all-truth row T0 has the smallest error of the T rows (only R0, the reference's
     own noise, is below it)."""
     from mrgrid.cli import main
     from mrgrid.jsonio import read_json
 
-    settings = read_json(tiny_project / "project.json")
+    settings = read_json(tiny_run_project / "project.json")
     settings["steps"]["package"] = {"lossless": False}  # lossy colour: the encoding row (T2) has a cost to show
-    (tiny_project / "project.json").write_text(json.dumps(settings))
-    args = ["evaluate", str(tiny_project), "--progress", "none", "--viewpoints", "1", "--directions", "downward",
+    (tiny_run_project / "project.json").write_text(json.dumps(settings))
+    args = ["evaluate", str(tiny_run_project), "--progress", "none", "--viewpoints", "1", "--directions", "downward",
             "--spacings-m", "40", "--baselines", "nearest", "--no-viewer-fps", "--width", "96", "--height", "64",
             "--reference-samples", "16", "--budget", "--budget-spacings-m", "40"]
     assert main(args) == 0
-    out = tiny_project / "evaluation"
+    out = tiny_run_project / "evaluation"
     budget = json.loads((out / "report.json").read_text())["budget"]
     (sp,) = budget["spacings"]
     rows = {r["name"]: r for r in sp["rows"]}

@@ -9,9 +9,6 @@ docstring, per pixel, with the real visibilities), and checks the estimator reco
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -106,29 +103,23 @@ def test_bake_resolves_the_estimated_sun_unless_the_artist_sets_one(tmp_path):
 
 @pytest.mark.blender
 @pytest.mark.gl
-def test_whole_pipeline_without_truth_estimates_the_sun_and_bakes_with_it(tiny_project, tmp_path):
-    """No pipeline step reads ``truth/``: with it moved out of the project, every step runs, the
-    bake's sun comes from the captures, and the estimate compares with the truth as the captured
-    sky does (the evaluation's ``sun_check``, with ``truth/`` put back)."""
-    settings = json.loads((tiny_project / "project.json").read_text())
+def test_whole_pipeline_without_truth_estimates_the_sun_and_bakes_with_it(tiny_demo_run):
+    """No pipeline step reads ``truth/``: the session's tiny run ran every step with it moved out
+    of the project, the bake's sun came from the captures, and the estimate compares with the
+    truth as the captured sky does (the evaluation's ``sun_check``, with ``truth/`` back)."""
+    project = tiny_demo_run.project
+    settings = json.loads((project / "project.json").read_text())
     assert "sun_strength" not in json.dumps(settings), "the demo must not write the true sun into project.json"
-    shutil.move(str(tiny_project / "truth"), str(tmp_path / "truth"))
-    r = subprocess.run([sys.executable, "-m", "mrgrid.cli", "run", str(tiny_project), "--progress", "none"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr[-3000:]
-    assert "unavailable" not in r.stdout and r.stdout.count(" ran ") == 6, r.stdout
-    sun = json.loads((tiny_project / "sky" / "sun.json").read_text())
+    assert tiny_demo_run.run_out.count(" ran ") == 6, tiny_demo_run.run_out
+    sun = json.loads((project / "sky" / "sun.json").read_text())
     assert sun["irradiance_rgb"] and sun["pairs"] >= 30
-    bake = json.loads((tiny_project / "reports" / "bake.json").read_text())
+    bake = json.loads((project / "reports" / "bake.json").read_text())
     assert bake["sun"]["strength"] == pytest.approx(sun["strength"]) and "estimated" in bake["sun"]["source"]
-    assert subprocess.run([sys.executable, "-m", "mrgrid.cli", "validate", str(tiny_project / "online")],
-                          cwd=ROOT, capture_output=True).returncode == 0
 
     from mrgrid.project import Project
     from operators.evaluate.sun import sun_check
 
-    shutil.move(str(tmp_path / "truth"), str(tiny_project / "truth"))
-    check = sun_check(Project(tiny_project))
+    check = sun_check(Project(project))
     print(json.dumps(check, indent=1))
     truth = np.asarray(check["truth_rgb"])
     assert np.argmax(truth) == np.argmax(sun["irradiance_rgb"])  # the same dominant colour

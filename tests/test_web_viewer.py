@@ -89,7 +89,7 @@ def agreement(dataset, cams):
 
 @pytest.mark.blender
 def test_agrees_with_the_desktop_viewer_on_the_tiny_demo_dataset(browser, tiny_demo_run):
-    project, _ = tiny_demo_run
+    project = tiny_demo_run.project
     ds = project / "online"
     grid = json.loads((ds / "manifest.json").read_text())["grid"]
     (x0, y0), (dx, dy) = grid["origin"], grid["spacing"]
