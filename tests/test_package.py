@@ -17,7 +17,7 @@ from mrgrid.progress import Progress
 from mrgrid.views import ViewIndex, read_view, write_view
 from operators.package import bench as package_bench
 from operators.package import visibility
-from operators.package.options import MissingPolicy, PackageOptions
+from operators.package.options import PackageOptions
 from operators.package.step import package_status, run_package
 from operators.simplify.options import SimplifyOptions
 from operators.simplify.step import run_simplify
@@ -41,7 +41,8 @@ def project(base, tmp_path):
 
 
 def _run(project, **kw):
-    return run_package(project, PackageOptions(**kw), Progress.silent())
+    """Package the fixture project, whose point 3 has no MR view (allowed unless the test says not)."""
+    return run_package(project, PackageOptions(**{"allow_missing": True, **kw}), Progress.silent())
 
 
 def test_package_writes_a_valid_dataset_that_decodes_to_the_views(project):
@@ -85,7 +86,7 @@ def test_missing_and_corrupt_points_are_listed_with_reasons(project):
     data = bytearray(exr.read_bytes())
     data[len(data) // 2] ^= 0xFF
     exr.write_bytes(bytes(data))
-    res = _run(project)
+    res = _run(project, allow_missing=True)
     m = read_manifest(project.path("online"))
     assert m.missing_points == (1, 3) and [p.index for p in m.points] == [0, 2]
     reasons = res.report["missing_points"]
@@ -94,9 +95,9 @@ def test_missing_and_corrupt_points_are_listed_with_reasons(project):
     assert not list(project.path("online", "points").glob("p00001.*")), "no files of a missing point"
 
 
-def test_missing_refuse_names_every_point(project):
-    with pytest.raises(InputError, match=r"(?s)1 grid point.*p00003: mr: mr_views/p00003\.exr not recorded"):
-        _run(project, missing=MissingPolicy.REFUSE)
+def test_a_missing_point_stops_the_step_unless_allowed(project):
+    with pytest.raises(InputError, match=r"1 grid point.*p00003: mr: mr_views/p00003\.exr not recorded.*--allow-missing"):
+        _run(project, allow_missing=False)
     assert not project.path("online", "manifest.json").exists()
 
 
@@ -109,14 +110,14 @@ def test_unreadable_view_with_a_matching_digest_is_named(project):
 
 
 def test_rerun_encodes_nothing_and_status_tracks_views_and_options(project):
-    opts = PackageOptions()
+    opts = PackageOptions(allow_missing=True)
     assert not package_status(project, opts).complete
     assert run_package(project, opts, Progress.silent()).report["points_encoded_this_run"] == 3
     assert package_status(project, opts).complete
     files = {p.name: p.stat().st_mtime_ns for p in project.path("online", "points").iterdir()}
     assert run_package(project, opts, Progress.silent()).report["points_encoded_this_run"] == 0
     assert files == {p.name: p.stat().st_mtime_ns for p in project.path("online", "points").iterdir()}
-    assert not package_status(project, PackageOptions(colour_quality=70)).complete
+    assert not package_status(project, PackageOptions(allow_missing=True, colour_quality=70)).complete
     damaged = project.path("online", "points", "p00000.depth.webp")
     damaged.write_bytes(damaged.read_bytes()[:-1] + b"\x00")
     assert run_package(project, opts, Progress.silent()).report["points_encoded_this_run"] == 1, "re-made"
@@ -170,8 +171,14 @@ def test_lossy_colour_is_smaller_and_close(project):
     assert package_bench.psnr_db(package_bench.display_srgb(want), package_bench.display_srgb(got)) > 25
 
 
-def test_cli_package_and_info(project, capsys):
-    assert cli(["package", str(project.root), "--progress", "none", "--colour-quality", "80"]) == 0
+def test_cli_package_and_info(project, capsys, caplog):
+    args = ["package", str(project.root), "--progress", "none", "--colour-quality", "80"]
+    assert cli(args) == 1  # point 3 has no MR view: named, nothing written
+    err = capsys.readouterr().err
+    assert "p00003: mr: mr_views/p00003.exr not recorded" in err and "--allow-missing" in err
+    assert not project.path("online", "manifest.json").exists()
+    assert cli([*args, "--allow-missing"]) == 0
+    assert "1 grid point(s) left out (--allow-missing): p00003" in caplog.text  # the CLI logs to stderr
     assert cli(["info", str(project.path("online")), "--json"]) == 0
     r = json.loads(capsys.readouterr().out.split("\n", 1)[1])
     assert r["points"] == 3 and r["missing_points"] == 1 and r["bytes"]["mesh"] > 0

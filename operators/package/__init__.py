@@ -12,9 +12,10 @@ cube strip per grid point, linear colour + radial float depth — and ``online/m
     online/package.json                  resume state: per point its sources and outputs
 
 Points missing from a source folder (not recorded in ``views.json``, file absent, or
-file differing from the recorded digest = corrupt or replaced) are, with
-``missing = list`` (default), left out and listed in ``missing_points`` with the reason
-in the report; with ``missing = refuse`` the step stops and names every one. A view file
+file differing from the recorded digest = corrupt or replaced) stop the step before it
+writes anything, naming every one and why; with ``allow_missing`` (``--allow-missing``)
+they are left out, listed in ``missing_points`` with the reason in the report, and the
+CLI names them on stderr. A view file
 that matches its digest but cannot be read stops the step naming the file (the producer
 wrote garbage; re-run it). Mip levels are not stored: a viewer generates them at load
 (``glGenerateMipmap``, cheap, and sRGB-correct for SRGB8 textures); depth has none

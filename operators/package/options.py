@@ -40,15 +40,6 @@ class DepthChoice(enum.StrEnum):
     """float32 OpenEXR: the views' depth unquantised (large; for measuring what the others lose)."""
 
 
-class MissingPolicy(enum.StrEnum):
-    """What to do with grid points a source folder lacks."""
-
-    LIST = "list"
-    """Package the rest; list the absent ones in missing_points (viewers blend the others)."""
-    REFUSE = "refuse"
-    """Stop, naming every absent point and why."""
-
-
 @dataclass(kw_only=True)
 class PackageOptions:
     """Options of ``mrgrid package``."""
@@ -74,8 +65,10 @@ class PackageOptions:
     """Depth far_m of the linear and log encodings; None = 1.1 × the largest finite depth in the views."""
     variants: tuple[str, ...] = ("mr", "real")
     """Variants to package, from mr_views/ (mr) and real_views/ (real); the first is the default view."""
-    missing: MissingPolicy = MissingPolicy.LIST
-    """Points a source lacks: list them in missing_points, or refuse to package."""
+    allow_missing: bool = False
+    """Package the points that have every variant's view and list the others in missing_points (viewers
+    blend round them); off (default): a point a source lacks (not made, missing, corrupt) stops the step,
+    naming every such point and why, and nothing is written."""
     mesh: bool = True
     """Include online/mesh.glb (made by ``mrgrid simplify``); off = a dataset without geometry."""
 

@@ -71,7 +71,7 @@ def check_face_size(options: PackageOptions, face_size: int) -> None:
 # --------------------------------------------------------------------------- state
 def options_key(options: PackageOptions, params: dict[str, float], face_size: int) -> str:
     d = {**options_to_dict(options), "params": params, "face_size": face_size}
-    d.pop("missing")
+    d.pop("allow_missing")
     d.pop("mesh")
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from typing import Any
 
@@ -19,7 +20,7 @@ from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
 from operators.package.manifest import build_manifest, package_report, remove_unlisted
-from operators.package.options import STATE_FILE, STEP, MissingPolicy, PackageOptions
+from operators.package.options import STATE_FILE, STEP, PackageOptions
 from operators.package.points import (
     check_face_size,
     encode_point,
@@ -35,6 +36,8 @@ from operators.package.sources import (
     open_sources,
     read_source_view,
 )
+
+log = logging.getLogger("mrgrid.package")
 
 
 # --------------------------------------------------------------------------- the step
@@ -71,10 +74,12 @@ def run_package(project: Project, options: PackageOptions, progress: Progress) -
     settings = project.load()
     sources = open_sources(project, options)
     check_face_size(options, sources.face_size)
-    if sources.absent and options.missing == MissingPolicy.REFUSE:
-        lines = [f"p{n:05d}: {'; '.join(r)}" for n, r in sorted(sources.absent.items())]
-        raise InputError(project.root, f"{len(lines)} grid point(s) cannot be packaged (--missing refuse):\n  "
-                         + "\n  ".join(lines))
+    absent = "; ".join(f"p{n:05d}: {'; '.join(r)}" for n, r in sorted(sources.absent.items()))
+    if sources.absent and not options.allow_missing:
+        raise InputError(project.root, f"{len(sources.absent)} grid point(s) cannot be packaged: {absent} (re-run "
+                         "the step that makes them, or pass --allow-missing to package the rest)")
+    if sources.absent:
+        log.warning("package: %d grid point(s) left out (--allow-missing): %s", len(sources.absent), absent)
     points = sources.present
     if not points:
         raise InputError(project.root, "no grid point has every variant's view; nothing to package")

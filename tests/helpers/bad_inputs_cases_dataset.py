@@ -119,6 +119,9 @@ def _point_cases() -> list[Case]:
         Case("point-not-an-image", "validate", c, COLOUR, "text where the PNG was",
              lambda d: ((d / COLOUR).write_text("not a png\n"), _rerecord(d, COLOUR)), r"not a readable image",
              "p0001.mr.colour.png", base="dataset"),
+        Case("view-truncated-package", "package", c, "mr_views/p00000.exr", "a baked view cut to half after baking",
+             lambda p: truncate(p / "mr_views/p00000.exr"), r"p00000: mr: mr_views/p00000\.exr differs from the digest",
+             "p00000.exr"),
     ]
 
 
