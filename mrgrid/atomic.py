@@ -11,6 +11,7 @@ import contextlib
 import hashlib
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -79,13 +80,24 @@ def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
     return h.hexdigest()
 
 
-def clean_stale_temps(folder: str | Path) -> list[Path]:
-    """Remove temporary files left in ``folder`` (recursively) by an interrupted writer."""
+def clean_stale_temps(folder: str | Path, skip: tuple[str, ...] = ()) -> list[Path]:
+    """Remove the temporary files and folders (``TEMP_MARK`` in the name) an interrupted writer left in
+    ``folder``, recursively; symbolic links are not followed, nor are ``folder``'s sub-folders named in
+    ``skip``. Call it only while no writer can be at work there (the project lock held)."""
     removed = []
     folder = Path(folder)
-    if folder.is_dir():
-        for p in folder.rglob(f"*{TEMP_MARK}-*"):
-            if p.is_file():
-                p.unlink()
-                removed.append(p)
+    for dirpath, dirnames, filenames in os.walk(folder):
+        here = Path(dirpath)
+        if here == folder:
+            dirnames[:] = [d for d in dirnames if d not in skip]
+        for d in [d for d in dirnames if TEMP_MARK in d]:
+            dirnames.remove(d)
+            if not (here / d).is_symlink():
+                shutil.rmtree(here / d, ignore_errors=True)
+                removed.append(here / d)
+        for f in filenames:
+            if TEMP_MARK in f:
+                with contextlib.suppress(FileNotFoundError):
+                    (here / f).unlink()
+                    removed.append(here / f)
     return removed

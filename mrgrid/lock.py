@@ -8,6 +8,9 @@ command, process id, host and since when. A lock whose process is gone — same 
 that process id no longer runs the process that took it (its start time is recorded, so a
 recycled id is not mistaken for the holder) — is taken over with a warning. The lock is
 re-entrant within a process (``mrgrid run`` holds it while each step takes it again).
+Taking it removes the temporary files (``mrgrid.atomic.TEMP_MARK``) that killed writers left
+anywhere in the project but ``evaluation/`` (``UNLOCKED_FOLDERS``): with the lock held none can
+belong to a live writer.
 
 How: the lock file is created with ``O_CREAT | O_EXCL`` (atomic on local file systems and
 on NFS v3 and later); a stale lock is first renamed away (only one taker's rename can
@@ -30,9 +33,12 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from mrgrid.atomic import TEMP_MARK, clean_stale_temps
 from mrgrid.errors import MrgridError
 
 LOCK_FILE = ".mrgrid-lock"
+#: Project folders written without the project's lock (``mrgrid evaluate``; its sub-projects lock themselves).
+UNLOCKED_FOLDERS = ("evaluation",)
 log = logging.getLogger("mrgrid.lock")
 
 
@@ -114,6 +120,9 @@ def acquire(root: str | Path, command: str) -> _Held:
     for _ in range(3):
         if _create(path, record):
             _HELD[root] = _Held(path, record["token"])
+            removed = clean_stale_temps(root, skip=UNLOCKED_FOLDERS)
+            if removed:
+                log.info("%s: removed %d temporary file(s) an interrupted writer left", root, len(removed))
             return _HELD[root]
         holder = read_holder(path)
         if holder is None:
@@ -122,7 +131,7 @@ def acquire(root: str | Path, command: str) -> _Held:
             where = "" if holder.get("host") == record["host"] else (
                 f"; if that machine no longer runs it, delete {path}")
             raise ProjectLocked(f"{root}: in use by {describe(holder)}{where}")
-        stale = path.with_name(f"{LOCK_FILE}.stale-{record['token']}")
+        stale = path.with_name(f"{LOCK_FILE}{TEMP_MARK}-stale-{record['token']}")
         with contextlib.suppress(FileNotFoundError):
             os.rename(path, stale)
             stale.unlink()

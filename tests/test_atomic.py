@@ -38,6 +38,21 @@ def test_clean_stale_temps_and_checksum(tmp_path):
     assert sha256_file(tmp_path / "keep.txt") == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
 
 
+def test_clean_stale_temps_removes_folders_and_leaves_links_and_skipped_folders(tmp_path):
+    root, outside = tmp_path / "p", tmp_path / "elsewhere"
+    for d in (root / "a" / "b", root / "evaluation", outside):
+        d.mkdir(parents=True)
+    (root / "a" / "b" / f".v{TEMP_MARK}-2.exr").write_bytes(b"junk")
+    (root / "a" / f".colmap{TEMP_MARK}-x").mkdir()
+    (root / "a" / f".colmap{TEMP_MARK}-x" / "db").write_bytes(b"junk")
+    (root / "evaluation" / f".r{TEMP_MARK}-3.png").write_bytes(b"a live evaluate's")
+    (outside / f".o{TEMP_MARK}-4.png").write_bytes(b"another project's")
+    (root / "inputs").symlink_to(outside, target_is_directory=True)
+    removed = clean_stale_temps(root, skip=("evaluation",))
+    assert sorted(p.name for p in removed) == [f".colmap{TEMP_MARK}-x", f".v{TEMP_MARK}-2.exr"]
+    assert (root / "evaluation" / f".r{TEMP_MARK}-3.png").exists() and (outside / f".o{TEMP_MARK}-4.png").exists()
+
+
 def test_outputs_get_umask_permissions_not_0600(tmp_path):
     import os
     import stat

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from mrgrid import lock
+from mrgrid.atomic import TEMP_MARK
 from mrgrid.grid import GridSpec
 from mrgrid.project import Project, ProjectSettings, Site
 
@@ -54,9 +55,14 @@ def test_a_stale_lock_is_taken_over_with_a_warning(project, caplog):
     stale = {"command": "mrgrid bake (killed)", "pid": gone.pid, "host": __import__("socket").gethostname(),
              "since": "2026-01-01T00:00:00Z", "token": "old"}
     (project.root / lock.LOCK_FILE).write_text(json.dumps(stale))
-    with caplog.at_level("WARNING", logger="mrgrid.lock"), lock.project_lock(project.root, "mrgrid run"):
+    left = project.root / "mr_views" / f".p00002{TEMP_MARK}-ab12.exr"  # what the killed bake was writing
+    left.parent.mkdir(exist_ok=True)
+    left.write_bytes(b"half a view")
+    with caplog.at_level("INFO", logger="mrgrid.lock"), lock.project_lock(project.root, "mrgrid run"):
         assert json.loads((project.root / lock.LOCK_FILE).read_text())["command"] == "mrgrid run"
+        assert not left.exists(), "the new holder removes what the killed writer left"
     assert "took over the lock of mrgrid bake (killed)" in caplog.text
+    assert "removed 1 temporary file(s) an interrupted writer left" in caplog.text
     assert not (project.root / lock.LOCK_FILE).exists() and not list(project.root.glob(".mrgrid-lock*"))
 
 

@@ -101,7 +101,7 @@ def budget_spacings(ev: Evaluation) -> list[float]:
 
 
 def _steps(ev: Evaluation, row: Row, pts: list[int]) -> dict[str, dict]:
-    steps = {**study_steps(ev.project, ev.options, pts), "package": {"variants": ["mr"]}}
+    steps = {**study_steps(ev.project, ev.options, pts), "package": {"variants": ["mr"], "allow_missing": True}}
     if row.lossless:
         steps["package"].update(colour_encoding="png-srgb8", depth_encoding="exr-float32")
     return steps

@@ -115,9 +115,10 @@ def artist_blend(project) -> Path | None:
 
 
 def study_steps(project, options, pts: list[int]) -> dict[str, dict]:
-    """``steps`` of a sub-project that resamples and bakes only ``pts``: the evaluation's face size and
-    bake samples where set, and the artist's .blend the project's bake uses (``artist_blend``)."""
-    steps: dict[str, dict] = {"resample": {"points": pts}, "bake": {"points": format_points(pts)}}
+    """``steps`` of a sub-project that resamples, bakes and packages only ``pts``: the evaluation's face
+    size and bake samples where set, and the artist's .blend the project's bake uses (``artist_blend``)."""
+    steps: dict[str, dict] = {"resample": {"points": pts}, "bake": {"points": format_points(pts)},
+                              "package": {"allow_missing": True}}  # the points no view needs are not made
     if options.face_size:
         steps["resample"]["face_size"] = options.face_size
     if options.bake_samples:
