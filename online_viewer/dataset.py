@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mrgrid.dataset import Manifest, ManifestError, manifest_path
+from mrgrid.dataset import FileRef, Manifest, ManifestError, file_problem, manifest_path
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
 
@@ -81,6 +81,10 @@ def load_mesh(path: str | Path, axes: str | None = None) -> MeshData:
     f = np.asarray(mesh.faces, dtype=np.int64)
     if v.ndim != 2 or v.shape[1:] != (3,) or f.ndim != 2 or f.shape[1:] != (3,) or len(f) == 0:
         raise InputError(path, f"expected a triangle mesh, got vertices {v.shape} and faces {f.shape}")
+    if not np.isfinite(v).all():
+        raise InputError(path, f"{int((~np.isfinite(v)).any(axis=1).sum())} vertex positions are not finite (NaN or infinity)")
+    if f.max() >= len(v):
+        raise InputError(path, f"a face refers to vertex {int(f.max())} of {len(v)}")
     if axes == "gltf-y-up":
         v = v @ GLTF_TO_ENU.T
     return MeshData(v.astype(np.float32), f.astype(np.uint32), str(path))
@@ -154,19 +158,37 @@ class ViewerDataset:
 
     def point_files(self, index: int, variant: str) -> tuple[Path, Path] | None:
         """(colour, depth) files of grid point ``index`` in ``variant``; None when the point is missing."""
+        refs = self.point_refs(index, variant)
+        return None if refs is None else (self.root / refs[0].path, self.root / refs[1].path)
+
+    def point_refs(self, index: int, variant: str) -> tuple[FileRef, FileRef] | None:
+        """The manifest's (colour, depth) references (path, size, SHA-256) of grid point ``index``."""
         entry = self.manifest.point(index)
         if entry is None or variant not in entry.variants:
             return None
-        return self.root / entry.variants[variant].colour.path, self.root / entry.depth_for(variant).path
+        return entry.variants[variant].colour, entry.depth_for(variant)
+
+    def check_point_files(self, index: int, variant: str, checksums: bool) -> None:
+        """Raise InputError naming the first of the point's files that is missing, escapes the folder, or
+        differs from the manifest in size (and, with ``checksums``, in SHA-256)."""
+        refs = self.point_refs(index, variant)
+        if refs is None:
+            raise InputError(None, f"grid point {index} has no views in variant {variant!r}")
+        for ref in refs:
+            if problem := file_problem(self.root, ref, checksums):
+                raise InputError(self.root / ref.path, problem)
 
     def has_point(self, index: int) -> bool:
         return self.manifest.point(index) is not None
 
-    def load_mesh(self) -> MeshData | None:
-        """The dataset's proxy mesh in ENU metres, or None when the manifest has none."""
+    def load_mesh(self, checksums: bool = False) -> MeshData | None:
+        """The dataset's proxy mesh in ENU metres, or None when the manifest has none; InputError naming
+        the file when it differs from the manifest (size, with ``checksums`` SHA-256) or is no mesh."""
         mesh = self.manifest.mesh
         if mesh is None:
             return None
+        if problem := file_problem(self.root, mesh.file, checksums):
+            raise InputError(self.root / mesh.file.path, problem)
         return load_mesh(self.root / mesh.file.path, mesh.axes)
 
     # --------------------------------------------------------------- blending

@@ -53,6 +53,10 @@ class ViewerOptions:
     """Each frame waits until every neighbour is decoded and on the GPU (deterministic frames: render,
     tests); off: the render thread never waits, a view not yet resident is left out and faded in
     (online_viewer/residency.py). The window always streams (off)."""
+    verify_checksums: bool = False
+    """Check each point file's SHA-256 against the manifest before decoding it (a mismatch: the view is
+    skipped with one warning, the other neighbours blended); its size is always checked. Off by default:
+    ``mrgrid validate`` checks a dataset once, this costs one hash per file read."""
     fade_s: float = 0.25
     """Without wait_for_views: seconds over which a view that just became resident fades in."""
 

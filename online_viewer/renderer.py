@@ -102,7 +102,8 @@ class Renderer:
         self.nearest_only = self.options.nearest_only
         self.cache = cache or ViewCache(dataset, int(self.options.cache_mb * 2**20),
                                         tuple(self.options.depth_range_m), self.options.decode_threads,
-                                        processes=not self.options.wait_for_views)
+                                        processes=not self.options.wait_for_views,
+                                        checksums=self.options.verify_checksums)
         n_slots = self.options.gpu_slots or (32 if dataset.grid.is_3d else 16)
         self.slots = ViewSlots(ctx, self.cache, n_slots, unit=1)
         self.residency = Residency(dataset, self.cache, self.slots, self.options.fade_s,
@@ -113,7 +114,7 @@ class Renderer:
         self._sky_vaos: dict[int, object] = {}
         self.meshes: dict[str, GpuMesh] = {}
         if mesh is None:
-            mesh = dataset.load_mesh()
+            mesh = dataset.load_mesh(self.options.verify_checksums)
         if mesh is not None:
             self.add_mesh("simplified", mesh)
         self._last_pos: np.ndarray | None = None

@@ -12,7 +12,9 @@ when no worker has it yet. With ``processes`` (the streaming viewer: window, ``b
 viewer --fly``) the decode threads run each decode in a worker process and wait for it
 without holding the GIL. A file that is missing or cannot be decoded marks its view
 *bad*: one warning names the file and the reason, ``get`` returns None from then on,
-and the renderer blends the remaining neighbours.
+and the renderer blends the remaining neighbours. Before decoding, each file's size is
+checked against the manifest, and with ``checksums`` (``ViewerOptions.verify_checksums``)
+its SHA-256 too: a corrupt file that still decodes is caught only that way.
 """
 
 from __future__ import annotations
@@ -62,8 +64,9 @@ class ViewCache:
     """LRU cache of decoded views with background decoding (see the module docstring)."""
 
     def __init__(self, dataset: ViewerDataset, capacity_bytes: int, depth_range: tuple[float, float],
-                 threads: int = 2, processes: bool = False):
+                 threads: int = 2, processes: bool = False, checksums: bool = False):
         self.dataset = dataset
+        self.checksums = checksums  # each file's SHA-256 checked against the manifest before decoding
         # processes: the decode threads hand each decode to a worker process and wait for it
         # without the GIL, so a render thread holding the GIL (GL calls) cannot starve them
         self._pool = _process_pool(threads) if processes else None
@@ -175,11 +178,7 @@ class ViewCache:
         view, problem = None, None
         files = self.dataset.point_files(key.index, key.variant)
         try:
-            if files is None:
-                raise InputError(None, f"grid point {key.index} has no views in variant {key.variant!r}")
-            for f in files:
-                if not f.is_file():
-                    raise InputError(f, "file not found")
+            self.dataset.check_point_files(key.index, key.variant, self.checksums)
             if self._pool is not None and threading.current_thread() in self._workers:
                 view = self._pool.submit(decode_view, files[0], files[1], self.dataset.manifest,
                                          self.depth_range).result()

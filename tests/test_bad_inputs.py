@@ -97,7 +97,7 @@ def test_the_corpus_covers_every_category_step_and_format():
     assert len(CASES) >= 40 and len({c.id for c in CASES}) == len(CASES)
     assert all(n >= 2 for n in by_category().values()), by_category()
     assert {c.category for c in CASES} == set(CATEGORIES)
-    steps = {"demo-site", "reconstruct", "complete-sky", "resample", "bake", "simplify", "package", *READERS}
+    steps = {"demo-site", "reconstruct", "complete-sky", "resample", "bake", "simplify", "package", "render", *READERS}
     assert {c.step for c in CASES} == steps
     for c in CASES:
         re.compile(c.expect)

@@ -84,7 +84,8 @@ def test_bad_files_are_warned_once_and_skipped(dataset_path, tmp_path, caplog):
 
     root = tmp_path / "ds"
     shutil.copytree(dataset_path.parent, root)
-    (root / "points/p0004.mr.colour.png").write_bytes(b"not a png")
+    bad = root / "points/p0004.mr.colour.png"
+    bad.write_bytes(b"not a png".ljust(bad.stat().st_size, b"\0"))  # the manifest's size, not a PNG
     (root / "points/p0005.depth.png").unlink()
     ds = ViewerDataset.open(root)
     cache = ViewCache(ds, 1 << 24, (1.0, 4096.0), threads=1)
@@ -97,11 +98,34 @@ def test_bad_files_are_warned_once_and_skipped(dataset_path, tmp_path, caplog):
         warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
         assert len(warnings) == 2, warnings
         assert "p0004.mr.colour.png" in warnings[0] and "cannot read PNG" in warnings[0]
-        assert "p0005.depth.png" in warnings[1] and "not found" in warnings[1]
+        assert "p0005.depth.png" in warnings[1] and "file missing" in warnings[1]
         blend = dict(ds.blend(np.array([25.0, 25.0, 50.0]), usable=lambda i: not cache.is_bad(ViewKey(i, "mr"))))
         assert set(blend) == {7} and blend[7] == pytest.approx(1.0)  # 4, 5 bad, 8 missing
     finally:
         cache.close()
+
+
+def test_checksums_at_view_time_skip_a_file_that_decodes_but_is_not_the_manifests(dataset_path, tmp_path, caplog):
+    import json
+    import shutil
+
+    root = tmp_path / "ds"
+    shutil.copytree(dataset_path.parent, root)
+    m = json.loads((root / "manifest.json").read_text())
+    point = next(p for p in m["points"] if p["index"] == 4)
+    point["variants"]["mr"]["colour"]["sha256"] = "0" * 64  # the file was replaced by another of its size
+    (root / "manifest.json").write_text(json.dumps(m))
+    ds = ViewerDataset.open(root, validate="none")
+    for checksums, readable in ((False, True), (True, False)):
+        cache = ViewCache(ds, 1 << 24, (1.0, 4096.0), threads=1, checksums=checksums)
+        try:
+            with caplog.at_level(logging.WARNING, logger="mrgrid.viewer"):
+                assert (cache.get(ViewKey(4, "mr")) is not None) is readable
+                assert cache.get(ViewKey(3, "mr")) is not None
+        finally:
+            cache.close()
+    (warning,) = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert "p0004.mr.colour.png" in warning and "SHA-256 differs from the manifest" in warning
 
 
 def test_neighbourhood_lists_the_cell_first_then_ahead_then_the_ring(dataset_path):

@@ -9,6 +9,7 @@ list; this package re-exports their public names.
 
 from mrgrid.dataset.check import DatasetCheck, check_dataset, manifest_summary
 from mrgrid.dataset.io import (
+    file_problem,
     load_json,
     manifest_file_refs,
     manifest_from_dict,
@@ -43,7 +44,7 @@ from mrgrid.dataset.validation import FORMAT_NAME, FORMAT_VERSION, validate_mani
 __all__ = [
     "FORMAT_NAME", "FORMAT_VERSION", "MANIFEST_FILE", "ColourEncoding", "DatasetCheck", "DepthEncoding",
     "Encoding", "FileRef", "Issue", "Manifest", "ManifestError", "Mesh", "PointEntry", "Provenance", "Site",
-    "SiteOrigin", "StepRecord", "VariantFiles", "ViewVariant", "Views", "check_dataset", "load_json",
+    "SiteOrigin", "StepRecord", "VariantFiles", "ViewVariant", "Views", "check_dataset", "file_problem", "load_json",
     "manifest_file_refs", "manifest_from_dict", "manifest_path", "manifest_summary", "manifest_to_dict",
     "parse_manifest", "read_manifest", "utc_now", "validate_manifest", "verify_files", "write_manifest",
 ]

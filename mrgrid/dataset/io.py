@@ -179,7 +179,7 @@ def verify_files(manifest: Manifest, dataset_dir: str | Path, checksums: bool = 
     issues = []
     for where, role, ref in manifest_file_refs(manifest):
         if ref.path not in seen:
-            seen[ref.path] = _file_problem(root, ref, checksums, want if images and role != "mesh" else None)
+            seen[ref.path] = file_problem(root, ref, checksums, want if images and role != "mesh" else None)
             if decode and not seen[ref.path] and role in ("colour", "depth"):
                 seen[ref.path] = _decode_problem(root / ref.path, role, manifest)
         if seen[ref.path]:
@@ -202,7 +202,9 @@ def _decode_problem(path: Path, role: str, manifest: Manifest) -> str | None:
     return None
 
 
-def _file_problem(root: Path, ref: FileRef, checksums: bool, size_px: tuple[int, int] | None) -> str | None:
+def file_problem(root: Path, ref: FileRef, checksums: bool, size_px: tuple[int, int] | None = None) -> str | None:
+    """What is wrong with the dataset file ``ref`` under ``root`` (missing, a link out, its size, with
+    ``checksums`` its SHA-256, with ``size_px`` its image size); None when nothing is."""
     from mrgrid.images import image_size
 
     p = root / ref.path

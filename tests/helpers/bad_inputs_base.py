@@ -60,7 +60,7 @@ class Case:
     names: str
     """Text the error line must contain: the file's name (or the option's)."""
     cli_args: tuple[str, ...] = ()
-    """Options after the path."""
+    """Options after the path; ``{root}`` stands for the base copy's folder."""
     base: str = "site"
     """``site``, ``dataset`` or ``tiny`` (module docstring)."""
     exit_code: int = 1
@@ -73,7 +73,7 @@ class Case:
         if self.step == "demo-site":
             return [self.step, "--out", str(root), *self.cli_args]
         quiet = ("--progress", "none") if self.step not in READERS else ()
-        return [self.step, str(root), *quiet, *self.cli_args]
+        return [self.step, str(root), *quiet, *(a.replace("{root}", str(root)) for a in self.cli_args)]
 
 
 # --------------------------------------------------------------------------- the bases

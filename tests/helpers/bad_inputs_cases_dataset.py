@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.helpers.bad_inputs_base import Case, edit_json, truncate
+from tests.helpers.bad_inputs_base import Case, edit_json, garbage, truncate
 
 MF = "manifest.json"
 COLOUR, DEPTH = "points/p0001.mr.colour.png", "points/p0001.depth.png"
@@ -125,5 +125,45 @@ def _point_cases() -> list[Case]:
     ]
 
 
+#: ``mrgrid render`` of two frames over the dataset base (its path written by ``_with_path``).
+RENDER = ("--path", "{root}/path.json", "--out", "{root}/frames", "--width", "32", "--height", "16")
+
+
+def _with_path(make):
+    """``make``, after writing the camera path ``RENDER`` reads into the dataset copy."""
+    def run(ds: Path) -> None:
+        import json
+
+        key = {"heading_deg": 0.0, "pitch_deg": -10.0, "roll_deg": 0.0, "position": [0.0, 0.0, 50.0]}
+        (ds / "path.json").write_text(json.dumps({"format": "mrgrid-camera-path", "version": "1.0", "fps": 2.0,
+                                                  "keyframes": [{"t": 0.0, **key}, {"t": 0.5, **key}]}))
+        make(ds)
+    return run
+
+
+def _mesh_cases() -> list[Case]:
+    c = "meshes"
+    return [
+        Case("dataset-mesh-garbage", "render", c, "mesh.glb", "the proxy mesh replaced by random bytes (size and digest recorded)",
+             _with_path(lambda d: (garbage(d / "mesh.glb"), _rerecord(d, "mesh.glb"))), r"cannot read mesh", "mesh.glb",
+             base="dataset", cli_args=RENDER),
+        Case("dataset-mesh-nan", "render", c, "mesh.glb", "the proxy mesh with NaN vertices",
+             _with_path(_nan_mesh), r"not finite", "mesh.glb", base="dataset", cli_args=RENDER),
+        Case("dataset-mesh-truncated", "render", c, "mesh.glb", "the proxy mesh cut to half (the manifest's size kept)",
+             _with_path(lambda d: truncate(d / "mesh.glb")), r"size \d+ bytes but the manifest says", "mesh.glb",
+             base="dataset", cli_args=RENDER),
+    ]
+
+
+def _nan_mesh(ds: Path) -> None:
+    import trimesh
+
+    mesh = trimesh.load(ds / "mesh.glb", force="mesh", process=False)
+    v = np.array(mesh.vertices)
+    v[0] = np.nan
+    trimesh.Trimesh(v, mesh.faces, process=False).export(ds / "mesh.glb")
+    _rerecord(ds, "mesh.glb")
+
+
 def cases() -> list[Case]:
-    return [*_manifest_cases(), *_point_cases()]
+    return [*_manifest_cases(), *_point_cases(), *_mesh_cases()]
