@@ -41,10 +41,14 @@ def _write_png(path: Path, codes: np.ndarray) -> None:
 #: libwebp effort of the lossless log depth files: webp-log12 5 (method 6's bytes 3.7× faster),
 #: webp-log16 4 (0.7 % smaller than 5 and 6 on the 512² views, 1.5× faster than 5).
 WEBP_LOG_METHOD = {"webp-log12": 5, "webp-log16": 4}
+#: libwebp effort of lossless colour: 4. Method 6 makes files 1.6–3.5 % smaller in 4.5–35× the time
+#: (a 64² tiny view 3.6 s against 0.1 s, a 512² view 18.7 s against 2.1 s); lossy colour keeps 6.
+WEBP_LOSSLESS_COLOUR_METHOD = 4
 
 
-def _webp_bytes(codes: np.ndarray, quality: int | None, method: int = 6) -> bytes:
-    """The WebP file of ``codes``: lossy at ``quality`` (0 … 100), lossless (exact) for None."""
+def _webp_bytes(codes: np.ndarray, quality: int | None, method: int | None = None) -> bytes:
+    """The WebP file of ``codes``: lossy at ``quality`` (0 … 100), lossless (exact) for None; ``method``
+    None = ``WEBP_LOSSLESS_COLOUR_METHOD`` lossless, 6 lossy."""
     import io
 
     from PIL import Image
@@ -54,6 +58,8 @@ def _webp_bytes(codes: np.ndarray, quality: int | None, method: int = 6) -> byte
                          f"(face size ≤ {WEBP_MAX_SIDE // 6})")
     if quality is not None and not 0 <= quality <= 100:
         raise ValueError(f"{quality=} but expected 0 … 100 (or None for lossless)")
+    if method is None:
+        method = WEBP_LOSSLESS_COLOUR_METHOD if quality is None else 6
     opts = {"lossless": True, "quality": 100, "method": method, "exact": True} if quality is None else \
         {"lossless": False, "quality": int(quality), "method": method}
     buf = io.BytesIO()
@@ -61,7 +67,7 @@ def _webp_bytes(codes: np.ndarray, quality: int | None, method: int = 6) -> byte
     return buf.getvalue()
 
 
-def _write_webp(path: Path, codes: np.ndarray, quality: int | None, method: int = 6) -> None:
+def _write_webp(path: Path, codes: np.ndarray, quality: int | None, method: int | None = None) -> None:
     write_bytes(path, _webp_bytes(codes, quality, method))
 
 
