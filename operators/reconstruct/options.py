@@ -82,8 +82,10 @@ class ReconstructOptions:
     """Refuse a mesh whose robust extent differs from the cameras' by more than this factor (wrong units)."""
     max_mesh_fit_share: float = 0.25
     """Refuse a mesh when the sparse points lie farther from it (median) than this share of the camera spread."""
-    num_threads: int = -1
-    """Threads for pycolmap (-1 = all cores)."""
+    num_threads: int = 1
+    """Threads for pycolmap's SIFT, matching and mapping. 1 (default): reproducible, the same inputs and
+    options give byte-identical poses, so a run killed and resumed ends where an uninterrupted one does;
+    more (-1 = all cores) is faster but not reproducible: two 2-thread runs on the tiny site differ."""
     seed: int = 0
     """Random seed of pycolmap and of the RANSAC sampling."""
 
