@@ -186,3 +186,17 @@ def write_glb(path: str | Path, mesh_enu: trimesh.Trimesh) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_bytes(out.export(file_type="glb"))
     return Path(path)
+
+
+def closest_points(mesh: trimesh.Trimesh, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distance, triangle index) from each of ``points`` (N, 3) to the nearest point of ``mesh``'s surface:
+    libigl's AABB tree (``igl.point_mesh_squared_distance``), exact like trimesh's closest_point and
+    about 300× faster (20 000 points on the tiny site's 1 465-triangle proxy: 0.04 s against 12 s)."""
+    import igl
+
+    if len(mesh.faces) == 0:
+        raise ValueError("closest_points needs a mesh with at least one triangle")
+    d2, tri, _ = igl.point_mesh_squared_distance(
+        np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(mesh.vertices, dtype=np.float64),
+        np.ascontiguousarray(mesh.faces, dtype=np.int64))
+    return np.sqrt(np.maximum(d2, 0.0)), np.asarray(tri, dtype=np.int64)

@@ -148,16 +148,10 @@ def _subsample(points: np.ndarray, n: int) -> np.ndarray:
 
 
 def median_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> float:
-    """Median distance of ``points`` to the surface (trimesh closest points; nearest vertex without rtree)."""
-    import trimesh
+    """Median distance of ``points`` to the surface (``mrgrid.meshes.closest_points``)."""
+    from mrgrid.meshes import closest_points
 
-    try:
-        _, dist, _ = trimesh.proximity.closest_point(mesh, points)
-    except ImportError:
-        from scipy.spatial import cKDTree
-
-        dist, _ = cKDTree(np.asarray(mesh.vertices)).query(points)
-    return float(np.median(dist))
+    return float(np.median(closest_points(mesh, points)[0]))
 
 
 def _check_extent(path: Path, mesh: trimesh.Trimesh, centres: np.ndarray, scale: float, max_ratio: float) -> dict:

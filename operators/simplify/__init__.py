@@ -10,7 +10,7 @@ Simplification) to ``target_ratio`` of the triangles (the paper's 1.4 %) or to
     online/simplify.json   triangle counts, geometric error, sanity checks, fingerprint
 
 ``reports/simplify.json`` repeats it. The geometric error is measured on surface
-samples both ways (original → simplified and back, ``trimesh.proximity``): mean and
+samples both ways (original → simplified and back, ``mrgrid.meshes.closest_points``): mean and
 Hausdorff (the largest sampled distance) in metres. Sanity: the decimator refuses
 collapses that flip a face; we also count simplified faces whose normal opposes the
 original surface at the nearest point (``flipped_share``), and the number of open

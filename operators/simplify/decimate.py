@@ -58,7 +58,7 @@ def part_shares(parts: dict[str, trimesh.Trimesh], simplified: trimesh.Trimesh) 
     import trimesh
 
     centres = simplified.triangles_center
-    dist = np.stack([trimesh.proximity.closest_point(m, centres)[1] for m in parts.values()], axis=1)
+    dist = np.stack([meshes.closest_points(m, centres)[0] for m in parts.values()], axis=1)
     counts = np.bincount(dist.argmin(axis=1), minlength=len(parts))
     return {k: max(int(c), 1) for k, c in zip(parts, counts, strict=True)}
 
@@ -72,8 +72,8 @@ def surface_error(original: trimesh.Trimesh, simplified: trimesh.Trimesh, sample
     rng = np.random.default_rng(seed)
     pts_o, _ = trimesh.sample.sample_surface(original, samples, seed=int(rng.integers(2**31)))
     pts_s, face_s = trimesh.sample.sample_surface(simplified, samples, seed=int(rng.integers(2**31)))
-    _, d_os, _ = trimesh.proximity.closest_point(simplified, pts_o)
-    _, d_so, tri = trimesh.proximity.closest_point(original, pts_s)
+    d_os, _ = meshes.closest_points(simplified, pts_o)
+    d_so, tri = meshes.closest_points(original, pts_s)
     dots = np.einsum("ij,ij->i", simplified.face_normals[face_s], original.face_normals[tri])
     scale = float(np.linalg.norm(original.extents))
     both = np.concatenate([d_os, d_so])
@@ -105,7 +105,7 @@ def part_error(part: list[trimesh.Trimesh], simplified: trimesh.Trimesh, samples
             return {"mean_m": 0.0, "p99_m": 0.0, "max_m": 0.0, "area_m2": 0.0}
         whole = whole.submesh([np.flatnonzero(keep)], append=True)
     pts, _ = trimesh.sample.sample_surface(whole, samples, seed=seed + 1)
-    _, d, _ = trimesh.proximity.closest_point(simplified, pts)
+    d, _ = meshes.closest_points(simplified, pts)
     return {"mean_m": float(d.mean()), "p99_m": float(np.percentile(d, 99)), "max_m": float(d.max()),
             "area_m2": float(whole.area)}
 
