@@ -55,7 +55,6 @@ def decimate_parts(parts: dict[str, trimesh.Trimesh], merged: trimesh.Trimesh, c
 
 def part_shares(parts: dict[str, trimesh.Trimesh], simplified: trimesh.Trimesh) -> dict[str, int]:
     """Faces of ``simplified`` nearest to each original part (by face centre), at least 1 each."""
-    import trimesh
 
     centres = simplified.triangles_center
     dist = np.stack([meshes.closest_points(m, centres)[0] for m in parts.values()], axis=1)
