@@ -2,12 +2,14 @@
 
 Every output of every step goes through these helpers, so an interrupted step never
 leaves a half-written file under its final name (a later run sees it as missing and
-redoes it) and a reader never sees a torn file.
+redoes it) and a reader never sees a torn file. A write that runs out of space (disk,
+quota, file size limit) becomes ``DiskFull`` naming the file: one line on the CLI.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
@@ -17,8 +19,31 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from mrgrid.errors import MrgridError
+
 #: Suffix of temporary files; a crashed writer may leave one, and ``clean_stale_temps`` removes them.
 TEMP_MARK = ".mrgrid-tmp"
+#: errno values of a full disk, a full quota, or the file size limit (RLIMIT_FSIZE) reached.
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+#: How libraries that raise RuntimeError (OpenEXR, pycolmap) word the same.
+DISK_FULL_TEXT = ("No space left on device", "Disk quota exceeded", "File too large")
+
+
+class DiskFull(MrgridError):
+    """A write failed for want of space (disk, quota or file size limit); nothing half-written was kept."""
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """True when ``exc`` says a write failed for want of space."""
+    if isinstance(exc, OSError) and exc.errno in DISK_FULL_ERRNOS:
+        return True
+    return isinstance(exc, (OSError, RuntimeError)) and any(t in str(exc) for t in DISK_FULL_TEXT)
+
+
+def disk_full(target: str | Path, exc: BaseException) -> DiskFull:
+    """The one-line error of a write of ``target`` that ran out of space."""
+    return DiskFull(f"{target}: no space left to write it ({exc}); free some space and re-run: "
+                    "the finished outputs are kept and only the rest is redone")
 
 
 @contextlib.contextmanager
@@ -42,9 +67,11 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if is_disk_full(exc):
+            raise disk_full(target, exc) from exc
         raise
 
 

@@ -138,13 +138,18 @@ def step(name: str) -> StepInfo:
 
 def run_step(info: StepInfo, project: Project, options: Any, progress: Progress | None = None) -> StepResult:
     """Run one step and write its report (``reports/<name>.json``) atomically."""
-    from .atomic import write_json
+    from .atomic import disk_full, is_disk_full, write_json
     from .lock import project_lock
 
     t0 = time.monotonic()
     fn = info.load("run")
     with project_lock(project.root, f"mrgrid {info.name}"):
-        result: StepResult = fn(project, options, progress or Progress.silent(info.name))
+        try:
+            result: StepResult = fn(project, options, progress or Progress.silent(info.name))
+        except (OSError, RuntimeError) as exc:  # a write outside mrgrid.atomic (pycolmap's database, logs)
+            if is_disk_full(exc):
+                raise disk_full(getattr(exc, "filename", None) or project.root, exc) from exc
+            raise
     result.seconds = result.seconds or time.monotonic() - t0
     if result.report:
         write_json(project.report_path(info.name), {"step": info.name, "seconds": result.seconds, **result.report})
