@@ -233,5 +233,7 @@ def _take_point(plan, run: FarmRun, stage: Path, n: int, rec: dict[str, Any] | N
     if rec is None:
         run.rejected.append(n)
         return
-    outcome = promote_point(plan.mr, plan.real, stage, n, {**rec, "farm_run": run_id})
+    # the worker bakes what it is given ("forced"); why the point was baked is the coordinator's plan
+    why = plan.reasons.get(n, rec.get("baked_because", []))
+    outcome = promote_point(plan.mr, plan.real, stage, n, {**rec, "baked_because": why, "farm_run": run_id})
     {"recorded": run.baked, "duplicate": run.duplicates, "rejected": run.rejected}[outcome].append(n)

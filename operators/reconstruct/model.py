@@ -24,7 +24,7 @@ class Model:
     poses: dict[str, PanoPoseSfm]
     """Capture (project-relative) → pose in the SfM frame."""
     source: str
-    """'sfm', 'sfm (reused)' or 'existing model <path>'."""
+    """'sfm' (``stats["reused"]`` says whether from ``colmap/sfm`` of an earlier run) or 'existing model <path>'."""
     cube: Any | None = None
     """The CubeRig, when the views are mrgrid's."""
     stats: dict[str, Any] = field(default_factory=dict)

@@ -74,21 +74,22 @@ def from_sfm(project: Project, inputs: Inputs, options: ReconstructOptions, fp_s
                 raise InputError(project.root / c, f"size differs from the first capture's {size[0]}×{size[1]}")
         processor.set_pano_size(*size)
         progress.advance(4, note="SfM model reused")
-        source = "sfm (reused)"
+        stats["reused"] = True  # the report says so; the poses do not (they are those of a fresh run)
     else:
         log_to_file(project.path("logs", "reconstruct-colmap."))
         rec, stats = _run(processor, by_name, inputs, options, work, progress, timings)
         _write_model_dir(rec, sfm_dir, meta={"sfm_fingerprint": fp_sfm, "stats": stats})
-        source = "sfm"
+        # go on from the model as written, as a resumed run does: the two then give identical poses
+        # (the in-memory model differed from its read-back in the last bit, and that reached every EXR)
+        rec = pycolmap_reconstruction(sfm_dir)
+        stats = {**stats, "reused": False}
     equirect = processor.convert_to_equirectangular(rec)
     poses = {by_name[n]: p for n, p in poses_from_equirect(equirect).items() if n in by_name}
     stats["reprojection_error_px"] = mean_reprojection_error(rec)
-    return Model(rig=rec, equirect=equirect, poses=poses, source=source, cube=rig, stats=stats)
+    return Model(rig=rec, equirect=equirect, poses=poses, source="sfm", cube=rig, stats=stats)
 
 
 def _reuse(sfm_dir: Path, fp_sfm: str) -> tuple[Any, dict[str, Any]] | None:
-    import pycolmap
-
     try:
         meta = json.loads((sfm_dir / SFM_META).read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError):
@@ -96,9 +97,16 @@ def _reuse(sfm_dir: Path, fp_sfm: str) -> tuple[Any, dict[str, Any]] | None:
     if not isinstance(meta, dict) or meta.get("sfm_fingerprint") != fp_sfm:
         return None
     try:
-        return pycolmap.Reconstruction(sfm_dir), dict(meta.get("stats") or {})
+        return pycolmap_reconstruction(sfm_dir), dict(meta.get("stats") or {})
     except Exception:  # noqa: BLE001 - a damaged model is simply recomputed
         return None
+
+
+def pycolmap_reconstruction(folder: Path) -> Any:
+    """The COLMAP model written in ``folder``."""
+    import pycolmap
+
+    return pycolmap.Reconstruction(folder)
 
 
 def _run(processor: Any, by_name: dict[str, str], inputs: Inputs, options: ReconstructOptions, work: Path,
