@@ -41,7 +41,10 @@ def _existing_site(out: Path, options) -> bool:
     site = out / "truth" / "site.json"
     if not (out / "project.json").is_file() or not site.is_file():
         return False
-    if read_json(site).get("options") != options_to_dict(options):
+    made, want = read_json(site).get("options") or {}, options_to_dict(options)
+    default = options_to_dict(type(options)())
+    # an option added since the site was made counts as its default then
+    if {**{k: v for k, v in default.items() if k not in made}, **made} != want:
         raise InputError(out, "holds a demo site made with other options (size or seed); "
                               "choose another --out or remove it")
     return True

@@ -43,6 +43,12 @@ def _demo_site(args: argparse.Namespace) -> int:
         result = run_demo_site(args.out, options, progress, overwrite=args.overwrite)
     r = result.report
     print(f"wrote {result.root}: {options.n_captures} captures {options.width}×{options.height}, "
-          f"{r['grid']['counts'][0]}×{r['grid']['counts'][1]} grid, capture time {r['site']['capture_time_utc']}, "
+          f"{r['grid']['counts'][0]}×{r['grid']['counts'][1]}{_levels(r['grid'])} grid, capture time {r['site']['capture_time_utc']}, "
           f"in {result.seconds:.0f} s")
     return 0
+
+
+def _levels(grid: dict) -> str:
+    """``×2 (levels 40, 60 m)`` for a 3D grid, nothing for a 2D one."""
+    levels = grid.get("levels") or []
+    return f"×{len(levels)} (levels {', '.join(f'{v:g}' for v in levels)} m)" if len(levels) > 1 else ""

@@ -3,7 +3,8 @@
 Path: a closed loop for up to 12 captures, else a lawn-mower pattern of parallel east–west
 lines over the grid area plus ``flight_margin_m``; captures are spread evenly along the
 path with a little along- and cross-track jitter; the altitude varies smoothly around
-``altitude_m`` by ± ``altitude_variation_m``. Each panorama's frame (``mrgrid.poses``)
+``altitude_m`` by ± ``altitude_variation_m`` (for a 3D grid, ``levels_m``, round the levels'
+middle, reaching ``altitude_variation_m`` beyond the lowest and highest). Each panorama's frame (``mrgrid.poses``)
 has its image centre (pano +X) along the direction of travel, tilted by the vehicle's
 small roll and pitch: ``world_from_pano = Rz(heading) · Ry(pitch) · Rx(roll)``.
 
@@ -133,8 +134,11 @@ def make_flight(opts: DemoSiteOptions, capture_time: datetime) -> Flight:
     xy = xy + normal * rng.normal(0, 3.0, (n, 1))
     total = s[-1] if s[-1] > 0 else 1.0
     phase = rng.uniform(0, 2 * np.pi)
-    z = opts.altitude_m + opts.altitude_variation_m * (
-        0.8 * np.sin(2 * np.pi * 1.5 * s / total + phase) + 0.2 * rng.uniform(-1, 1, n))
+    lo, hi = min(opts.grid_levels), max(opts.grid_levels)  # one level (2D grid): altitude_m
+    mid = (lo + hi) / 2 if opts.levels_m else opts.altitude_m
+    # a 3D grid: the smooth part (0.8 of the swing) alone reaches altitude_variation_m beyond the levels
+    amp = ((hi - lo) / 2 + opts.altitude_variation_m) / 0.8 if opts.levels_m else opts.altitude_variation_m
+    z = mid + amp * (0.8 * np.sin(2 * np.pi * 1.5 * s / total + phase) + 0.2 * rng.uniform(-1, 1, n))
     centres = np.concatenate([xy, z[:, None]], -1)
     heading = np.arctan2(tangent[:, 1], tangent[:, 0]) + np.radians(rng.normal(0, 3.0, n))
     att = np.radians(opts.attitude_sigma_deg) * rng.normal(0, 1, (n, 2))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass
 from datetime import date
@@ -48,6 +49,10 @@ class DemoSiteOptions:
     """Mean flight altitude above the site origin in metres (also the grid altitude)."""
     altitude_variation_m: float = 4.0
     """Amplitude of the flight's altitude variation in metres."""
+    levels_m: tuple[float, ...] = ()
+    """Heights of a 3D grid's levels above the site origin, metres, increasing (e.g. 40 60: the viewer
+    blends the 8 views of a cell trilinearly, paper §8); the flight then climbs and descends through
+    them (± altitude_variation_m beyond); empty = a 2D grid at altitude_m."""
     flight_margin_m: float = 20.0
     """How far the flight path reaches beyond the grid area on each side, metres."""
     speed_m_s: float = 4.0
@@ -113,6 +118,11 @@ class DemoSiteOptions:
 
     # ----------------------------------------------------------------- derived
     @property
+    def grid_levels(self) -> tuple[float, ...]:
+        """The grid's levels: ``levels_m``, or ``altitude_m`` alone."""
+        return tuple(float(v) for v in self.levels_m) or (float(self.altitude_m),)
+
+    @property
     def grid_counts(self) -> int:
         """Grid points along each axis."""
         return int(math.floor(self.area_m / self.grid_spacing_m + 1e-9)) + 1
@@ -146,8 +156,12 @@ class DemoSiteOptions:
             yield "survey_keep", f"must be in (0, 1], got {self.survey_keep}"
         if not 10 <= self.mask_elevation_deg < 90:
             yield "mask_elevation_deg", f"must be in [10, 90), got {self.mask_elevation_deg}"
-        if self.altitude_variation_m >= self.altitude_m - 15:
+        lo, hi = min(self.grid_levels), max(self.grid_levels)
+        swing = ((hi - lo) / 2 + self.altitude_variation_m) / 0.8 if self.levels_m else self.altitude_variation_m
+        if ((lo + hi) / 2 if self.levels_m else self.altitude_m) - swing < 15:  # flight.make_flight's lowest
             yield "altitude_variation_m", "the vehicle would fly lower than 15 m above the origin"
+        if self.levels_m and (len(self.levels_m) < 2 or any(b <= a for a, b in itertools.pairwise(self.levels_m))):
+            yield "levels_m", f"a 3D grid needs at least two increasing levels, got {list(self.levels_m)}"
         reach = self.area_m / 2 + self.flight_margin_m
         if self.terrain_size_m / 2 < reach + 150 or self.texture_size_m / 2 < reach:
             yield "terrain_size_m", (f"terrain ({self.terrain_size_m} m) and texture ({self.texture_size_m} m) "

@@ -39,6 +39,6 @@ def make_plan(options: DemoSiteOptions) -> Plan:
     sky, alignment = sun.align_sky(hdri, o.hdri, date.fromisoformat(o.date), o.lat_deg, o.lon_deg, o.height_m,
                                    o.afternoon)
     fl = flight.make_flight(o, alignment.time_utc)
-    grid = GridSpec.centred((o.area_m, o.area_m), o.grid_spacing_m, o.altitude_m)
+    grid = GridSpec.centred((o.area_m, o.area_m), o.grid_spacing_m, o.grid_levels)
     gcps = gcp.plan_gcps(o, layout, fl.centres)
     return Plan(o, layout, sky, alignment, fl, grid, gcps)

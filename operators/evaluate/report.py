@@ -15,6 +15,9 @@
   area at each spacing (``mrgrid info``'s table);
 - ``sun``: complete-sky's sun estimate against the true sun and the captured against the
   true sky irradiance (``operators.evaluate.sun``);
+- ``by_height``: for a 3D grid, the method's (and the nearest baseline's) metrics per height
+  band: at a level, between two levels, below or above the grid (``operators.evaluate.heights``);
+  None for a 2D grid;
 - ``views``: every view's camera and per-label metrics; ``options``; ``seconds``.
 
 Means are over views; a region's mean is over the views where that region has pixels.
@@ -32,6 +35,7 @@ import numpy as np
 from mrgrid.atomic import atomic_path, write_json, write_text
 from mrgrid.options import options_to_dict
 
+from .heights import flip_by_height, height_markdown
 from .options import DIRECTIONS
 from .sun import sun_check
 
@@ -98,14 +102,16 @@ def write_report(ev: Evaluation) -> Path:
         "views": [{**v.to_dict(), "metrics": {label: ev.per_view[label][v.name] for label in ev.per_view}}
                   for v in ev.views],
         "sun": sun_check(ev.project),
+        "by_height": None,
         "budget": ev.budget,
         "options": options_to_dict(ev.options), "seconds": ev.seconds,
     }
+    report["by_height"] = flip_by_height(report["views"], tuple(ev.project.load().grid.levels))
     report = _finite(report)
     write_json(ev.out / "report.json", report)
     plots = _plots(ev.out, study)
     strips = _strips(ev)
-    md = markdown(report, plots, strips)
+    md = markdown(report, plots, strips) + "\n".join(height_markdown(report["by_height"]))
     if ev.budget is not None:
         from .budget_report import budget_markdown, budget_plot, budget_strips
 

@@ -1,0 +1,110 @@
+"""A 3D (multi-level) grid end to end on the tiny demo site (paper §8): ``mrgrid demo-site --levels-m 40 60``
+(32² faces, 8 bake samples) through every step with ``mrgrid run``, then the viewer on its dataset:
+
+- at every grid point of both levels the output is that point's view (no blending there);
+- between the levels the 8 corners of the cell are blended with trilinear weights;
+- a path that climbs through the levels while crossing a cell corner changes smoothly (no frame-to-frame
+  change above 1.5× the median plus a code), and renders to an mp4.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mrgrid.cli import main
+from mrgrid.conventions import sample_cube
+from mrgrid.grid import GridSpec
+from online_viewer.camera import Camera, CameraPath, Keyframe
+from online_viewer.dataset import ViewerDataset
+from online_viewer.decode import decode_view
+from online_viewer.options import ViewerOptions
+from tests.test_viewer_render import DEPTH_RANGE, VIEWS, H, W, ctx, draw, near_face_edge  # noqa: F401 - ctx: fixture
+
+pytestmark = [pytest.mark.blender, pytest.mark.gl]
+LEVELS = (40.0, 60.0)
+FACE = 32
+
+
+@pytest.fixture(scope="module")
+def project3d(tmp_path_factory):
+    pytest.importorskip("bpy")
+    root = tmp_path_factory.mktemp("demo3d") / "tiny3d"
+    assert main(["demo-site", "--size", "tiny", "--levels-m", *map(str, LEVELS), "--view-face-size", str(FACE),
+                 "--bake-samples", "8", "--out", str(root)]) == 0
+    assert main(["run", str(root), "--progress", "none"]) == 0
+    return root
+
+
+@pytest.fixture
+def renderer(ctx, project3d):  # noqa: F811 - ctx is the GL fixture
+    from online_viewer.gl import offscreen_target
+    from online_viewer.renderer import Renderer
+
+    r = Renderer(ctx, ViewerDataset.open(project3d / "online"), ViewerOptions(width=W, height=H))
+    yield r, offscreen_target(ctx, (W, H))
+    r.release()
+
+
+def test_every_step_handles_the_levels(project3d, capsys):
+    grid = GridSpec.from_dict(json.loads((project3d / "project.json").read_text())["grid"])
+    assert grid.levels == LEVELS and grid.is_3d and grid.n_points == 18
+    centres = [p["centre"][2] for p in json.loads((project3d / "truth" / "poses.json").read_text())["panoramas"]]
+    assert min(centres) < LEVELS[0] < LEVELS[1] - 2 < max(centres), "the flight climbs through the levels"
+    for folder in ("real_views", "mr_views"):
+        assert len(json.loads((project3d / folder / "views.json").read_text())["points"]) == 18, folder
+    capsys.readouterr()
+    assert main(["validate", str(project3d / "online")]) == 0
+    assert main(["info", str(project3d / "online"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out.split("\n", 1)[1])
+    assert info["points"] == 18 and info["missing_points"] == 0
+
+
+def test_each_grid_point_of_each_level_shows_its_view_and_between_levels_eight_are_blended(renderer):
+    r, target = renderer
+    grid = r.dataset.grid
+    worst = 0.0
+    for index in range(grid.n_points):
+        view = decode_view(*r.dataset.point_files(index, "mr"), r.dataset.manifest, DEPTH_RANGE)
+        for heading, pitch in VIEWS[:2]:
+            cam = Camera.looking(grid.position(index), heading, pitch)
+            img = draw(r, target, cam)
+            assert r.frame.blend == [(index, 1.0)], (index, r.frame.blend)
+            dirs = cam.pixel_dirs(W, H)
+            keep = ~near_face_edge(dirs, FACE)
+            err = np.abs(img - sample_cube(view[..., :3], dirs, "bilinear")).mean(-1)[keep].mean()
+            worst = max(worst, err)
+            assert err <= 1.0, (index, heading, pitch, err)
+    lo, hi = grid.bounds()
+    mid = (lo + hi) / 2 + np.array([7.0, -5.0, 3.0])
+    draw(r, target, Camera.looking(mid, 30.0, -30.0))
+    weights = dict(r.frame.blend)
+    assert len(weights) == 8 and sum(weights.values()) == pytest.approx(1.0)
+    assert len({grid.ijk(i)[2] for i in weights}) == 2, "corners from both levels"
+    print(f"3D grid points: worst mean |Δ| away from face edges = {worst:.3f} codes")
+
+
+def test_climbing_through_the_levels_across_a_cell_corner_has_no_pop_and_renders_to_mp4(renderer, project3d, tmp_path):
+    from online_viewer.headless import render_path
+
+    r, target = renderer
+    grid = r.dataset.grid
+    corner = grid.position(grid.index(1, 1, 0))[:2]  # the middle column of the 3 × 3 grid
+    ts = np.linspace(0.0, 1.0, 41)
+    frames, cells = [], []
+    for t in ts:  # 35 m → 65 m while passing diagonally over the corner
+        pos = np.array([*(corner + (t - 0.5) * np.array([12.0, 9.0])), 35.0 + 30.0 * t])
+        frames.append(draw(r, target, Camera.looking(pos, 40.0, -35.0)))
+        cells.append(r.frame.cell)
+    steps = np.array([np.abs(b - a).mean() for a, b in zip(frames, frames[1:], strict=False)])
+    changes = [n for n in range(len(cells) - 1) if cells[n] != cells[n + 1]]
+    assert changes, "the path must change cells"
+    print(f"climb: frame-to-frame mean |Δ| median {np.median(steps):.2f}, max {steps.max():.2f}, "
+          f"at cell changes {steps[changes].round(2).tolist()}")
+    assert steps[changes].max() <= 1.5 * np.median(steps) + 1.0
+    path = CameraPath((Keyframe(0.0, (*(corner - [6.0, 4.5]), 35.0), 40.0, -35.0),
+                       Keyframe(2.0, (*(corner + [6.0, 4.5]), 65.0), 40.0, -35.0)), fps=8.0)
+    out = render_path(project3d / "online", path, tmp_path / "climb.mp4", ViewerOptions(width=W, height=H))
+    assert (tmp_path / "climb.mp4").stat().st_size > 1000 and out.frames >= 16
