@@ -21,7 +21,16 @@ from online_viewer.camera import Camera, CameraPath, Keyframe
 from online_viewer.dataset import ViewerDataset
 from online_viewer.decode import decode_view
 from online_viewer.options import ViewerOptions
-from tests.test_viewer_render import DEPTH_RANGE, VIEWS, H, W, ctx, draw, near_face_edge  # noqa: F401 - ctx: fixture
+from tests.test_viewer_render import (  # noqa: F401 - ctx: the GL fixture
+    DEPTH_RANGE,
+    VIEWS,
+    H,
+    W,
+    ctx,
+    draw,
+    near_face_edge,
+    path_steps,
+)
 
 pytestmark = [pytest.mark.blender, pytest.mark.gl]
 LEVELS = (40.0, 60.0)
@@ -92,17 +101,9 @@ def test_climbing_through_the_levels_across_a_cell_corner_has_no_pop_and_renders
     r, target = renderer
     grid = r.dataset.grid
     corner = grid.position(grid.index(1, 1, 0))[:2]  # the middle column of the 3 × 3 grid
-    ts = np.linspace(0.0, 1.0, 41)
-    frames, cells = [], []
-    for t in ts:  # 35 m → 65 m while passing diagonally over the corner
-        pos = np.array([*(corner + (t - 0.5) * np.array([12.0, 9.0])), 35.0 + 30.0 * t])
-        frames.append(draw(r, target, Camera.looking(pos, 40.0, -35.0)))
-        cells.append(r.frame.cell)
-    steps = np.array([np.abs(b - a).mean() for a, b in zip(frames, frames[1:], strict=False)])
-    changes = [n for n in range(len(cells) - 1) if cells[n] != cells[n + 1]]
-    assert changes, "the path must change cells"
-    print(f"climb: frame-to-frame mean |Δ| median {np.median(steps):.2f}, max {steps.max():.2f}, "
-          f"at cell changes {steps[changes].round(2).tolist()}")
+    cams = [Camera.looking(np.array([*(corner + (t - 0.5) * np.array([12.0, 9.0])), 35.0 + 30.0 * t]), 40.0, -35.0)
+            for t in np.linspace(0.0, 1.0, 41)]  # 35 m → 65 m while passing diagonally over the corner
+    steps, changes = path_steps(r, target, cams)
     assert steps[changes].max() <= 1.5 * np.median(steps) + 1.0
     path = CameraPath((Keyframe(0.0, (*(corner - [6.0, 4.5]), 35.0), 40.0, -35.0),
                        Keyframe(2.0, (*(corner + [6.0, 4.5]), 65.0), 40.0, -35.0)), fps=8.0)

@@ -95,19 +95,25 @@ def test_at_a_grid_point_the_output_is_that_points_view(ctx, ds2, ds3, which):
         renderer.release()
 
 
+def path_steps(renderer, target, cams) -> tuple[np.ndarray, list[int]]:
+    """Frame-to-frame mean |Δ| (codes) along ``cams``, and the indices of the steps that change cells."""
+    frames, cells = [], []
+    for cam in cams:
+        frames.append(draw(renderer, target, cam))
+        cells.append(renderer.frame.cell)
+    steps = np.array([np.abs(b - a).mean() for a, b in zip(frames, frames[1:], strict=False)])
+    crossing = [n for n in range(len(cells) - 1) if cells[n] != cells[n + 1]]
+    assert crossing, "the path must change cells"
+    print(f"frame-to-frame mean |Δ|: median {np.median(steps):.2f}, max {steps.max():.2f}, "
+          f"at cell changes {steps[crossing].round(2).tolist()}")
+    return steps, crossing
+
+
 def test_along_a_path_the_output_changes_continuously_without_pops_at_cell_changes(ctx, ds2):
     renderer, target = make_renderer(ctx, ds2)
     try:
-        xs = np.arange(4.0, 36.01, 1.0)  # crosses the cell boundary x = 20
-        frames, cells = [], []
-        for x in xs:
-            frames.append(draw(renderer, target, Camera.looking((x, 13.0, 50.0), 70.0, -35.0)))
-            cells.append(renderer.frame.cell)
-        steps = np.array([np.abs(b - a).mean() for a, b in zip(frames, frames[1:], strict=False)])
-        crossing = [n for n in range(len(cells) - 1) if cells[n] != cells[n + 1]]
-        assert crossing, "the path must change cells"
-        print(f"frame-to-frame mean |Δ|: median {np.median(steps):.2f}, max {steps.max():.2f}, "
-              f"at the cell change {steps[crossing].round(2).tolist()} (1 m steps)")
+        xs = np.arange(4.0, 36.01, 1.0)  # crosses the cell boundary x = 20 in 1 m steps
+        steps, crossing = path_steps(renderer, target, [Camera.looking((x, 13.0, 50.0), 70.0, -35.0) for x in xs])
         assert steps.max() <= 12.0
         assert steps[crossing].max() <= 2.0 * np.median(steps) + 1.0
         # Tiny steps across the boundary: the image hardly changes (weights are continuous).
