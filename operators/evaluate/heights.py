@@ -2,8 +2,9 @@
 two levels, next to where it lies at a level.
 
 Each view falls in one band: ``at level z`` (within ``AT_LEVEL_M`` of a level), ``between a and b``
-(strictly between two levels: the 8-view trilinear blend), ``below`` / ``above`` the grid (clamped onto
-its lowest or highest level by the viewer). A band's row is the mean FLIP, PSNR and SSIM of its views,
+and which third of the gap (strictly between two levels: the 8-view trilinear blend, whose vertical
+weight is largest in the middle third), ``below`` / ``above`` the grid (clamped onto its lowest or
+highest level by the viewer). A band's row is the mean FLIP, PSNR and SSIM of its views,
 overall and in the virtual region, for the method and, where it was measured, the nearest-point baseline.
 """
 
@@ -27,7 +28,8 @@ def band(z: float, levels: tuple[float, ...]) -> str:
     if z > levels[-1]:
         return f"above {levels[-1]:g} m"
     k = int(np.searchsorted(levels, z)) - 1
-    return f"between {levels[k]:g} and {levels[k + 1]:g} m"
+    third = ("lower", "middle", "upper")[min(2, int(3 * (z - levels[k]) / (levels[k + 1] - levels[k])))]
+    return f"between {levels[k]:g} and {levels[k + 1]:g} m, {third} third"
 
 
 def flip_by_height(views: list[dict[str, Any]], levels: tuple[float, ...]) -> list[dict[str, Any]] | None:
