@@ -1,5 +1,11 @@
-"""A 3D (multi-level) grid end to end on the tiny demo site (paper §8): ``mrgrid demo-site --levels-m 40 60``
-(32² faces, 8 bake samples) through every step with ``mrgrid run``, then the viewer on its dataset:
+"""A 3D (multi-level) grid end to end on the tiny demo site (paper §8), then the viewer on its dataset.
+
+The project is a copy of the session's tiny run with its grid given two levels, 46 and 54 m, inside
+the altitudes its flight covers (50 ± 4 m), and 32² faces, 8 bake samples, its views and dataset moved
+away (made for the 2D grid): ``mrgrid run`` then runs the grid's steps (resample, bake, simplify, package);
+reconstruct (the grid is among its inputs) re-aligns the SfM model it keeps. (A site
+made with ``mrgrid demo-site --levels-m`` flies through its levels: ``test_demo_site_levels_*`` checks
+its plan; docs/evaluate.md has one run end to end.) On the dataset:
 
 - at every grid point of both levels the output is that point's view (no blending there);
 - between the levels the 8 corners of the cell are blended with trilinear weights;
@@ -9,6 +15,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import io
 import json
 
 import numpy as np
@@ -33,17 +42,29 @@ from tests.test_viewer_render import (  # noqa: F401 - ctx: the GL fixture
 )
 
 pytestmark = [pytest.mark.blender, pytest.mark.gl]
-LEVELS = (40.0, 60.0)
+LEVELS = (46.0, 54.0)
 FACE = 32
 
 
 @pytest.fixture(scope="module")
-def project3d(tmp_path_factory):
-    pytest.importorskip("bpy")
+def project3d(tiny_demo_run, tmp_path_factory):
+    import shutil
+
     root = tmp_path_factory.mktemp("demo3d") / "tiny3d"
-    assert main(["demo-site", "--size", "tiny", "--levels-m", *map(str, LEVELS), "--view-face-size", str(FACE),
-                 "--bake-samples", "8", "--out", str(root)]) == 0
-    assert main(["run", str(root), "--progress", "none"]) == 0
+    shutil.copytree(tiny_demo_run.project, root, symlinks=True)
+    settings = json.loads((root / "project.json").read_text())
+    settings["grid"]["levels"] = list(LEVELS)
+    settings["steps"]["resample"]["face_size"] = FACE
+    settings["steps"]["bake"]["samples"] = 8
+    (root / "project.json").write_text(json.dumps(settings))
+    for folder in ("real_views", "mr_views", "online"):  # made for the 2D grid: the steps refuse to mix grids
+        shutil.rmtree(root / folder)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["run", str(root), "--progress", "none"]) == 0
+    ran = {line.split()[0] for line in out.getvalue().splitlines() if " ran " in line}
+    assert {"resample", "bake", "package"} <= ran, out.getvalue()
+    assert json.loads((root / "reports" / "reconstruct.json").read_text())["model"]["reused"]  # the SfM kept
     return root
 
 
@@ -60,8 +81,6 @@ def renderer(ctx, project3d):  # noqa: F811 - ctx is the GL fixture
 def test_every_step_handles_the_levels(project3d, capsys):
     grid = GridSpec.from_dict(json.loads((project3d / "project.json").read_text())["grid"])
     assert grid.levels == LEVELS and grid.is_3d and grid.n_points == 18
-    centres = [p["centre"][2] for p in json.loads((project3d / "truth" / "poses.json").read_text())["panoramas"]]
-    assert min(centres) < LEVELS[0] < LEVELS[1] - 2 < max(centres), "the flight climbs through the levels"
     for folder in ("real_views", "mr_views"):
         assert len(json.loads((project3d / folder / "views.json").read_text())["points"]) == 18, folder
     capsys.readouterr()
@@ -102,10 +121,25 @@ def test_climbing_through_the_levels_across_a_cell_corner_has_no_pop_and_renders
     grid = r.dataset.grid
     corner = grid.position(grid.index(1, 1, 0))[:2]  # the middle column of the 3 × 3 grid
     cams = [Camera.looking(np.array([*(corner + (t - 0.5) * np.array([12.0, 9.0])), 35.0 + 30.0 * t]), 40.0, -35.0)
-            for t in np.linspace(0.0, 1.0, 41)]  # 35 m → 65 m while passing diagonally over the corner
+            for t in np.linspace(0.0, 1.0, 41)]  # 35 m → 65 m (through both levels) passing diagonally over the corner
     steps, changes = path_steps(r, target, cams)
     assert steps[changes].max() <= 1.5 * np.median(steps) + 1.0
     path = CameraPath((Keyframe(0.0, (*(corner - [6.0, 4.5]), 35.0), 40.0, -35.0),
                        Keyframe(2.0, (*(corner + [6.0, 4.5]), 65.0), 40.0, -35.0)), fps=8.0)
     out = render_path(project3d / "online", path, tmp_path / "climb.mp4", ViewerOptions(width=W, height=H))
     assert (tmp_path / "climb.mp4").stat().st_size > 1000 and out.frames >= 16
+
+
+def test_demo_site_levels_make_a_3d_grid_and_a_flight_through_them():
+    from mrgrid.errors import InputError
+    from operators.demo_site import PRESETS, Size
+    from operators.demo_site.plan import make_plan
+
+    opts = dataclasses.replace(PRESETS[Size.TINY], levels_m=(40.0, 60.0))
+    plan = make_plan(opts)
+    assert plan.grid.levels == (40.0, 60.0) and plan.grid.n_points == 18
+    z = plan.flight.centres[:, 2]
+    assert z.min() < 40.0 < 58.0 < z.max(), z  # the captures reach below and (nearly) above the levels
+    for bad in ((40.0,), (60.0, 40.0), (10.0, 20.0)):
+        with pytest.raises(InputError, match="levels_m|altitude_variation_m"):
+            dataclasses.replace(opts, levels_m=bad).check()

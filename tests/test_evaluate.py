@@ -219,7 +219,8 @@ def test_evaluate_the_tiny_demo_site_in_one_command(tiny_run_project, capsys):
     from mrgrid.cli import main
 
     args = ["evaluate", str(tiny_run_project), "--progress", "none", "--viewpoints", "2", "--spacings-m", "20", "80",
-            "--reference-samples", "16", "--fps-frames", "4", "--texture-size", "512"]
+            "--reference-samples", "16", "--fps-frames", "4", "--texture-size", "512", "--face-size", "32",
+            "--bake-samples", "8"]
     assert main(args) == 0
     out = tiny_run_project / "evaluation"
     report = json.loads((out / "report.json").read_text())
@@ -303,7 +304,8 @@ def test_the_error_budget_on_the_tiny_demo_site(tiny_run_project):
     (tiny_run_project / "project.json").write_text(json.dumps(settings))
     args = ["evaluate", str(tiny_run_project), "--progress", "none", "--viewpoints", "1", "--directions", "downward",
             "--spacings-m", "40", "--baselines", "nearest", "--no-viewer-fps", "--width", "96", "--height", "64",
-            "--reference-samples", "16", "--budget", "--budget-spacings-m", "40"]
+            "--reference-samples", "16", "--budget", "--budget-spacings-m", "40", "--face-size", "32",
+            "--bake-samples", "8", "--budget-samples", "8"]
     assert main(args) == 0
     out = tiny_run_project / "evaluation"
     budget = json.loads((out / "report.json").read_text())["budget"]
