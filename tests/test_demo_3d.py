@@ -1,7 +1,7 @@
 """A 3D (multi-level) grid end to end on the tiny demo site (paper §8), then the viewer on its dataset.
 
-The project is a copy of the session's tiny run with its grid given two levels, 46 and 54 m, inside
-the altitudes its flight covers (50 ± 4 m), and 32² faces, 8 bake samples, its views and dataset moved
+The project is a copy of the session's tiny run with its grid given two levels, 46 and 54 m, round
+the altitudes its flight covers (46.8–52.6 m), and 32² faces, 8 bake samples, its views and dataset moved
 away (made for the 2D grid): ``mrgrid run`` then runs the grid's steps (resample, bake, simplify, package);
 reconstruct (the grid is among its inputs) re-aligns the SfM model it keeps. (A site
 made with ``mrgrid demo-site --levels-m`` flies through its levels: ``test_demo_site_levels_*`` checks
