@@ -48,6 +48,7 @@ def test_auto_is_the_cpu_without_a_gpu_and_a_missing_backend_is_an_error():
 
 @pytest.mark.blender
 @pytest.mark.gl
+@pytest.mark.slow  # 47 s of the default suite; run it (pytest -m slow) before a session with a GPU machine
 def test_gpu_check_runs_every_part_and_prints_one_json_object(tiny_run_project, tmp_path):
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "gpu_check.py"), "--size", "tiny", "--project",
                         str(tiny_run_project), "--out", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
