@@ -134,10 +134,7 @@ def make_flight(opts: DemoSiteOptions, capture_time: datetime) -> Flight:
     xy = xy + normal * rng.normal(0, 3.0, (n, 1))
     total = s[-1] if s[-1] > 0 else 1.0
     phase = rng.uniform(0, 2 * np.pi)
-    lo, hi = min(opts.grid_levels), max(opts.grid_levels)  # one level (2D grid): altitude_m
-    mid = (lo + hi) / 2 if opts.levels_m else opts.altitude_m
-    # a 3D grid: the smooth part (0.8 of the swing) alone reaches altitude_variation_m beyond the levels
-    amp = ((hi - lo) / 2 + opts.altitude_variation_m) / 0.8 if opts.levels_m else opts.altitude_variation_m
+    mid, amp = opts.flight_altitude
     z = mid + amp * (0.8 * np.sin(2 * np.pi * 1.5 * s / total + phase) + 0.2 * rng.uniform(-1, 1, n))
     centres = np.concatenate([xy, z[:, None]], -1)
     heading = np.arctan2(tangent[:, 1], tangent[:, 0]) + np.radians(rng.normal(0, 3.0, n))

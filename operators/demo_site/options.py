@@ -123,6 +123,16 @@ class DemoSiteOptions:
         return tuple(float(v) for v in self.levels_m) or (float(self.altitude_m),)
 
     @property
+    def flight_altitude(self) -> tuple[float, float]:
+        """(middle, swing) of the flight's altitude, metres (``flight.make_flight``): ``altitude_m`` ±
+        ``altitude_variation_m``; for a 3D grid round the levels' middle, the smooth part (0.8 of the
+        swing) alone reaching ``altitude_variation_m`` beyond the lowest and highest level."""
+        if not self.levels_m:
+            return float(self.altitude_m), float(self.altitude_variation_m)
+        lo, hi = min(self.grid_levels), max(self.grid_levels)
+        return (lo + hi) / 2, ((hi - lo) / 2 + self.altitude_variation_m) / 0.8
+
+    @property
     def grid_counts(self) -> int:
         """Grid points along each axis."""
         return int(math.floor(self.area_m / self.grid_spacing_m + 1e-9)) + 1
@@ -156,9 +166,8 @@ class DemoSiteOptions:
             yield "survey_keep", f"must be in (0, 1], got {self.survey_keep}"
         if not 10 <= self.mask_elevation_deg < 90:
             yield "mask_elevation_deg", f"must be in [10, 90), got {self.mask_elevation_deg}"
-        lo, hi = min(self.grid_levels), max(self.grid_levels)
-        swing = ((hi - lo) / 2 + self.altitude_variation_m) / 0.8 if self.levels_m else self.altitude_variation_m
-        if ((lo + hi) / 2 if self.levels_m else self.altitude_m) - swing < 15:  # flight.make_flight's lowest
+        mid, swing = self.flight_altitude
+        if mid - swing < 15:  # flight.make_flight's lowest
             yield "altitude_variation_m", "the vehicle would fly lower than 15 m above the origin"
         if self.levels_m and (len(self.levels_m) < 2 or any(b <= a for a, b in itertools.pairwise(self.levels_m))):
             yield "levels_m", f"a 3D grid needs at least two increasing levels, got {list(self.levels_m)}"

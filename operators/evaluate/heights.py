@@ -65,9 +65,11 @@ def height_markdown(rows: list[dict[str, Any]] | None) -> list[str]:
              "| height band | views | FLIP | FLIP virtual | PSNR (dB) | nearest-point FLIP |", "|---|---|---|---|---|---|"]
     for r in rows:
         m, n = r.get("method", {}), r.get("nearest", {})
-
-        def f(x, d=4):
-            return "–" if x is None else f"{x:.{d}f}"
-        lines.append(f"| {r['band']} | {r['views']} | {f(m.get('all_flip'))} | {f(m.get('virtual_flip'))} | "
-                     f"{f(m.get('all_psnr_db'), 2)} | {f(n.get('all_flip'))} |")
+        lines.append(f"| {r['band']} | {r['views']} | {_cell(m.get('all_flip'))} | {_cell(m.get('virtual_flip'))} | "
+                     f"{_cell(m.get('all_psnr_db'), 2)} | {_cell(n.get('all_flip'))} |")
     return [*lines, ""]
+
+
+def _cell(x: float | None, digits: int = 4) -> str:
+    """A table cell: ``x`` to ``digits`` decimals, ``–`` for None."""
+    return "–" if x is None else f"{x:.{digits}f}"
