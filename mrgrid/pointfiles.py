@@ -139,15 +139,28 @@ def write_colour_for_psnr(path: str | Path, linear_rgb: np.ndarray, target_db: f
     return best_q, best[1]
 
 
-def read_colour(path: str | Path, encoding: str) -> np.ndarray:
-    """Read a colour strip as linear RGB float32 (6S, S, 3)."""
+#: Colour encodings whose stored codes are the sRGB8 codes themselves (``read_srgb8_codes``).
+SRGB8_COLOUR_ENCODINGS = ("png-srgb8", "webp-srgb8")
+
+
+def read_srgb8_codes(path: str | Path, encoding: str) -> np.ndarray:
+    """The (6S, S, 3) uint8 sRGB codes of a ``png-srgb8`` or ``webp-srgb8`` strip, as stored.
+
+    No trip through linear float: the viewer uploads these codes as they are."""
     path = Path(path)
     if encoding == "png-srgb8":
-        codes = _read_png(path, ("RGB",), "an 8-bit RGB PNG")
-    elif encoding == "webp-srgb8":
-        codes = _read_png(path, ("RGB",), "an 8-bit RGB WebP", fmt="WEBP")
+        return _read_png(path, ("RGB",), "an 8-bit RGB PNG")
+    if encoding == "webp-srgb8":
+        return _read_png(path, ("RGB",), "an 8-bit RGB WebP", fmt="WEBP")
+    raise ValueError(f"{encoding!r} does not store sRGB8 codes; one of {SRGB8_COLOUR_ENCODINGS} does")
+
+
+def read_colour(path: str | Path, encoding: str) -> np.ndarray:
+    """Read a colour strip as linear RGB float32 (6S, S, 3)."""
+    if encoding in SRGB8_COLOUR_ENCODINGS:
+        codes = read_srgb8_codes(path, encoding)
     else:
-        codes = read_exr_rgb(path)
+        codes = read_exr_rgb(Path(path))
     return COLOUR_CODECS[encoding].decode(codes)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -50,25 +51,52 @@ def depth_code_lut(encoding: str, params: tuple[tuple[str, float], ...], depth_r
     return encode_log_depth(codec.decode(codes, dict(params)), *depth_range)
 
 
-def decode_view(colour: Path, depth: Path, manifest, depth_range: tuple[float, float]) -> np.ndarray:
+@dataclass(frozen=True)
+class ViewFormat:
+    """What decoding a point's files needs from the manifest.
+
+    A few fields instead of the whole manifest: the streaming viewer sends it to a decode
+    process with every view, and a 41 × 41 grid's manifest pickles to about 1 MB (tens of
+    ms under the GIL, per view)."""
+
+    face_size: int
+    colour_encoding: str
+    depth_encoding: str
+    depth_params: tuple[tuple[str, float], ...]
+
+    @classmethod
+    def of(cls, manifest) -> ViewFormat:
+        return cls(int(manifest.face_size), manifest.colour.encoding, manifest.depth.encoding,
+                   tuple(sorted(manifest.depth.params.items())))
+
+
+def decode_view(colour: Path, depth: Path, fmt, depth_range: tuple[float, float]) -> np.ndarray:
     """The (6, S, S, 4) uint8 view of one point's colour and depth files; raises InputError.
 
-    Integer depth codes go through a table (``depth_code_lut``), not through metres.
+    ``fmt``: a ``ViewFormat`` or the dataset's manifest. Integer depth codes go through a
+    table (``depth_code_lut``), not through metres.
     """
-    from mrgrid.pointfiles import read_colour, read_depth, read_depth_codes
+    from mrgrid.pointfiles import (
+        SRGB8_COLOUR_ENCODINGS,
+        read_colour,
+        read_depth,
+        read_depth_codes,
+        read_srgb8_codes,
+    )
 
-    s = int(manifest.face_size)
-    if manifest.colour.encoding == "png-srgb8":
-        rgb = _read_srgb8(colour, s)
+    fmt = fmt if isinstance(fmt, ViewFormat) else ViewFormat.of(fmt)
+    s = fmt.face_size
+    if fmt.colour_encoding in SRGB8_COLOUR_ENCODINGS:
+        rgb = read_srgb8_codes(colour, fmt.colour_encoding)  # the codes as stored: no float round trip
     else:
         from mrgrid.conventions import encode_srgb8
 
-        rgb = encode_srgb8(read_colour(colour, manifest.colour.encoding))
-    enc = manifest.depth.encoding
+        rgb = encode_srgb8(read_colour(colour, fmt.colour_encoding))
+    enc = fmt.depth_encoding
     if enc == "exr-float32":
-        codes = encode_log_depth(read_depth(depth, enc, manifest.depth.params), *depth_range)
+        codes = encode_log_depth(read_depth(depth, enc, dict(fmt.depth_params)), *depth_range)
     else:
-        lut = depth_code_lut(enc, tuple(sorted(manifest.depth.params.items())), tuple(depth_range))
+        lut = depth_code_lut(enc, fmt.depth_params, tuple(depth_range))
         codes = lut[read_depth_codes(depth, enc)]
     for what, img, path in (("colour", rgb, colour), ("depth", codes, depth)):
         if img.shape[:2] != (6 * s, s):
@@ -78,16 +106,3 @@ def decode_view(colour: Path, depth: Path, manifest, depth_range: tuple[float, f
     out[..., 3] = codes
     return out.reshape(6, s, s, 4)
 
-
-def _read_srgb8(path: Path, s: int) -> np.ndarray:
-    from PIL import Image
-
-    try:
-        with Image.open(path) as im:
-            if im.format != "PNG" or im.mode != "RGB":
-                raise InputError(path, f"expected an 8-bit RGB PNG, got {im.format} mode {im.mode}")
-            if im.size != (s, 6 * s):
-                raise InputError(path, f"colour image is {im.size[0]}×{im.size[1]}, expected {s}×{6 * s}")
-            return np.asarray(im)
-    except (OSError, SyntaxError, ValueError) as exc:
-        raise InputError(path, f"cannot read PNG: {exc}") from exc

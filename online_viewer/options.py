@@ -6,6 +6,7 @@ The CLI derives its flags from the field docstrings (``mrgrid.options``), so
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 
@@ -43,8 +44,9 @@ class ViewerOptions:
     """Views resident on the GPU at once (0 = 16 for a 2D grid, 32 for a 3D grid)."""
     cache_mb: float = 256.0
     """Decoded views kept in memory (LRU), megabytes."""
-    decode_threads: int = 2
-    """Background threads decoding point files ahead of the motion."""
+    decode_threads: int = 0
+    """Background threads (while streaming: decode processes) decoding point files ahead of the motion
+    (0 = automatic: 1 on a machine with up to 4 cores, where a second one takes the drawing's CPU; else 2)."""
     lookahead_s: float = 1.5
     """How far ahead of the motion the viewer prefetches views, seconds."""
     uploads_per_frame: int = 1
@@ -79,6 +81,13 @@ class ViewerOptions:
             bad("gpu_slots", "must be 0 (automatic) or ≥ 2")
         if self.fade_s < 0:
             bad("fade_s", "must be ≥ 0 seconds")
-        if self.cache_mb <= 0 or self.decode_threads < 1 or self.uploads_per_frame < 0:
-            bad("cache_mb", "cache_mb > 0, decode_threads ≥ 1 and uploads_per_frame ≥ 0 are needed")
+        if self.cache_mb <= 0 or self.decode_threads < 0 or self.uploads_per_frame < 0:
+            bad("cache_mb", "cache_mb > 0, decode_threads ≥ 0 and uploads_per_frame ≥ 0 are needed")
         return self
+
+    @property
+    def decode_workers(self) -> int:
+        """``decode_threads`` with 0 resolved for this machine."""
+        if self.decode_threads:
+            return self.decode_threads
+        return 1 if (os.cpu_count() or 1) <= 4 else 2

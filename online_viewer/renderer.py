@@ -101,7 +101,7 @@ class Renderer:
         self.visibility = self.options.visibility
         self.nearest_only = self.options.nearest_only
         self.cache = cache or ViewCache(dataset, int(self.options.cache_mb * 2**20),
-                                        tuple(self.options.depth_range_m), self.options.decode_threads,
+                                        tuple(self.options.depth_range_m), self.options.decode_workers,
                                         processes=not self.options.wait_for_views,
                                         checksums=self.options.verify_checksums)
         n_slots = self.options.gpu_slots or (32 if dataset.grid.is_3d else 16)

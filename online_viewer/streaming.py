@@ -20,6 +20,7 @@ its SHA-256 too: a corrupt file that still decodes is caught only that way.
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from collections import OrderedDict
@@ -30,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mrgrid.errors import InputError
-from online_viewer.decode import decode_view
+from online_viewer.decode import ViewFormat, decode_view
 
 from .dataset import ViewerDataset
 
@@ -66,6 +67,7 @@ class ViewCache:
     def __init__(self, dataset: ViewerDataset, capacity_bytes: int, depth_range: tuple[float, float],
                  threads: int = 2, processes: bool = False, checksums: bool = False):
         self.dataset = dataset
+        self._format = ViewFormat.of(dataset.manifest)
         self.checksums = checksums  # each file's SHA-256 checked against the manifest before decoding
         # processes: the decode threads hand each decode to a worker process and wait for it
         # without the GIL, so a render thread holding the GIL (GL calls) cannot starve them
@@ -180,10 +182,9 @@ class ViewCache:
         try:
             self.dataset.check_point_files(key.index, key.variant, self.checksums)
             if self._pool is not None and threading.current_thread() in self._workers:
-                view = self._pool.submit(decode_view, files[0], files[1], self.dataset.manifest,
-                                         self.depth_range).result()
+                view = self._pool.submit(decode_view, files[0], files[1], self._format, self.depth_range).result()
             else:
-                view = decode_view(files[0], files[1], self.dataset.manifest, self.depth_range)
+                view = decode_view(files[0], files[1], self._format, self.depth_range)
         except (InputError, ValueError, OSError) as exc:
             problem = str(exc)
         except Exception as exc:  # noqa: BLE001 - a corrupt file must not stop the viewer
@@ -217,12 +218,25 @@ class ViewCache:
         self.stats.peak_bytes = max(self.stats.peak_bytes, self.stats.bytes)
 
 
+#: Niceness added to the decode processes: the frame's drawing (llvmpipe's threads on a
+#: machine without a GPU) keeps the CPU it needs, and decoding takes the rest.
+DECODE_NICENESS = int(os.environ.get("MRGRID_DECODE_NICE", "10"))
+
+
+def _lower_priority() -> None:
+    try:
+        os.nice(DECODE_NICENESS)
+    except OSError:  # not permitted here: decode at normal priority
+        pass
+
+
 def _process_pool(workers: int):
     """Decode processes, started by ``forkserver`` (never forked from a process holding a GL context)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("forkserver"))
+    return ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("forkserver"),
+                               initializer=_lower_priority)
 
 
 def neighbourhood(dataset: ViewerDataset, position: np.ndarray, velocity: np.ndarray, variant: str,

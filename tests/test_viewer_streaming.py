@@ -49,6 +49,20 @@ def test_decoded_view_holds_the_srgb_codes_and_the_depth(dataset_path):
     assert np.max(np.abs(d[finite] / depth[finite] - 1)) < 0.018
 
 
+def test_decode_processes_get_a_small_view_format_not_the_manifest(tmp_path, dataset_path):
+    import pickle
+
+    from online_viewer.decode import ViewFormat
+    from online_viewer.options import ViewerOptions
+
+    big = ViewerDataset.open(replicate_dataset(dataset_path, tmp_path / "big", (41, 41)).parent)
+    fmt = ViewFormat.of(big.manifest)
+    assert len(pickle.dumps(fmt)) < 1000 < 100 * 1000 < len(pickle.dumps(big.manifest))
+    files = big.point_files(4, "mr")
+    assert np.array_equal(decode_view(*files, fmt, (1.0, 4096.0)), decode_view(*files, big.manifest, (1.0, 4096.0)))
+    assert ViewerOptions(decode_threads=3).decode_workers == 3 and ViewerOptions().decode_workers in (1, 2)
+
+
 def test_blend_drops_missing_corners_and_renormalises(dataset_path):
     ds = ViewerDataset.open(dataset_path)
     mid = np.array([30.0, 30.0, 50.0])  # cell (1, 1): corners 4, 5, 7, 8; 8 is missing
