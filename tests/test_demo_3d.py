@@ -9,6 +9,7 @@ its plan; docs/evaluate.md has one run end to end.) On the dataset:
 
 - at every grid point of both levels the output is that point's view (no blending there);
 - between the levels the 8 corners of the cell are blended with trilinear weights;
+- the lower level is baked by ``mrgrid bake``, the upper one by ``mrgrid farm bake --local 1``;
 - a path that climbs through the levels while crossing a cell corner changes smoothly (no frame-to-frame
   change above 1.5× the median plus a code), and renders to an mp4.
 """
@@ -19,6 +20,8 @@ import contextlib
 import dataclasses
 import io
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -30,6 +33,7 @@ from online_viewer.camera import Camera, CameraPath, Keyframe
 from online_viewer.dataset import ViewerDataset
 from online_viewer.decode import decode_view
 from online_viewer.options import ViewerOptions
+from tests import test_web_viewer as web_viewer_test
 from tests.test_viewer_render import (  # noqa: F401 - ctx: the GL fixture
     DEPTH_RANGE,
     VIEWS,
@@ -40,10 +44,12 @@ from tests.test_viewer_render import (  # noqa: F401 - ctx: the GL fixture
     near_face_edge,
     path_steps,
 )
+from tests.test_web_viewer import browser  # noqa: F401 - the web viewer's fixture
 
 pytestmark = [pytest.mark.blender, pytest.mark.gl]
 LEVELS = (46.0, 54.0)
 FACE = 32
+LOWER, UPPER = "0-8", "9-17"  # the 3 × 3 grid's points at each level
 
 
 @pytest.fixture(scope="module")
@@ -61,9 +67,16 @@ def project3d(tiny_demo_run, tmp_path_factory):
         shutil.rmtree(root / folder)
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
+        assert main(["run", str(root), "--only", "reconstruct", "complete-sky", "resample", "--progress", "none"]) == 0
+        # the lower level baked on one machine, the upper one on the farm; then run finds the bake complete
+        assert main(["bake", str(root), "--points", LOWER, "--progress", "none"]) == 0
+    farm = subprocess.run([sys.executable, "-m", "mrgrid.cli", "farm", "bake", str(root), "--local", "1",
+                           "--progress", "none"], capture_output=True, text=True, timeout=600)
+    assert farm.returncode == 0 and f"baked {UPPER}; already done: {LOWER}" in farm.stdout, farm.stdout + farm.stderr
+    with contextlib.redirect_stdout(out):
         assert main(["run", str(root), "--progress", "none"]) == 0
     ran = {line.split()[0] for line in out.getvalue().splitlines() if " ran " in line}
-    assert {"resample", "bake", "package"} <= ran, out.getvalue()
+    assert {"resample", "package"} <= ran and "bake" not in ran, out.getvalue()
     assert json.loads((root / "reports" / "reconstruct.json").read_text())["model"]["reused"]  # the SfM kept
     return root
 
@@ -143,3 +156,17 @@ def test_demo_site_levels_make_a_3d_grid_and_a_flight_through_them():
     for bad in ((40.0,), (60.0, 40.0), (10.0, 20.0)):
         with pytest.raises(InputError, match="levels_m|altitude_variation_m"):
             dataclasses.replace(opts, levels_m=bad).check()
+
+
+def test_the_web_viewer_agrees_with_the_desktop_viewer_on_the_3d_dataset(browser, project3d):  # noqa: F811
+    """The web viewer's 8-view trilinear program on a dataset the pipeline made (tests/test_web_viewer.py's targets)."""
+    grid = GridSpec.from_dict(json.loads((project3d / "project.json").read_text())["grid"])
+    lo, hi = grid.bounds()
+    x, y = grid.position(grid.index(1, 1, 1))[:2]
+    cams = [Camera.looking(grid.position(grid.index(1, 1, 1)), 30, -20),            # a grid point of the upper level
+            Camera.looking([*((lo[:2] + hi[:2]) / 2 + [7.0, -5.0]), 50.0], 200, -25),  # mid-cell, between the levels
+            Camera.looking([x + 3.0, y + 11.0, 47.5], 95, -30)]                       # just above the lower level
+    stats = web_viewer_test.agreement(project3d / "online", cams)
+    assert [n for *_, n in stats] == [1, 8, 8]  # the 8-view program ran between the levels
+    for mean, p99, _ in stats:
+        assert mean <= 1.5 and p99 <= 8
