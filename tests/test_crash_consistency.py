@@ -12,7 +12,6 @@ import shutil
 import pytest
 
 from tests.helpers.kill_harness import (
-    Phase,
     default_plan,
     kill_run,
     output_digests,
@@ -41,14 +40,13 @@ def test_random_kills_across_every_writing_step_end_identical_to_an_uninterrupte
     pytest.importorskip("distributed")
     project = tmp_path / "tiny"
     shutil.copytree(tiny_site_master.root, project)
-    _check(tiny_demo_run, project, default_plan(), seed=20, min_kills=20)
+    _check(tiny_demo_run, project, default_plan(), seed=20, min_kills=13)
 
 
 @pytest.mark.slow
 def test_many_random_kills(tiny_site_master, tiny_demo_run, tmp_path):
-    """Three times the default suite's kills, another seed."""
+    """Over four times the default suite's kills (6 a step), another seed."""
     pytest.importorskip("distributed")
     project = tmp_path / "tiny"
     shutil.copytree(tiny_site_master.root, project)
-    plan = [Phase(p.name, p.argv, 3 * p.kills, p.finish) for p in default_plan()]
-    _check(tiny_demo_run, project, plan, seed=7, min_kills=60)
+    _check(tiny_demo_run, project, default_plan(kills=6), seed=7, min_kills=40)

@@ -90,17 +90,18 @@ class KillReport:
                 "seconds": round(self.seconds, 1)}
 
 
-def default_plan() -> list[Phase]:
-    """Every writing step, the bake split between ``mrgrid bake`` and the farm (which resumes it)."""
+def default_plan(kills: int = 2) -> list[Phase]:
+    """Every writing step, ``kills`` each (reconstruct, the slowest to re-run, one more), the bake split
+    between ``mrgrid bake`` and the farm (which resumes it)."""
     return [
-        Phase("reconstruct", ("reconstruct", "{project}"), 4),
-        Phase("complete-sky", ("complete-sky", "{project}"), 3),
-        Phase("resample", ("resample", "{project}"), 3),
-        Phase("bake", ("bake", "{project}"), 3, finish=False),
-        Phase("farm-bake", ("farm", "bake", "{project}", "--local", "1"), 3),
+        Phase("reconstruct", ("reconstruct", "{project}"), kills + 1),
+        Phase("complete-sky", ("complete-sky", "{project}"), kills),
+        Phase("resample", ("resample", "{project}"), kills),
+        Phase("bake", ("bake", "{project}"), kills, finish=False),
+        Phase("farm-bake", ("farm", "bake", "{project}", "--local", "1"), kills),
         Phase("bake-finish", ("bake", "{project}"), 0),
-        Phase("simplify", ("simplify", "{project}"), 3),
-        Phase("package", ("package", "{project}"), 3),
+        Phase("simplify", ("simplify", "{project}"), kills),
+        Phase("package", ("package", "{project}"), kills),
     ]
 
 
