@@ -217,3 +217,36 @@ def test_bench_quick_prints_the_headline_numbers(tmp_path, capsys, gl_ok):
         assert out[key] > 0
     assert out["speed"]["k_best"] == 4 and len(out["quality"]["points"]) == 9
     assert json.loads(report.read_text())["seconds_per_point"] == out["seconds_per_point"]
+
+
+def test_robust_blending_removes_cars_that_moved_between_captures(tmp_path, gl_ok):
+    """A red car parked in a third of the captures, a blue one elsewhere in another third (#22): robust
+    blending leaves them out of the views; texels away from them are unchanged."""
+    red, blue = (-1.0, -3.0), (6.0, 7.0)
+
+    def car(xy, colour):  # a van: 6 × 2.5 × 2.5 m
+        return Box((xy[0] - 3.0, xy[1] - 1.25, 0.0), (xy[0] + 3.0, xy[1] + 1.25, 2.5), colour)
+
+    cars = {n: (car(red, (0.9, 0.1, 0.1)),) if n % 3 == 0 else (car(blue, (0.1, 0.2, 0.9)),) if n % 3 == 1 else ()
+            for n in range(12)}
+    project, world = make_project(tmp_path / "p", transients=cars, width=256)
+    point, s = GRID.position(4), 2 * S
+    rgb, depth = truth_view(world, point, s)
+    hit = point + cube_dirs(s) * np.where(np.isfinite(depth), depth, 0)[..., None]
+    near_car = np.isfinite(depth) & (np.min([np.abs(hit[..., :2] - xy).max(-1) for xy in (red, blue)], axis=0) < 5.0)
+    assert near_car.sum() > 20
+    got = {}
+    for tol in (0.0, 0.35):
+        with Resampler(project, dataclasses.replace(SETTINGS, face_size=s, robust_tolerance=tol)) as rs:
+            got[tol] = rs.render(point)
+    err = {tol: np.abs(display(v.faces.rgb) - display(rgb)).max(-1)[near_car] for tol, v in got.items()}
+    ghost = err[0.0] > 0.1  # texels near the cars where the plain blend shows a car
+    print(f"texels near the cars off by > 0.1: plain {ghost.sum()}, robust {(err[0.35] > 0.1).sum()}; on the plain "
+          f"ghost's texels mean error {err[0.0][ghost].mean():.3f} → {err[0.35][ghost].mean():.3f}; "
+          f"rejected share {got[0.35].stats.rejected_fraction:.4f}")
+    assert ghost.sum() >= 10 and (err[0.35] > 0.1).sum() <= 0.25 * ghost.sum()
+    assert err[0.35][ghost].mean() < 0.5 * err[0.0][ghost].mean()
+    assert got[0.0].stats.rejected_fraction == 0 < got[0.35].stats.rejected_fraction
+    static = np.isfinite(depth) & ~near_car
+    change = np.abs(display(got[0.35].faces.rgb) - display(got[0.0].faces.rgb))[static].mean()
+    assert change < 0.004, change

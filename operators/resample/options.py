@@ -30,6 +30,13 @@ class ResampleOptions:
     blend_cameras: int = 4
     """Per texel, blend only this many visible cameras with the largest Eq. 5 weights, the last fading
     out (weights minus the first excluded one, as Buehler et al.'s k-best); 0 = all k_best (pure Eq. 5)."""
+    robust_tolerance: float = 0.0
+    """Robust blending against transient objects (cars, people that moved between captures): per texel the
+    listed cameras vote, and one whose colour differs from the majority's by more than this share of the
+    brighter (any channel) is left out; 0 = off (every visible camera blended, as Eq. 5)."""
+    robust_voters: int = 2
+    """Cameras beyond ``blend_cameras`` (+ the one the fade uses) that take part in the robust vote, so that a
+    camera left out is replaced; only with ``robust_tolerance`` > 0."""
     depth_size: int = 512
     """Face size of each camera's radial depth cube map (per-pixel visibility), texels."""
     visibility_tolerance_m: float = 0.3
@@ -67,6 +74,8 @@ class ResampleOptions:
             ("face_size", 4 <= self.face_size <= 8192, "expected 4 … 8192"),
             ("k_best", 1 <= self.k_best <= 64, "expected 1 … 64 (uniform arrays of k cameras per shader)"),
             ("blend_cameras", 0 <= self.blend_cameras <= 64, "expected 0 … 64"),
+            ("robust_tolerance", 0 <= self.robust_tolerance < 10, "expected 0 (off) … 10"),
+            ("robust_voters", 0 <= self.robust_voters <= 16, "expected 0 … 16"),
             ("epsilon", self.epsilon > 0 and np.isfinite(self.epsilon), "expected a positive number"),
             ("depth_size", 4 <= self.depth_size <= 8192, "expected 4 … 8192"),
             ("visibility_tolerance_m", self.visibility_tolerance_m >= 0, "expected ≥ 0"),

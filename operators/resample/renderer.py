@@ -60,6 +60,8 @@ class FaceSet:
     """(6, S, S) bool: the first surface along the ray faces away from the grid point."""
     unseen: np.ndarray
     """(6, S, S) bool: no camera passed the visibility test; blended without it."""
+    rejected: np.ndarray
+    """(6, S, S) float32: share of the blend's weight the robust vote left out (0 with it off)."""
 
 
 class SlotCache:
@@ -104,7 +106,9 @@ class VdtmRenderer:
         self.lo, self.hi = vertices.min(axis=0).astype(float), vertices.max(axis=0).astype(float)
         self.n_triangles = len(faces)
         self.blend = max_cameras if options.blend_cameras <= 0 else min(options.blend_cameras, max_cameras)
-        defines = {"VDTM_MAX_K": max_cameras, "VDTM_MAX_BLEND": self.blend}
+        extra = options.robust_voters if options.robust_tolerance > 0 else 0
+        self.voters = min(self.blend + 1 + extra, max_cameras)
+        defines = {"VDTM_MAX_K": max_cameras, "VDTM_MAX_BLEND": self.blend, "VDTM_VOTERS": extra}
         mesh_stages = ("vertex_shader", "geometry_shader", "fragment_shader")
         self.depth_prog = gl.program(ctx, "depth_map", ("vertex_shader", "fragment_shader"), defines)
         self.pre_prog = gl.program(ctx, "surface", mesh_stages, {**defines, "VDTM_DEPTH_ONLY": 1})
@@ -158,6 +162,8 @@ class VdtmRenderer:
         self._set(self.surf_prog, "u_tol_slope", float(s.visibility_slope_texels))
         self._set(self.surf_prog, "u_blend", self.blend)
         self._set(self.surf_prog, "u_smooth", int(s.smooth_blend))
+        self._set(self.surf_prog, "u_voters", self.voters)
+        self._set(self.surf_prog, "u_robust", float(s.robust_tolerance))
 
     def _far(self, point: np.ndarray) -> float:
         corners = np.array(np.meshgrid(*zip(self.lo, self.hi, strict=True))).reshape(3, -1).T
@@ -232,7 +238,8 @@ class VdtmRenderer:
             aux[face] = np.frombuffer(self.aux_tex.read(), np.float32).reshape(s, s, 4)
         sky = aux[..., 0] < 0
         depth = np.where(sky, SKY_DEPTH, aux[..., 0]).astype(np.float32)
-        return FaceSet(colour[..., :3].copy(), depth, colour[..., 3].copy(), aux[..., 1] > 0.5, aux[..., 2] > 0.5)
+        return FaceSet(colour[..., :3].copy(), depth, colour[..., 3].copy(), aux[..., 1] > 0.5, aux[..., 2] > 0.5,
+                       aux[..., 3].copy())
 
     def _render_face(self, face: int, point: np.ndarray, far: float) -> None:
         import moderngl

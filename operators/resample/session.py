@@ -48,6 +48,8 @@ class PointStats:
     """Share of sky texels no selected camera shows as sky (blended from every camera's image there)."""
     back_facing_fraction: float
     """Share of mesh texels whose first surface faces away from the grid point."""
+    rejected_fraction: float
+    """Mean over mesh texels of the blend weight the robust vote left out (transient objects; 0 with it off)."""
     nearest_surface_m: float | None
     """Smallest distance to the mesh over the view, metres (None: no mesh seen)."""
     warnings: list[str] = field(default_factory=list)
@@ -128,6 +130,7 @@ class Resampler:
             unseen_fraction=frac(faces.unseen),
             sky_unseen_fraction=float(faces.unseen[sky].mean()) if sky.any() else 0.0,
             back_facing_fraction=frac(faces.back_facing),
+            rejected_fraction=frac(faces.rejected),
             nearest_surface_m=float(faces.depth[mesh].min()) if n_mesh else None,
         )
         st.warnings = point_warnings(st, self.options)

@@ -187,9 +187,12 @@ def write_site(
     root: str | Path, grid: GridSpec, n_captures: int = 12, width: int = 256, area_m: float | None = None,
     mesh_extent_m: float = 400.0, mesh_cell_m: float = 8.0, mesh_noise_m: float = 0.0,
     mask_elevation_deg: float = 60.0, completed: bool = False, seed: int = 1, site: SynthSite | None = None,
-    supersample: int = 2,
+    supersample: int = 2, transients: dict[int, tuple[Box, ...]] | None = None,
 ) -> tuple[Project, SynthSite]:
-    """Write the resample-ready synthetic project (module docstring) and return it with its world."""
+    """Write the resample-ready synthetic project (module docstring) and return it with its world.
+
+    ``transients``: capture index → boxes seen by that capture only (cars that moved between
+    captures); the mesh and the truth (the returned world) are without them."""
     from PIL import Image
 
     site = site or SynthSite()
@@ -202,7 +205,8 @@ def write_site(
     panos = []
     for n, (r, c) in enumerate(capture_poses(n_captures, area, float(grid.levels[0]), seed)):
         image = f"inputs/captures/c{n:03d}.png"
-        lin = render_capture(site, r, c, width, supersample)
+        seen = SynthSite(site.boxes + tuple((transients or {}).get(n, ())))
+        lin = render_capture(seen, r, c, width, supersample)
         if completed:
             write_exr(project.path("sky", "captures", f"c{n:03d}.exr"), lin, half=True)
         lin[mask] = 0.0

@@ -43,11 +43,23 @@ uniform float u_tol_rel;       // ... plus this fraction of the distance ...
 uniform float u_tol_slope;     // ... plus this many depth-map texels of slope at the surface
 uniform int u_blend;           // blend at most this many visible cameras per texel (<= VDTM_MAX_BLEND)
 uniform int u_smooth;          // 1: fade the list's last camera out (weight - first excluded weight)
+uniform int u_voters;          // cameras kept in the list: u_blend + 1 (the fade's), + the extra voters
+uniform float u_robust;        // > 0: two cameras disagree beyond this relative colour difference; 0: off
 in vec3 v_world;
 flat in vec3 v_centroid;
 flat in vec3 v_normal;
 layout(location = 0) out vec4 out_colour;  // rgb linear, number of cameras that saw the point
-layout(location = 1) out vec4 out_aux;     // distance from the grid point, back-facing, unseen, weight
+layout(location = 1) out vec4 out_aux;     // distance from the grid point, back-facing, unseen, rejected share
+
+#define VDTM_LIST (VDTM_MAX_BLEND + 1 + VDTM_VOTERS)
+
+// Two linear colours agree when no channel differs by more than u_robust of the larger (plus a
+// floor, so that dark noise never disagrees).
+bool vdtm_agree(vec3 a, vec3 b)
+{
+    vec3 d = abs(a - b) / (max(a, b) + 0.02);
+    return max(d.r, max(d.g, d.b)) <= u_robust;
+}
 
 void main()
 {
@@ -56,11 +68,11 @@ void main()
     float nlen = length(v_normal);
     vec3 n = nlen > 0.0 ? v_normal / nlen : vec3(0.0, 0.0, 1.0);
     float texel = 2.0 / float(u_depth_size);
-    // The u_blend visible cameras with the largest Eq. 5 weight (insertion into a short list);
-    // with u_smooth their weights drop by the first excluded camera's weight, so that a camera
-    // entering or leaving the list fades in rather than jumps (Buehler et al. 2001).
-    float best_w[VDTM_MAX_BLEND + 1];
-    int best_i[VDTM_MAX_BLEND + 1];
+    // The u_voters visible cameras with the largest Eq. 5 weight (insertion into a short list);
+    // the first u_blend are blended; with u_smooth their weights drop by the next one's weight, so
+    // that a camera entering or leaving the list fades in rather than jumps (Buehler et al. 2001).
+    float best_w[VDTM_LIST];
+    int best_i[VDTM_LIST];
     int m = 0;
     for (int i = 0; i < u_count; ++i) {
         vec3 v = v_world - u_centre[i];
@@ -73,11 +85,11 @@ void main()
         }
         float w = vdtm_weight(i, ray);
         int j = m;
-        if (m == u_blend + 1) {
-            if (w <= best_w[u_blend]) {
+        if (m == u_voters) {
+            if (w <= best_w[u_voters - 1]) {
                 continue;
             }
-            j = u_blend;  // replaces the smallest
+            j = u_voters - 1;  // replaces the smallest
         } else {
             m += 1;
         }
@@ -88,15 +100,78 @@ void main()
         best_w[j] = w;
         best_i[j] = i;
     }
-    float cut = (u_smooth != 0 && m > u_blend) ? best_w[u_blend] : 0.0;
+    // Robust blending (transient objects): every listed camera votes; the colour most cameras
+    // agree with (ties: the larger weight) is the reference, and a camera disagreeing with it is
+    // left out. Fewer than 3 valid cameras cannot outvote one, so all are kept.
+    vec4 col[VDTM_LIST];
+    bool keep[VDTM_LIST];
+    bool votes[VDTM_LIST];  // a camera whose capture is masked here has no say (and no weight)
+    int valid = 0;
+    for (int j = 0; j < m; ++j) {
+        col[j] = vdtm_capture(best_i[j], v_world - u_centre[best_i[j]]);
+        keep[j] = true;
+        votes[j] = col[j].a > 0.5;
+        valid += votes[j] ? 1 : 0;
+    }
+    if (u_robust > 0.0 && valid >= 3) {
+        int ref = -1;
+        float ref_score = -1.0;
+        float wall = 0.0;
+        for (int j = 0; j < m; ++j) {
+            wall += votes[j] ? best_w[j] : 0.0;
+        }
+        for (int j = 0; j < m; ++j) {
+            if (!votes[j]) {
+                continue;
+            }
+            float count = 0.0;
+            float wagree = 0.0;
+            for (int k = 0; k < m; ++k) {
+                if (votes[k] && vdtm_agree(col[j].rgb, col[k].rgb)) {
+                    count += 1.0;
+                    wagree += best_w[k];
+                }
+            }
+            float score = count + 0.999 * wagree / max(wall, 1.0e-30);
+            if (score > ref_score) {
+                ref_score = score;
+                ref = j;
+            }
+        }
+        for (int j = 0; j < m; ++j) {
+            keep[j] = !votes[j] || vdtm_agree(col[j].rgb, col[ref].rgb);
+        }
+    }
+    // Blend the first u_blend kept cameras; the fade's cut is the next kept camera's weight.
+    int used = 0;
+    float cut = 0.0;
+    for (int j = 0; j < m; ++j) {
+        if (keep[j]) {
+            if (used == u_blend) {
+                cut = u_smooth != 0 ? best_w[j] : 0.0;
+                break;
+            }
+            used += 1;
+        }
+    }
     vec3 sum = vec3(0.0);
     float wsum = 0.0;
     float seen = 0.0;
-    for (int j = 0; j < min(m, u_blend); ++j) {
-        int i = best_i[j];
-        vec4 c = vdtm_capture(i, v_world - u_centre[i]);
-        float w = (best_w[j] - cut) * clamp(2.0 * c.a - 1.0, 0.0, 1.0);
-        sum += w * c.rgb;
+    float wall_top = 0.0;
+    float wrejected = 0.0;
+    used = 0;
+    for (int j = 0; j < m && used < u_blend; ++j) {
+        float validity = clamp(2.0 * col[j].a - 1.0, 0.0, 1.0);
+        if (j < u_blend) {
+            wall_top += best_w[j] * validity;
+            wrejected += keep[j] ? 0.0 : best_w[j] * validity;
+        }
+        if (!keep[j]) {
+            continue;
+        }
+        used += 1;
+        float w = (best_w[j] - cut) * validity;
+        sum += w * col[j].rgb;
         wsum += w;
         seen += w > 0.0 ? 1.0 : 0.0;
     }
@@ -112,7 +187,8 @@ void main()
         }
     }
     out_colour = vec4(wsum > 0.0 ? sum / wsum : vec3(0.0), seen);
-    out_aux = vec4(length(to_point), dot(n, to_point) > 0.0 ? 1.0 : 0.0, unseen, wsum);
+    out_aux = vec4(length(to_point), dot(n, to_point) > 0.0 ? 1.0 : 0.0, unseen,
+                   wall_top > 0.0 ? wrejected / wall_top : 0.0);
 }
 #endif
 #endif
