@@ -40,13 +40,13 @@ def test_random_kills_across_every_writing_step_end_identical_to_an_uninterrupte
     pytest.importorskip("distributed")
     project = tmp_path / "tiny"
     shutil.copytree(tiny_site_master.root, project)
-    _check(tiny_demo_run, project, default_plan(), seed=20, min_kills=13)
+    _check(tiny_demo_run, project, default_plan(), seed=20, min_kills=11)
 
 
 @pytest.mark.slow
 def test_many_random_kills(tiny_site_master, tiny_demo_run, tmp_path):
-    """Over four times the default suite's kills (6 a step), another seed."""
+    """Three to six times the default suite's kills (6 a step), another seed."""
     pytest.importorskip("distributed")
     project = tmp_path / "tiny"
     shutil.copytree(tiny_site_master.root, project)
-    _check(tiny_demo_run, project, default_plan(kills=6), seed=7, min_kills=40)
+    _check(tiny_demo_run, project, default_plan(kills=6, reconstruct_kills=6), seed=7, min_kills=40)

@@ -288,7 +288,11 @@ def test_serve_command_end_to_end(site):
         port = int(re.match(r"serve: http://127\.0\.0\.1:(\d+)/ ", line).group(1))
         assert get(port, "/")[1] == INDEX
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(10) == 0
+        try:
+            assert proc.wait(60) == 0  # 1.5 s idle; a loaded 2-core CI machine once took more than 10
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            pytest.fail(f"serve did not stop within 60 s of Ctrl-C; stderr: {proc.communicate()[1][-2000:]}")
     finally:
         proc.kill()
         proc.communicate()

@@ -90,11 +90,11 @@ class KillReport:
                 "seconds": round(self.seconds, 1)}
 
 
-def default_plan(kills: int = 2) -> list[Phase]:
-    """Every writing step, ``kills`` each (reconstruct, the slowest to re-run, one more), the bake split
-    between ``mrgrid bake`` and the farm (which resumes it)."""
+def default_plan(kills: int = 2, reconstruct_kills: int = 1) -> list[Phase]:
+    """Every writing step, ``kills`` each (reconstruct, whose SfM starts again after each, ``reconstruct_kills``),
+    the bake split between ``mrgrid bake`` and the farm (which resumes it)."""
     return [
-        Phase("reconstruct", ("reconstruct", "{project}"), kills + 1),
+        Phase("reconstruct", ("reconstruct", "{project}"), reconstruct_kills),
         Phase("complete-sky", ("complete-sky", "{project}"), kills),
         Phase("resample", ("resample", "{project}"), kills),
         Phase("bake", ("bake", "{project}"), kills, finish=False),
