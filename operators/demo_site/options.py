@@ -71,6 +71,10 @@ class DemoSiteOptions:
     """Standard deviation of the GCP survey (RTK GNSS) per axis, metres."""
     gcp_click_sigma_px: float = 0.5
     """Standard deviation of the operator's click on a target's centre, capture pixels per axis."""
+    transient_vehicles: int = 0
+    """Cars standing on the open ground of the flight's area, each at another place in every capture (the
+    captures see them; the meshes, GCP clicks and truth/ do not): transient objects for resample's robust
+    blending (paper §7.5); 0 = none."""
     mask_elevation_deg: float = 60.0
     """The vehicle hides everything above this elevation in the capture's frame (plus 4 struts)."""
     terrain_size_m: float = 700.0
@@ -191,7 +195,7 @@ _POSITIVE = ("samples", "area_m", "grid_spacing_m", "altitude_m", "speed_m_s", "
              "texture_size_m", "texture_px", "palace_detail", "threads", "view_face_size", "bake_samples",
              "gcp_marker_m")
 _NON_NEGATIVE = ("altitude_variation_m", "flight_margin_m", "attitude_sigma_deg", "gps_sigma_h_m", "gps_sigma_v_m",
-                 "survey_noise_m", "n_trees", "n_gcps", "gcp_sigma_m", "gcp_click_sigma_px")
+                 "survey_noise_m", "n_trees", "n_gcps", "gcp_sigma_m", "gcp_click_sigma_px", "transient_vehicles")
 
 
 #: The three named sizes (override any field with ``dataclasses.replace``).

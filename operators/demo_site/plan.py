@@ -9,7 +9,7 @@ import numpy as np
 
 from mrgrid.grid import GridSpec
 
-from . import flight, gcp, sun, terrain
+from . import flight, gcp, sun, terrain, transients
 from .options import DemoSiteOptions
 
 
@@ -24,6 +24,8 @@ class Plan:
     flight: flight.Flight
     grid: GridSpec
     gcps: gcp.Gcps
+    transients: np.ndarray
+    """(n_captures, vehicles, 4): x, y, z, heading° of each transient vehicle in each capture (``transients``)."""
 
     @property
     def images(self) -> list[str]:
@@ -41,4 +43,4 @@ def make_plan(options: DemoSiteOptions) -> Plan:
     fl = flight.make_flight(o, alignment.time_utc)
     grid = GridSpec.centred((o.area_m, o.area_m), o.grid_spacing_m, o.grid_levels)
     gcps = gcp.plan_gcps(o, layout, fl.centres)
-    return Plan(o, layout, sky, alignment, fl, grid, gcps)
+    return Plan(o, layout, sky, alignment, fl, grid, gcps, transients.plan_transients(o, layout, gcps.true_enu))

@@ -107,10 +107,13 @@ def run_demo_site(out_dir: str | Path, options: DemoSiteOptions | None = None, p
     with _timed(timings, "captures_s"):
         stops = []
         for i, image in enumerate(plan.images):
+            if options.transient_vehicles:
+                capture.place_transients(plan.transients[i])
             path, s = capture.render_capture(project, plan, i, image)
             outputs.append(path)
             stops.append(s)
             progress.advance(note=Path(image).name)
+        capture.remove_transients()
         rows = "".join(f"{image},{s:g}\n" for image, s in zip(plan.images, stops, strict=True))
         outputs.append(write_text(project.path("inputs", EXPOSURE_FILE), "image,exposure_stops\n" + rows))
     with _timed(timings, "figures_s"):
@@ -119,6 +122,13 @@ def run_demo_site(out_dir: str | Path, options: DemoSiteOptions | None = None, p
     timings["total_s"] = round(time.perf_counter() - t0, 2)
     report = _report(project, plan, mesh_report, timings, scene.blender_version())
     report["gcp"] = gcp_report
+    if options.transient_vehicles:
+        from operators.demo_site.transients import VEHICLE_SIZE_M
+
+        report["transients"] = {"vehicles": options.transient_vehicles, "size_m": list(VEHICLE_SIZE_M),
+                                "per_capture": {img: np.round(plan.transients[i], 3).tolist()
+                                                for i, img in enumerate(plan.images)},
+                                "note": "x, y, z, heading° of each vehicle; seen by the captures only"}
     outputs.append(write_json(project.path("truth", "site.json"), report))
     return DemoSiteResult(project.root, outputs, report, timings["total_s"])
 

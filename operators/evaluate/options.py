@@ -58,6 +58,11 @@ class EvaluateOptions:
     """Grid spacings of the error budget, metres; empty = the project's spacing and 20 m."""
     budget_samples: int | None = None
     """Cycles samples of the budget's truth cube maps; None = reference_samples."""
+    ghosts: bool = False
+    """Also measure the ghosts of a demo site's transient vehicles (demo-site --transient-vehicles): resample's real
+    views at the grid points with robust blending off and on, against Cycles real views of the truth (docs/evaluate.md)."""
+    ghost_tolerance: float = 0.35
+    """The robust blending's tolerance in the ghost study (ResampleOptions.robust_tolerance)."""
     out: Path | None = None
     """Folder of the evaluation; None = PROJECT/evaluation."""
     force: bool = False
@@ -81,6 +86,7 @@ class EvaluateOptions:
             ("face_size", self.face_size is None or self.face_size >= 8, "at least 8 texels"),
             ("budget_spacings_m", all(math.isfinite(s) and s > 0 for s in self.budget_spacings_m),
              "spacings must be finite and > 0"),
+            ("ghost_tolerance", 0 < self.ghost_tolerance < 10, "expected 0 … 10"),
             ("budget_samples", self.budget_samples is None or self.budget_samples >= 1, "at least 1 sample"),
             ("bake_samples", self.bake_samples is None or self.bake_samples >= 1, "at least 1 sample"),
             ("texture_size", self.texture_size >= 64, "at least 64 texels"),

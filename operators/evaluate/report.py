@@ -104,6 +104,7 @@ def write_report(ev: Evaluation) -> Path:
         "sun": sun_check(ev.project),
         "by_height": None,
         "budget": ev.budget,
+        "ghosts": ev.ghosts,
         "options": options_to_dict(ev.options), "seconds": ev.seconds,
     }
     report["by_height"] = flip_by_height(report["views"], tuple(ev.project.load().grid.levels))
@@ -112,6 +113,10 @@ def write_report(ev: Evaluation) -> Path:
     plots = _plots(ev.out, study)
     strips = _strips(ev)
     md = markdown(report, plots, strips) + "\n".join(height_markdown(report["by_height"]))
+    if ev.ghosts is not None:
+        from .ghosts import ghosts_markdown
+
+        md += "\n" + "\n".join(ghosts_markdown(ev.ghosts))
     if ev.budget is not None:
         from .budget_report import budget_markdown, budget_plot, budget_strips
 

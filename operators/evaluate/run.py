@@ -67,7 +67,8 @@ def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress)
         from .budget import ROWS, budget_spacings
 
         budget_units = (len(ROWS) + len(ev.views)) * len(budget_spacings(ev))  # rows, grid-point references
-    progress.set_total(1 + len(ev.views) + sum(len(STUDY_STEPS) for _ in study) + 3 + budget_units)
+    ghost_units = 3 if options.ghosts else 0  # the truth views, two resamples
+    progress.set_total(1 + len(ev.views) + sum(len(STUDY_STEPS) for _ in study) + 3 + budget_units + ghost_units)
 
     t = time.monotonic()
     run_pipeline(project, progress_mode="none")
@@ -95,6 +96,12 @@ def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress)
             t = time.monotonic()
             ev.budget = run_budget(ev, ctx, progress)
             ev.seconds["budget"] = time.monotonic() - t
+        if options.ghosts:
+            from .ghosts import run_ghosts
+
+            t = time.monotonic()
+            ev.ghosts = run_ghosts(ev, progress)
+            ev.seconds["ghosts"] = time.monotonic() - t
     finally:
         ctx.release()
     ev.stage_seconds = stage_seconds(project)

@@ -92,6 +92,36 @@ def render_capture(project: Project, plan, i: int, image: str) -> tuple[Path, fl
     return figures.write_png(project.root / image, png), stops
 
 
+TRANSIENTS_COLLECTION = "transients"
+
+
+def place_transients(positions: np.ndarray) -> None:
+    """Put the transient vehicles (``operators.demo_site.transients``) where ``positions`` (vehicles, 4) says,
+    making them on the first call; ``remove_transients`` deletes them."""
+    from operators.demo_site.transients import COLOURS, vehicle_box
+
+    col = scene.collection(TRANSIENTS_COLLECTION)
+    for k, pos in enumerate(positions):
+        name = f"transient_vehicle_{k:02d}"
+        obj = bpy.data.objects.get(name)
+        if obj is not None:
+            bpy.data.objects.remove(obj, do_unlink=True)
+        mat = bpy.data.materials.get(f"{name}_paint") or materials.principled(f"{name}_paint", COLOURS[k % len(COLOURS)],
+                                                                                 0.35)[0]
+        verts, faces = vehicle_box(pos)
+        scene.mesh_object(name, verts, faces, col, materials=[mat])
+
+
+def remove_transients() -> None:
+    """Delete the transient vehicles: what is rendered next (figures, references) is the site without them."""
+    col = bpy.data.collections.get(TRANSIENTS_COLLECTION)
+    if col is None:
+        return
+    for obj in list(col.objects):
+        bpy.data.objects.remove(obj, do_unlink=True)
+    bpy.data.collections.remove(col)
+
+
 def render_top_view(half: float, px: int, samples: int = 16) -> np.ndarray:
     """sRGB uint8 (px, px, 3) orthographic view straight down on the real world, ±``half`` metres."""
     sc = bpy.context.scene
