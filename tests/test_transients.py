@@ -71,4 +71,4 @@ def test_robust_blending_removes_the_vehicles_ghosts_on_a_tiny_site(tmp_path):
     off, on = g["rows"]
     print("ghost study:", json.dumps(g))
     assert on["ghost_flip"] < off["ghost_flip"] and off["rejected_fraction"] == 0 < on["rejected_fraction"]
-    assert g["static_change_flip"] < 0.02
+    assert on["static_flip"] <= off["static_flip"] + 0.002  # the rest of the surface is no worse

@@ -43,9 +43,9 @@ def _mean(values: list[np.ndarray], masks: list[np.ndarray]) -> float | None:
 
 def run_ghosts(ev, progress: Progress) -> dict[str, Any]:
     """The study (module docstring) for evaluation ``ev``; a JSON-ready dict for report.json["ghosts"]."""
+    from mrgrid.steps import step
     from operators.demo_site.transients import ghost_texels
     from operators.evaluate.budget_truth import truth_views
-    from operators.resample.options import ResampleOptions
 
     project, o = ev.project, ev.options
     site_json = project.path("truth", "site.json")
@@ -56,8 +56,7 @@ def run_ghosts(ev, progress: Progress) -> dict[str, Any]:
     cars = np.array([p for per in transients["per_capture"].values() for p in per], float).reshape(-1, 4)
     grid = project.load().grid
     points = list(range(grid.n_points))
-    face = o.face_size or int(read_json(project.path("project.json")).get("steps", {}).get("resample", {}).get(
-        "face_size", ResampleOptions().face_size))
+    face = o.face_size or step("resample").options_for(project).face_size
     folder = ev.out / "ghosts"
     truth = truth_views(project.root, grid, points, face, "real", o.budget_samples or o.reference_samples,
                         folder / "truth", progress)

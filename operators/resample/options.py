@@ -30,10 +30,10 @@ class ResampleOptions:
     blend_cameras: int = 4
     """Per texel, blend only this many visible cameras with the largest Eq. 5 weights, the last fading
     out (weights minus the first excluded one, as Buehler et al.'s k-best); 0 = all k_best (pure Eq. 5)."""
-    robust_tolerance: float = 0.0
+    robust_tolerance: float = 0.35
     """Robust blending against transient objects (cars, people that moved between captures): per texel the
     listed cameras vote, and one whose colour differs from the majority's by more than this share of the
-    brighter (any channel) is left out; 0 = off (every visible camera blended, as Eq. 5)."""
+    brighter (any channel) is left out; 0 = off (every visible camera blended, as the paper's Eq. 5)."""
     robust_voters: int = 2
     """Cameras beyond ``blend_cameras`` (+ the one the fade uses) that take part in the robust vote, so that a
     camera left out is replaced; only with ``robust_tolerance`` > 0."""
