@@ -90,18 +90,7 @@ def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress)
         t = time.monotonic()
         _baselines(ev, ctx, progress)
         ev.seconds["baselines"] = time.monotonic() - t
-        if options.budget:
-            from .budget import run_budget
-
-            t = time.monotonic()
-            ev.budget = run_budget(ev, ctx, progress)
-            ev.seconds["budget"] = time.monotonic() - t
-        if options.ghosts:
-            from .ghosts import run_ghosts
-
-            t = time.monotonic()
-            ev.ghosts = run_ghosts(ev, progress)
-            ev.seconds["ghosts"] = time.monotonic() - t
+        _optional_studies(ev, ctx, progress)
     finally:
         ctx.release()
     ev.stage_seconds = stage_seconds(project)
@@ -113,6 +102,22 @@ def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress)
     write_report(ev)
     progress.advance(1, "report")
     return ev
+
+
+def _optional_studies(ev: Evaluation, ctx, progress: Progress) -> None:
+    """The error budget (``--budget``) and the ghost study (``--ghosts``), when asked for."""
+    if ev.options.budget:
+        from .budget import run_budget
+
+        t = time.monotonic()
+        ev.budget = run_budget(ev, ctx, progress)
+        ev.seconds["budget"] = time.monotonic() - t
+    if ev.options.ghosts:
+        from .ghosts import run_ghosts
+
+        t = time.monotonic()
+        ev.ghosts = run_ghosts(ev, progress)
+        ev.seconds["ghosts"] = time.monotonic() - t
 
 
 def _measure(ev: Evaluation, label: str, images: dict[str, np.ndarray]) -> None:
