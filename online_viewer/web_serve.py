@@ -28,6 +28,7 @@ from __future__ import annotations
 import ipaddress
 import logging
 import os
+import signal
 import socket
 import sys
 import threading
@@ -288,6 +289,9 @@ def serve(dataset: str | Path, options: ServeOptions | None = None, assets: str 
     print(f"serve: http://{shown}:{port}/ (dataset {server.dataset.root}; Ctrl-C stops)", flush=True)
     if ready is not None:
         ready((str(host), int(port)))
+    if threading.current_thread() is threading.main_thread():
+        # Ctrl-C stops, also when started as a shell's background job (which inherits SIGINT ignored)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         server.serve_forever()
     except KeyboardInterrupt:

@@ -289,7 +289,7 @@ def test_serve_command_end_to_end(site):
         assert get(port, "/")[1] == INDEX
         proc.send_signal(signal.SIGINT)
         try:
-            assert proc.wait(60) == 0  # 1.5 s idle; a loaded 2-core CI machine once took more than 10
+            assert proc.wait(60) == 0  # also when this suite runs as a background job (SIGINT inherited ignored)
         except subprocess.TimeoutExpired:
             proc.kill()
             pytest.fail(f"serve did not stop within 60 s of Ctrl-C; stderr: {proc.communicate()[1][-2000:]}")

@@ -26,6 +26,8 @@ BENCH_TARGETS: dict[str, str | tuple[str, str, str]] = {
     "package": "operators.package.bench:register",
     "resample": ("offline VDTM: seconds per grid point (6 × 512², k = 16) and FLIP/PSNR vs the nearest capture",
                  "operators.resample.bench:add_arguments", "operators.resample.bench:main"),
+    "reconstruct": ("pose accuracy over demo-site seeds: centre and rotation error against the truth, GPS only and "
+                    "with GCPs", "operators.reconstruct.bench:add_arguments", "operators.reconstruct.bench:main"),
     "bake": ("Cycles bake: seconds per grid point at the default quality, and the time-vs-FLIP table "
              "(vs 1024 spp) that chose the defaults", "operators.bake.bench:add_arguments", "operators.bake.bench:main"),
 }

@@ -1,0 +1,113 @@
+"""``mrgrid bench reconstruct --seeds 0-9``: pose accuracy over demo-site seeds (issue #21's table).
+
+For each seed a demo site of ``--size`` (tiny) is made in ``--work DIR/seedNN`` (reused when it is
+already there with the same options; a temporary folder without ``--work``), then ``reconstruct``
+runs on it twice: GPS only (``use_gcp`` off) and with the GCPs (the default). SfM runs once: the
+second run reuses its model. From each run's report, which compares the poses with
+``truth/poses.json`` (only the report and this bench read it), the bench keeps:
+
+- the centre RMSE and maximum;
+- the mean and maximum rotation error;
+- the panoramas registered;
+- the GCP and check-point residuals;
+- the seconds taken.
+
+The summary gives the median and the worst over the seeds, next to the issue's targets. Slow:
+about 90 s a seed on 2 cores (the demo site's captures are Cycles renders).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Issue #21's targets on the tiny site, over 10 seeds.
+TARGETS = {"centre_rmse_median_m": 0.15, "centre_rmse_worst_m": 0.3, "rotation_median_deg": 0.1,
+           "rotation_worst_deg": 0.2}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seeds", default="0-9", help="demo-site seeds as ranges, e.g. 0-9 or 0,3,5 (default 0-9)")
+    p.add_argument("--size", default="tiny", choices=["tiny", "small", "paper"], help="demo-site size (default tiny)")
+    p.add_argument("--work", type=Path, default=None, help="keep the sites here (seedNN/), reused by later runs")
+    p.add_argument("--json", action="store_true", help="print the JSON result")
+
+
+def _seeds(spec: str) -> list[int]:
+    from mrgrid.point_ranges import parse_points
+
+    return parse_points(spec, 1 << 20)
+
+
+def _site(root: Path, size: str, seed: int) -> Path:
+    from mrgrid.cli.demo import _existing_site
+    from operators.demo_site import PRESETS, Size, run_demo_site
+
+    options = dataclasses.replace(PRESETS[Size(size)], seed=seed)
+    if not _existing_site(root, options):
+        run_demo_site(root, options, overwrite=True)
+    return root
+
+
+def _reconstruct(root: Path, use_gcp: bool) -> dict[str, Any]:
+    from mrgrid.project import Project
+    from mrgrid.steps import run_step, step
+
+    project = Project(root)
+    info = step("reconstruct")
+    options = dataclasses.replace(info.options_for(project), use_gcp=use_gcp)
+    report = run_step(info, project, options).report
+    truth = report.get("truth") or {}
+    gcp = report.get("gcp") or {}
+    return {"registered": report["registered"], "total": report["total"],
+            "centre_rmse_m": truth.get("centre_rmse_m"), "centre_max_m": truth.get("centre_max_m"),
+            "rotation_deg": truth.get("rotation_err_deg"), "rotation_max_deg": truth.get("rotation_err_max_deg"),
+            "sfm_alone_centre_rmse_m": (truth.get("after_best_fit_to_truth") or {}).get("centre_rmse_m"),
+            "gcp_used": gcp.get("used", 0) if use_gcp else 0, "gcp_rmse_m": gcp.get("rmse_m") if use_gcp else None,
+            "check_rmse_m": gcp.get("check_rmse_m") if use_gcp else None, "seconds": round(report["seconds"], 1)}
+
+
+def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    c = np.array([r["centre_rmse_m"] for r in rows], float)
+    a = np.array([r["rotation_deg"] for r in rows], float)
+    out = {"centre_rmse_median_m": float(np.median(c)), "centre_rmse_worst_m": float(c.max()),
+           "rotation_median_deg": float(np.median(a)), "rotation_worst_deg": float(a.max()),
+           "all_registered": all(r["registered"] == r["total"] for r in rows)}
+    out["meets"] = {k: out[k] <= v for k, v in TARGETS.items()}
+    return out
+
+
+def run_bench(seeds: list[int], size: str = "tiny", work: Path | None = None) -> dict[str, Any]:
+    """The bench (module docstring); a JSON-ready dict."""
+    with tempfile.TemporaryDirectory(prefix="mrgrid-bench-reconstruct-") as tmp:
+        base = work or Path(tmp)
+        rows: dict[str, list[dict[str, Any]]] = {"gps_only": [], "gcp": []}
+        for seed in seeds:
+            root = _site(base / f"seed{seed:02d}", size, seed)
+            for name, use_gcp in (("gps_only", False), ("gcp", True)):
+                rows[name].append({"seed": seed, **_reconstruct(root, use_gcp)})
+    return {"size": size, "seeds": seeds, "targets": TARGETS,
+            "runs": {name: {"summary": _summary(r), "per_seed": r} for name, r in rows.items()}}
+
+
+def main(args: argparse.Namespace) -> int:
+    result = run_bench(_seeds(args.seeds), args.size, args.work)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    for name, run in result["runs"].items():
+        print(f"{name}:")
+        for r in run["per_seed"]:
+            print(f"  seed {r['seed']:2d}: centre RMSE {r['centre_rmse_m']:.3f} m (max {r['centre_max_m']:.3f}), "
+                  f"rotation {r['rotation_deg']:.3f}° (max {r['rotation_max_deg']:.3f}°), "
+                  f"{r['registered']}/{r['total']} registered")
+        s = run["summary"]
+        print(f"  median {s['centre_rmse_median_m']:.3f} m / {s['rotation_median_deg']:.3f}°, worst "
+              f"{s['centre_rmse_worst_m']:.3f} m / {s['rotation_worst_deg']:.3f}°; targets met: {s['meets']}")
+    return 0

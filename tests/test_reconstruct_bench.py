@@ -1,0 +1,34 @@
+"""``mrgrid bench reconstruct`` (operators/reconstruct/bench.py): its summary against #21's targets, and one
+seed end to end on the session's tiny site (its SfM model reused: both runs are alignments only)."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from operators.reconstruct.bench import TARGETS, _seeds, _summary, run_bench
+
+
+def test_summary_is_the_median_and_worst_against_the_targets():
+    rows = [{"centre_rmse_m": c, "rotation_deg": a, "registered": 8, "total": 8}
+            for c, a in ((0.1, 0.05), (0.2, 0.15), (0.14, 0.08))]
+    s = _summary(rows)
+    assert s["centre_rmse_median_m"] == pytest.approx(0.14) and s["centre_rmse_worst_m"] == pytest.approx(0.2)
+    assert s["rotation_median_deg"] == pytest.approx(0.08) and s["rotation_worst_deg"] == pytest.approx(0.15)
+    assert s["meets"] == {k: True for k in TARGETS} and s["all_registered"]
+    assert not _summary([{**rows[0], "registered": 7}])["all_registered"]
+    assert _seeds("0-2,5") == [0, 1, 2, 5]
+
+
+@pytest.mark.blender
+def test_one_seed_on_the_tiny_site_gps_only_and_with_gcps(tiny_run_project, tmp_path):
+    work = tmp_path / "work"
+    work.mkdir()
+    shutil.move(tiny_run_project, work / "seed00")  # the session's tiny site is seed 0: reused, not made again
+    result = run_bench([0], "tiny", work)
+    gps, gcp = (result["runs"][k]["per_seed"][0] for k in ("gps_only", "gcp"))
+    assert gps["gcp_used"] == 0 and gcp["gcp_used"] >= 3
+    for r in (gps, gcp):
+        assert r["registered"] == r["total"] and 0 < r["centre_rmse_m"] < 5 and 0 < r["rotation_deg"] < 2
+    print("bench reconstruct, seed 0:", gps, gcp)
