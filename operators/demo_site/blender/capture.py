@@ -96,16 +96,14 @@ TRANSIENTS_COLLECTION = "transients"
 
 
 def place_transients(positions: np.ndarray) -> None:
-    """Put the transient vehicles (``operators.demo_site.transients``) where ``positions`` (vehicles, 4) says,
-    making them on the first call; ``remove_transients`` deletes them."""
+    """Put the transient vehicles (``operators.demo_site.transients``) where ``positions`` (vehicles, 4) says
+    (each call makes their boxes anew); ``remove_transients`` deletes them."""
     from operators.demo_site.transients import COLOURS, vehicle_box
 
     col = scene.collection(TRANSIENTS_COLLECTION)
     for k, pos in enumerate(positions):
         name = f"transient_vehicle_{k:02d}"
-        obj = bpy.data.objects.get(name)
-        if obj is not None:
-            bpy.data.objects.remove(obj, do_unlink=True)
+        _remove_object(bpy.data.objects.get(name))
         mat = bpy.data.materials.get(f"{name}_paint") or materials.principled(f"{name}_paint", COLOURS[k % len(COLOURS)],
                                                                                  0.35)[0]
         verts, faces = vehicle_box(pos)
@@ -118,8 +116,17 @@ def remove_transients() -> None:
     if col is None:
         return
     for obj in list(col.objects):
-        bpy.data.objects.remove(obj, do_unlink=True)
+        _remove_object(obj)
     bpy.data.collections.remove(col)
+
+
+def _remove_object(obj) -> None:
+    if obj is None:
+        return
+    mesh = obj.data
+    bpy.data.objects.remove(obj, do_unlink=True)
+    if mesh is not None and mesh.users == 0:
+        bpy.data.meshes.remove(mesh)
 
 
 def render_top_view(half: float, px: int, samples: int = 16) -> np.ndarray:
