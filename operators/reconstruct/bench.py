@@ -47,11 +47,13 @@ def _seeds(spec: str) -> list[int]:
 
 def _site(root: Path, size: str, seed: int) -> Path:
     from mrgrid.cli.demo import _existing_site
+    from mrgrid.quiet import quiet
     from operators.demo_site import PRESETS, Size, run_demo_site
 
     options = dataclasses.replace(PRESETS[Size(size)], seed=seed)
     if not _existing_site(root, options):
-        run_demo_site(root, options, overwrite=True)
+        with quiet():  # Blender's own prints (Cycles' start-up) would land in the --json output
+            run_demo_site(root, options, overwrite=True)
     return root
 
 
