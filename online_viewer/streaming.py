@@ -220,13 +220,13 @@ class ViewCache:
 
 #: Niceness added to the decode processes: the frame's drawing (llvmpipe's threads on a
 #: machine without a GPU) keeps the CPU it needs, and decoding takes the rest.
-DECODE_NICENESS = int(os.environ.get("MRGRID_DECODE_NICE", "10"))
+DECODE_NICENESS = 10
 
 
 def _lower_priority() -> None:
     try:
-        os.nice(DECODE_NICENESS)
-    except OSError:  # not permitted here: decode at normal priority
+        os.nice(int(os.environ.get("MRGRID_DECODE_NICE", DECODE_NICENESS)))
+    except (OSError, ValueError, AttributeError):  # not permitted, a bad value, or no os.nice (Windows)
         pass
 
 
