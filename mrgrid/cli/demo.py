@@ -13,9 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from mrgrid.errors import InputError
-from mrgrid.jsonio import read_json
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -34,31 +31,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_demo)
 
 
-def _existing_site(out: Path, options) -> bool:
-    """True when ``out`` holds a finished demo site made with exactly ``options``."""
-    from mrgrid.options import options_to_dict
-
-    site = out / "truth" / "site.json"
-    if not (out / "project.json").is_file() or not site.is_file():
-        return False
-    made, want = read_json(site).get("options") or {}, options_to_dict(options)
-    default = options_to_dict(type(options)())
-    # an option added since the site was made counts as its default then
-    if {**{k: v for k, v in default.items() if k not in made}, **made} != want:
-        raise InputError(out, "holds a demo site made with other options (size or seed); "
-                              "choose another --out or remove it")
-    return True
-
-
 def _demo(args: argparse.Namespace) -> int:
     from mrgrid.progress import Progress
     from mrgrid.project import Project
     from mrgrid.steps import run_pipeline
-    from operators.demo_site import preset, run_demo_site
+    from operators.demo_site import existing_site, preset, run_demo_site
 
     out: Path = args.out or Path("demo") / args.size
     options = preset(args.size, seed=args.seed)
-    if _existing_site(out, options):
+    if existing_site(out, options):
         print(f"reusing the demo site in {out}")
     else:
         options.check(out)

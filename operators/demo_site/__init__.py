@@ -12,7 +12,7 @@ Pure parts (no bpy): ``options``, ``geometry``, ``terrain``, ``palace``, ``fligh
 
 from .options import PRESETS, DemoSiteOptions, Size, preset
 
-__all__ = ["PRESETS", "DemoSiteOptions", "Size", "preset", "run_demo_site"]
+__all__ = ["PRESETS", "DemoSiteOptions", "Size", "existing_site", "preset", "run_demo_site"]
 
 
 def run_demo_site(out_dir, options=None, progress=None, overwrite=False):
@@ -20,3 +20,10 @@ def run_demo_site(out_dir, options=None, progress=None, overwrite=False):
     from .run import run_demo_site as _run
 
     return _run(out_dir, options, progress, overwrite=overwrite)
+
+
+def existing_site(out_dir, options) -> bool:
+    """Whether ``out_dir`` holds a demo site made with ``options`` (``operators.demo_site.run.existing_site``)."""
+    from .run import existing_site as _existing
+
+    return _existing(out_dir, options)

@@ -23,6 +23,7 @@ import numpy as np
 from mrgrid.atomic import sha256_file, write_json, write_text
 from mrgrid.errors import InputError
 from mrgrid.images import EXPOSURE_FILE
+from mrgrid.jsonio import read_json
 from mrgrid.options import options_to_dict
 from mrgrid.progress import Progress
 from mrgrid.project import Project
@@ -72,6 +73,22 @@ def _timed(timings: dict[str, float], name: str):
     t0 = time.perf_counter()
     yield
     timings[name] = round(time.perf_counter() - t0, 2)
+
+
+def existing_site(out: str | Path, options: DemoSiteOptions) -> bool:
+    """True when ``out`` holds a finished demo site made with exactly ``options`` (``mrgrid demo`` and
+    ``mrgrid bench reconstruct`` reuse it); InputError naming ``out`` when it holds one made otherwise."""
+    out = Path(out)
+    site = out / "truth" / "site.json"
+    if not (out / "project.json").is_file() or not site.is_file():
+        return False
+    made, want = read_json(site).get("options") or {}, options_to_dict(options)
+    default = options_to_dict(type(options)())
+    # an option added since the site was made counts as its default then
+    if {**{k: v for k, v in default.items() if k not in made}, **made} != want:
+        raise InputError(out, "holds a demo site made with other options (size or seed); "
+                              "choose another --out or remove it")
+    return True
 
 
 def run_demo_site(out_dir: str | Path, options: DemoSiteOptions | None = None, progress: Progress | None = None,

@@ -46,12 +46,11 @@ def _seeds(spec: str) -> list[int]:
 
 
 def _site(root: Path, size: str, seed: int) -> Path:
-    from mrgrid.cli.demo import _existing_site
     from mrgrid.quiet import quiet
-    from operators.demo_site import PRESETS, Size, run_demo_site
+    from operators.demo_site import PRESETS, Size, existing_site, run_demo_site
 
     options = dataclasses.replace(PRESETS[Size(size)], seed=seed)
-    if not _existing_site(root, options):
+    if not existing_site(root, options):
         with quiet():  # Blender's own prints (Cycles' start-up) would land in the --json output
             run_demo_site(root, options, overwrite=True)
     return root
