@@ -19,12 +19,13 @@ import numpy as np
 from mrgrid.conventions import cube_dirs
 from mrgrid.errors import InputError
 from mrgrid.jsonio import read_json
-from mrgrid.metrics import display_srgb, flip_map
+from mrgrid.metrics import display_srgb, flip_map, masked_mean
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.views import ViewIndex, read_view
 
 from .grids import make_subproject, run_if_incomplete
+from .heights import table_cell
 
 
 def ghost_tolerances(options) -> tuple[float, float]:
@@ -34,11 +35,6 @@ def ghost_tolerances(options) -> tuple[float, float]:
 def _cube_flip(ref: np.ndarray, test: np.ndarray) -> np.ndarray:
     """(6, S, S) FLIP of two (6, S, S, 3) linear cubes, each face as its own image."""
     return np.stack([flip_map(display_srgb(r), display_srgb(t)) for r, t in zip(ref, test, strict=True)])
-
-
-def _mean(values: list[np.ndarray], masks: list[np.ndarray]) -> float | None:
-    n = sum(int(m.sum()) for m in masks)
-    return float(sum(float(v[m].sum()) for v, m in zip(values, masks, strict=True)) / n) if n else None
 
 
 def run_ghosts(ev, progress: Progress) -> dict[str, Any]:
@@ -78,14 +74,14 @@ def run_ghosts(ev, progress: Progress) -> dict[str, Any]:
     rows = []
     for tol, imgs in views.items():
         f = [_cube_flip(ref[n][0], imgs[n]) for n in points]
-        rows.append({"robust_tolerance": tol, "ghost_flip": _mean(f, ghost), "static_flip": _mean(f, static),
-                     "rejected_fraction": rejected[tol]})
+        rows.append({"robust_tolerance": tol, "ghost_flip": masked_mean(f, ghost),
+                     "static_flip": masked_mean(f, static), "rejected_fraction": rejected[tol]})
     off, on = (views[t] for t in ghost_tolerances(o))
     change = [_cube_flip(off[n], on[n]) for n in points]
     return {"vehicles": transients["vehicles"], "captures": len(transients["per_capture"]), "points": len(points),
             "face_size": face, "ghost_texels": int(sum(int(g.sum()) for g in ghost)),
             "static_texels": int(sum(int(s.sum()) for s in static)), "rows": rows,
-            "static_change_flip": _mean(change, static), "ghost_change_flip": _mean(change, ghost)}
+            "static_change_flip": masked_mean(change, static), "ghost_change_flip": masked_mean(change, ghost)}
 
 
 def ghosts_markdown(g: dict[str, Any]) -> list[str]:
@@ -97,7 +93,8 @@ def ghosts_markdown(g: dict[str, Any]) -> list[str]:
              "", "| robust blending | FLIP where cars stood | FLIP elsewhere | weight left out |", "|---|---|---|---|"]
     for r in g["rows"]:
         label = "off" if r["robust_tolerance"] == 0 else f"tolerance {r['robust_tolerance']:g}"
-        lines.append(f"| {label} | {r['ghost_flip']:.4f} | {r['static_flip']:.4f} | {r['rejected_fraction']:.4f} |")
-    lines += ["", f"Robust against plain, FLIP on the static texels: {g['static_change_flip']:.4f} "
-                  f"(where cars stood: {g['ghost_change_flip']:.4f}).", ""]
+        lines.append(f"| {label} | {table_cell(r['ghost_flip'])} | {table_cell(r['static_flip'])} | "
+                     f"{table_cell(r['rejected_fraction'])} |")
+    lines += ["", f"Robust against plain, FLIP on the static texels: {table_cell(g['static_change_flip'])} "
+                  f"(where cars stood: {table_cell(g['ghost_change_flip'])}).", ""]
     return lines

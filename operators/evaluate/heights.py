@@ -65,11 +65,11 @@ def height_markdown(rows: list[dict[str, Any]] | None) -> list[str]:
              "| height band | views | FLIP | FLIP virtual | PSNR (dB) | nearest-point FLIP |", "|---|---|---|---|---|---|"]
     for r in rows:
         m, n = r.get("method", {}), r.get("nearest", {})
-        lines.append(f"| {r['band']} | {r['views']} | {_cell(m.get('all_flip'))} | {_cell(m.get('virtual_flip'))} | "
-                     f"{_cell(m.get('all_psnr_db'), 2)} | {_cell(n.get('all_flip'))} |")
+        lines.append(f"| {r['band']} | {r['views']} | {table_cell(m.get('all_flip'))} | {table_cell(m.get('virtual_flip'))} | "
+                     f"{table_cell(m.get('all_psnr_db'), 2)} | {table_cell(n.get('all_flip'))} |")
     return [*lines, ""]
 
 
-def _cell(x: float | None, digits: int = 4) -> str:
-    """A table cell: ``x`` to ``digits`` decimals, ``–`` for None."""
+def table_cell(x: float | None, digits: int = 4) -> str:
+    """A table cell: ``x`` to ``digits`` decimals, ``–`` for None (also the ghost study's tables)."""
     return "–" if x is None else f"{x:.{digits}f}"
