@@ -61,6 +61,10 @@ class ViewerOptions:
     ``mrgrid validate`` checks a dataset once, this costs one hash per file read."""
     fade_s: float = 0.25
     """Without wait_for_views: seconds over which a view that just became resident fades in."""
+    live: bool = True
+    """Draw the dataset's live objects (its ``live.json``, docs/live-objects.md) where it has them."""
+    live_shadow_px: int = 2048
+    """Edge of the live objects' sun shadow maps, texels (the frustum fits round the objects)."""
 
     def checked(self) -> ViewerOptions:
         """``self`` after checking every field; raises ``ValueError`` naming the field."""
@@ -79,6 +83,8 @@ class ViewerOptions:
             bad("depth_range_m", "expected two numbers 0 < near < far")
         if self.gpu_slots < 0 or self.gpu_slots == 1:
             bad("gpu_slots", "must be 0 (automatic) or ≥ 2")
+        if not 64 <= self.live_shadow_px <= 8192:
+            bad("live_shadow_px", "must lie in [64, 8192]")
         if self.fade_s < 0:
             bad("fade_s", "must be ≥ 0 seconds")
         if self.cache_mb <= 0 or self.decode_threads < 0 or self.uploads_per_frame < 0:

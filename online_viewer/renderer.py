@@ -13,13 +13,13 @@ A frame of the view blend (``Renderer.render``):
 4. GPU pass 3 (``shaders/sky.glsl``): a full-screen triangle at the far plane fills the
    pixels the mesh left empty with the neighbours' views sampled by direction.
 
-The blend programs are compiled per neighbour count (``N_VIEWS`` = 1…8) so their loops
-unroll; llvmpipe runs a loop with a uniform bound about 1.6 times slower.
-``mode="simple"`` draws the untextured smooth-shaded mesh instead (paper §6.2, Table
-II's "simple" columns).
+With a live scene (``online_viewer.live.render``), its shadow maps are drawn before pass
+2, pass 2 darkens what they shade, and the objects are drawn between passes 3 and 4.
 
-An OpenGL context made by ``moderngl.create_standalone_context(backend="egl")`` has no
-default framebuffer: ``render`` always draws into the framebuffer it is given.
+The blend programs are compiled per neighbour count (``N_VIEWS`` = 1…8) so their loops
+unroll (llvmpipe runs a uniform-bound loop 1.6× slower). ``mode="simple"`` draws the
+untextured smooth-shaded mesh (paper §6.2, Table II's "simple" columns). ``render`` always
+draws into the framebuffer it is given (an EGL context has no default framebuffer).
 """
 
 from __future__ import annotations
@@ -35,6 +35,8 @@ from online_viewer.gl import mat_bytes, program, set_uniforms
 from .camera import Camera
 from .dataset import MeshData, ViewerDataset
 from .decode import LOG_CODES
+from .gpu_mesh import GpuMesh
+from .live.render import live_pass_for
 from .options import ViewerOptions
 from .residency import Residency
 from .slots import ViewSlots
@@ -59,34 +61,6 @@ class FrameInfo:
     uploads: int = 0
     waiting: int = 0
     """Views the blend wanted that were not resident (left out; only without wait_for_views)."""
-
-
-class GpuMesh:
-    """A mesh uploaded once, with a depth-only VAO and (lazily) a smooth-shaded one."""
-
-    def __init__(self, ctx, mesh: MeshData):
-        self.ctx, self.mesh = ctx, mesh
-        self.vbo = ctx.buffer(np.ascontiguousarray(mesh.positions, dtype="f4").tobytes())
-        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.faces, dtype="u4").tobytes())
-        self._vaos: dict[int, object] = {}
-        self._nbo = None
-
-    def vao(self, prog):
-        """The VAO drawing this mesh with ``prog`` (positions, and normals if it reads them)."""
-        vao = self._vaos.get(prog.glo)
-        if vao is None:
-            content = [(self.vbo, "3f", "in_position")]
-            if "in_normal" in prog:
-                if self._nbo is None:
-                    self._nbo = self.ctx.buffer(self.mesh.vertex_normals().tobytes())
-                content.append((self._nbo, "3f", "in_normal"))
-            vao = self._vaos[prog.glo] = self.ctx.vertex_array(prog, content, self.ibo, 4)
-        return vao
-
-    def release(self) -> None:
-        for obj in (*self._vaos.values(), self.vbo, self.ibo, self._nbo):
-            if obj is not None:
-                obj.release()
 
 
 class Renderer:
@@ -123,6 +97,9 @@ class Renderer:
         self._wanted_key: tuple | None = None
         self._uploaded_at, self._uploads_key = -1, None
         self.frame = FrameInfo()
+        self.live = live_pass_for(ctx, dataset, self.options, mesh)
+        self.live_time = 0.0
+        """Scene time of the live objects, seconds (``render``'s ``time_s``, else summed ``dt``)."""
         self._set_static_uniforms()
 
     # ----------------------------------------------------------------- setup
@@ -137,10 +114,11 @@ class Renderer:
 
     def blend_program(self, kind: str, n: int):
         """The ``ibr`` or ``sky`` program for ``n`` neighbours (compiled on first use)."""
-        key = (kind, n)
+        live = kind == "ibr" and self.live is not None and self.live.sun is not None
+        key = (kind, n, live)
         prog = self._blend_progs.get(key)
         if prog is None:
-            defines: dict[str, object] = {"N_VIEWS": n}
+            defines: dict[str, object] = {"N_VIEWS": n, **({"LIVE_SHADOWS": 1} if live else {})}
             if self.options.exact_srgb:
                 defines["EXACT_SRGB"] = 1
             prog = self._blend_progs[key] = program(self.ctx, kind, defines)
@@ -200,10 +178,11 @@ class Renderer:
         return [], []
 
     def render(self, camera: Camera, target, mode: str = "ibr", mesh: str = "simplified",
-               dt: float | None = None) -> FrameInfo:
+               dt: float | None = None, time_s: float | None = None) -> FrameInfo:
         """Draw one frame of ``camera`` into ``target`` (a framebuffer with a depth buffer).
 
-        ``mode``: ``ibr`` (the view blend) or ``simple``; ``mesh``: which uploaded mesh.
+        ``mode``: ``ibr`` (the view blend) or ``simple``; ``mesh``: which uploaded mesh;
+        ``time_s``: the live objects' scene time (default: the last one plus ``dt``).
         """
         width, height = target.size
         clip_from_world = (camera.projection(width / height, self.options.near_m, self.options.far_m)
@@ -214,6 +193,11 @@ class Renderer:
             return self._render_simple(gpu_mesh, clip_from_world, target)
         info = self.prepare(camera.position, dt)
         info.mode = "ibr"
+        live = self.live
+        if live is not None:
+            self.live_time = time_s if time_s is not None else self.live_time + (dt or 0.0)
+            live.update(self.live_time, (lambda p: gpu_mesh.vao(p).render()) if gpu_mesh is not None else None)
+            probe = live.frame_probe(info.blend, self.variant)
         target.use()
         target.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         n = min(len(info.blend), MAX_VIEWS)
@@ -234,7 +218,12 @@ class Renderer:
             ibr = self.blend_program("ibr", n)
             self._set_blend_uniforms(ibr, info, n)
             ibr["u_clip_from_world"].write(mvp)
+            if live is not None:
+                live.light_uniforms(ibr, probe)
+                set_uniforms(ibr, u_eye=tuple(float(x) for x in camera.position))
             gpu_mesh.vao(ibr).render()
+        if live is not None:
+            live.draw(clip_from_world, probe)
         ctx.depth_func = "<="
         sky = self.blend_program("sky", n)
         self._set_blend_uniforms(sky, info, n)
@@ -285,3 +274,5 @@ class Renderer:
             vao.release()
         for prog in (*self._blend_progs.values(), self.depth_prog, self.simple_prog):
             prog.release()
+        if self.live is not None:
+            self.live.release()

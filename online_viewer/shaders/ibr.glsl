@@ -20,6 +20,10 @@ void main() {
 #elif defined FRAGMENT_SHADER
 
 #include "blend.glsl"
+#ifdef LIVE_SHADOWS
+#include "live_light.glsl"
+uniform vec3 u_eye;
+#endif
 
 in vec3 v_world;
 out vec4 f_colour;
@@ -49,6 +53,19 @@ void main() {
         seen_w += vis ? u_weight[k] : 0.0;
     }
     vec3 colour = seen_w > 0.0 ? seen_c / seen_w : all_c;
+#ifdef LIVE_SHADOWS
+    // A live object's shadow (docs/live-objects.md): where it blocks the sun and the proxy
+    // mesh does not, keep E_sky / (E_sky + E_sun n.s) of the light, as a shadow catcher does.
+    vec3 n = normalize(cross(dFdx(v_world), dFdy(v_world)));
+    n = dot(n, u_eye - v_world) < 0.0 ? -n : n;
+    float cs = dot(n, u_sun_dir);
+    float blocked = cs > 0.0 ? 1.0 - sun_lit(u_live_depth, v_world, n) : 0.0;
+    if (blocked > 0.0) {
+        vec3 e = sh_irradiance(n);
+        vec3 keep = e / max(e + u_sun_rgb * cs, vec3(1.0e-6));
+        colour *= mix(vec3(1.0), keep, blocked * sun_lit(u_static_depth, v_world, n));
+    }
+#endif
     f_colour = vec4(encode_colour(colour), 1.0);
 }
 
