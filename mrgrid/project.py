@@ -46,6 +46,7 @@ FOLDERS: dict[str, str] = {
     "inputs": "inputs",
     "captures": "inputs/captures",
     "virtual": "inputs/virtual",
+    "live": "inputs/live",
     "reconstruction": "reconstruction",
     "sky": "sky",
     "real_views": "real_views",

@@ -184,3 +184,46 @@ def test_a_live_objects_shadow_keeps_the_shadow_catchers_factor(ctx, live_ds):
     want = shadow_factor(irradiance(probe, n), np.array(SUN["irradiance_rgb"]), float(np.dot(n, SUN["direction"])))
     got = np.median(ratio[shade], axis=0)
     assert got == pytest.approx(want, rel=0.08)
+
+
+# ------------------------------------------------------------- the package step
+def test_package_writes_lighting_and_the_live_scene_snapped_to_the_mesh(tmp_path):
+    from mrgrid.dataset.lighting import read_lighting
+    from mrgrid.progress import Progress
+    from operators.package.options import PackageOptions
+    from operators.package.step import package_status, run_package
+    from operators.simplify.options import SimplifyOptions
+    from operators.simplify.step import run_simplify
+    from tests.helpers.synth_views import make_project
+
+    project = make_project(tmp_path / "p", face_size=16)
+    run_simplify(project, SimplifyOptions(target_triangles=400, error_samples=200), Progress.silent())
+    live = project.path("live")
+    live.mkdir(parents=True, exist_ok=True)
+    box_glb(live / "box.glb", slide_m=2.0)
+    scene = _scene([{"name": "b", "model": "box", "animation": "slide", "snap_to_ground": True,
+                     "path": {"points": [[1.0, 2.0, 40.0], [6.0, 2.0, 40.0]]}}])
+    (live / "scene.json").write_text(json.dumps(scene))
+    run_package(project, PackageOptions(), Progress.silent())
+    out = project.path("online")
+    lighting = read_lighting(out / "lighting.json")
+    assert len(lighting.probes["mr"]) == len(read_manifest_points(out)) and all(p is not None for p in lighting.probes["mr"])
+    assert lighting.probe("mr", 0)[0].min() > 0  # band 0: the mean radiance, positive
+    written = json.loads((out / "live.json").read_text())
+    assert written["models"] == {"box": "live/box.glb"} and (out / "live" / "box.glb").is_file()
+    pts = np.array(written["objects"][0]["path"]["points"])
+    assert "snap_to_ground" not in written["objects"][0]
+    assert np.all(np.abs(pts[:, 2]) < 5.0)  # dropped from 40 m onto the synthetic ground
+    assert package_status(project, PackageOptions()).complete
+    scene["objects"][0]["animation"] = "walk"
+    (live / "scene.json").write_text(json.dumps(scene))
+    assert not package_status(project, PackageOptions()).complete  # the scene changed
+    with pytest.raises(InputError, match="no animation 'walk'") as err:
+        run_package(project, PackageOptions(), Progress.silent())
+    assert "box.glb" in str(err.value)
+
+
+def read_manifest_points(out):
+    from mrgrid.dataset.io import read_manifest
+
+    return read_manifest(out / "manifest.json").points

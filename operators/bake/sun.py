@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from mrgrid.jsonio import read_json
 from mrgrid.project import Project
 from operators.bake.options import BakeOptions
@@ -37,3 +39,17 @@ def resolve_sun(project: Project, options: BakeOptions) -> SunLamp:
         why = "no sky/sun.json (run complete-sky)" if est is None else est.get("note") or "no estimate"
         return SunLamp(0.0, colour, direction, f"none: {why}")
     return SunLamp(float(est["strength"]), colour, direction, f"estimated from the captures ({path})")
+
+
+def solar_direction(project: Project) -> np.ndarray | None:
+    """Unit ENU vector towards the sun at the capture time, or None (no time, or pvlib missing)."""
+    s = project.load().site
+    if not s.capture_time_utc:
+        return None
+    try:
+        from mrgrid.solar import parse_time, solar_position
+
+        sp = solar_position(parse_time(s.capture_time_utc), s.lat_deg, s.lon_deg, s.height_m)
+    except ImportError:
+        return None
+    return sp.direction if sp.elevation > 0 else None

@@ -19,6 +19,7 @@ from mrgrid.options import options_to_dict
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
+from operators.package.live import lighting_stale, package_lighting
 from operators.package.manifest import build_manifest, package_report, remove_unlisted
 from operators.package.options import STATE_FILE, STEP, PackageOptions
 from operators.package.points import (
@@ -60,6 +61,8 @@ def package_status(project: Project, options: PackageOptions) -> StepStatus:
     have = {k: v.get("sources") for k, v in state.get("points", {}).items()}
     if want != have or state.get("options") != options_to_dict(options):
         return StepStatus(False, "the views or options changed since the dataset was packaged")
+    if why := lighting_stale(project, project.path("online")):
+        return StepStatus(False, why)
     return StepStatus(True, manifest_summary(m))
 
 
@@ -105,6 +108,7 @@ def run_package(project: Project, options: PackageOptions, progress: Progress) -
     manifest = build_manifest(project, settings, sources, options, params, recs, started, time.monotonic() - t0)
     write_manifest(manifest, out_dir)
     remove_unlisted(out_dir, manifest)
+    package_lighting(project, out_dir, manifest)
     write_json(out_dir / STATE_FILE, {"key": key, "options": options_to_dict(options),
                                       "depth_range_cache": cache, "points": recs})
     report = package_report(out_dir, manifest, sources, options, encoded, recs)

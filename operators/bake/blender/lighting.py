@@ -19,23 +19,10 @@ from operators.bake.blender.scene import (
     find_env_node,
     tag,
 )
+from operators.bake.sun import solar_direction
 
 
 # ----------------------------------------------------------------- lighting
-def solar_direction(project: Project) -> np.ndarray | None:
-    """Unit ENU vector towards the sun at the capture time, or None (no time, or pvlib missing)."""
-    s = project.load().site
-    if not s.capture_time_utc:
-        return None
-    try:
-        from mrgrid.solar import parse_time, solar_position
-
-        sp = solar_position(parse_time(s.capture_time_utc), s.lat_deg, s.lon_deg, s.height_m)
-    except ImportError:
-        return None
-    return sp.direction if sp.elevation > 0 else None
-
-
 def add_sun(col: bpy.types.Collection, direction: np.ndarray, strength: float,
             colour: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> bpy.types.Object:
     """A sun lamp shining from ``direction`` (unit ENU vector towards the sun)."""
@@ -74,3 +61,17 @@ def setup_lighting(scene: bpy.types.Scene, project: Project | None = None, sun_s
             added.append(add_sun(lighting, d, sun_strength, sun_colour).name)
         scene[LIGHTING_DONE_PROP] = True
     return {"world": scene.world.name, "world_created": not had_env, "lights_added": added}
+
+
+def scene_suns(scene: bpy.types.Scene) -> list[dict[str, Any]]:
+    """The sun lamps that light ``scene``'s render: direction towards each (ENU = Blender world) and
+    irradiance per channel (strength × colour), for the dataset's ``lighting.json``."""
+    out = []
+    for ob in scene.objects:
+        if ob.type != "LIGHT" or ob.data.type != "SUN" or ob.hide_render:
+            continue
+        z = ob.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))
+        d = np.array(z, float) / max(float(z.length), 1e-12)
+        out.append({"name": ob.name, "direction": [float(x) for x in d],
+                    "irradiance_rgb": [float(ob.data.energy) * float(c) for c in ob.data.color]})
+    return out

@@ -26,6 +26,7 @@ from operators.bake.blender import scene as bake_scene
 from operators.bake.blender.device import describe
 from operators.bake.blender.faces import FaceRenderer, PointPasses
 from operators.bake.blender.influence_scene import influence_scene
+from operators.bake.blender.lighting import scene_suns
 from operators.bake.blender.render_settings import blender_version
 from operators.bake.blender.signature import scene_signature
 from operators.bake.composite import differential_composite, influence_margin
@@ -118,6 +119,17 @@ def render_point(renderer: FaceRenderer, influence: InfluenceScene | None, posit
         yield f
 
 
+def previous_sun_lamps(project: Project) -> list | None:
+    """The sun lamps the last bake recorded (a run that bakes nothing keeps them for package)."""
+    from mrgrid.jsonio import read_json
+
+    try:
+        rep = read_json(project.report_path("bake"))
+    except Exception:  # noqa: BLE001 - no or unreadable report: unknown
+        return None
+    return rep.get("sun_lamps") if isinstance(rep, dict) else None
+
+
 def open_for_bake(project: Project, options: BakeOptions) -> SunLamp | None:
     """Open the project's .blend (None), or the template set up in memory (the sun lamp it was given)."""
     blend = blend_path(project, options)
@@ -149,7 +161,8 @@ def run_bake_in_scene(scene: bpy.types.Scene, project: Project, options: BakeOpt
     for _ in bake_steps(scene, project, options, progress, plan, seconds):
         pass
     baked = [n for n in plan.todo if n in plan.mr.points]
-    report = {**report_dict(plan, baked, seconds, options, blender_version()), "cycles_device": describe(scene)}
+    report = {**report_dict(plan, baked, seconds, options, blender_version()), "cycles_device": describe(scene),
+              "sun_lamps": scene_suns(scene)}
     return StepResult("bake", outputs=[plan.mr.path(n) for n in plan.selected if n in plan.mr.points],
                       report=report, seconds=time.perf_counter() - t0)
 
@@ -161,7 +174,8 @@ def run_bake_headless(project: Project, options: BakeOptions, progress: Progress
     if first is None:
         first = plan_bake(project, options)  # fail on bad input before loading anything
     if first.done and not first.todo and not options.save_blend:  # nothing changed: Blender is not started
-        report = {**report_dict(first, [], [], options, blender_version()), "cycles_device": None}
+        report = {**report_dict(first, [], [], options, blender_version()), "cycles_device": None,
+                  "sun_lamps": previous_sun_lamps(project)}
         return StepResult("bake", outputs=[first.mr.path(n) for n in first.done], report=report, seconds=0.0)
     sun = open_for_bake(project, options)
     result = run_bake_in_scene(bpy.context.scene, project, options, progress, deps=first.deps)
