@@ -98,7 +98,7 @@ def render_path(dataset: str | Path, path: CameraPath, out: str | Path, options:
 
 
 def _frame(renderer, target, path: CameraPath, t: float, mode: str, read_rgb) -> np.ndarray:
-    renderer.render(path.sample(float(t)), target, mode=mode, dt=1.0 / path.fps)
+    renderer.render(path.sample(float(t)), target, mode=mode, dt=1.0 / path.fps, time_s=float(t))
     return read_rgb(target)
 
 
