@@ -181,3 +181,20 @@ def test_gcp_targets_are_surveyed_and_clicked_where_they_show(tiny_site):
         ring = np.concatenate([img[max(y - 6, 0):y + 7, x - 6], img[max(y - 6, 0):y + 7, (x + 6) % img.shape[1]]])
         contrast.append(patch.max() - np.median(ring))
     assert np.median(contrast) > 0.1  # the white quarters stand out of the ground
+
+
+def test_live_objects_are_written_and_stay_out_of_the_truth_scene(tiny_site):
+    """``inputs/live/`` holds the models and the scene file naming them; ``truth/site.blend`` none of them."""
+    import bpy
+
+    root = tiny_site.root
+    site = json.loads((root / "truth" / "site.json").read_text())
+    live = root / "inputs" / "live"
+    scene = json.loads((live / "scene.json").read_text())
+    assert site["live_objects"]["models"] == scene["models"] and site["live_objects"]["objects"]
+    assert site["live_objects"]["scene"] == "inputs/live/scene.json" and (live / "scene.json") in tiny_site.outputs
+    for rel in scene["models"].values():
+        assert (live / rel).is_file() and f"inputs/live/{rel}" in site["files"] and (live / rel) in tiny_site.outputs
+    with bpy.data.libraries.load(str(root / "truth" / "site.blend")) as (src, _):
+        names = [*src.objects, *src.meshes, *src.armatures, *src.actions, *src.scenes]
+    assert names and not [n for n in names if n.startswith(("walker", "cart", "live_"))]

@@ -75,6 +75,10 @@ class DemoSiteOptions:
     """Cars standing on the open ground of the flight's area, each at another place in every capture (the
     captures see them; the meshes, GCP clicks and truth/ do not): transient objects for resample's robust
     blending (paper §7.5); 0 = none."""
+    live_objects: bool = True
+    """Animated glTF live objects for the viewers (docs/live-objects.md): skinned walkers in the palace's
+    courtyard and outside it and a hand cart, as ``inputs/live/*.glb`` and ``inputs/live/scene.json`` (package
+    copies them into the dataset); the captures, the meshes and truth/ never see them."""
     mask_elevation_deg: float = 60.0
     """The vehicle hides everything above this elevation in the capture's frame (plus 4 struts)."""
     terrain_size_m: float = 700.0

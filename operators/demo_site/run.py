@@ -2,10 +2,12 @@
 
 Order: plan every random choice (pure numpy), write the pure outputs (sky, ground
 texture, mask, GPS, poses, project.json), build the palace in its own Blender session
-and save it as a user's asset (``inputs/virtual/palace.blend`` + ``palace.glb``), build
-the real world in a fresh session and *append* the palace from that asset (as a user
-would), save ``truth/site.blend``, write the true and survey meshes, render the captures,
-then the figures and ``truth/site.json``. Every file is written atomically.
+and save it as a user's asset (``inputs/virtual/palace.blend`` + ``palace.glb``), make the
+live objects (``live_objects``: animated glTF walkers and a cart in ``inputs/live/*.glb``, each
+built in a scratch scene of its own, and ``scene.json`` beside them), build the real world in
+a fresh session and *append* the palace from that asset (as a user would), save
+``truth/site.blend``, write the true and survey meshes, render the captures, then the
+figures and ``truth/site.json``. Every file is written atomically.
 """
 
 from __future__ import annotations
@@ -26,11 +28,11 @@ from mrgrid.images import EXPOSURE_FILE
 from mrgrid.jsonio import read_json
 from mrgrid.options import options_to_dict
 from mrgrid.progress import Progress
-from mrgrid.project import Project
+from mrgrid.project import FOLDERS, Project
 from operators.demo_site.outputs import write_gcp_observations, write_meshes, write_pure_outputs
 from operators.demo_site.plan import Plan, make_plan
 
-from . import figures, flight, palace, sun, terrain
+from . import figures, flight, live_scene, palace, sun, terrain
 from .options import PRESETS, DemoSiteOptions, Size
 
 SITE_FORMAT = "mrgrid-demo-site"
@@ -111,6 +113,9 @@ def run_demo_site(out_dir: str | Path, options: DemoSiteOptions | None = None, p
     with _timed(timings, "palace_s"):
         outputs += capture.build_palace_asset(project, plan)
     progress.advance(note="palace")
+    if options.live_objects:  # before the truth scene: build_site starts a fresh session
+        with _timed(timings, "live_s"):
+            outputs += _write_live_objects(project, plan)
     with _timed(timings, "site_s"):
         meshes, site_files = capture.build_site(project, plan)
         outputs += site_files
@@ -148,6 +153,14 @@ def run_demo_site(out_dir: str | Path, options: DemoSiteOptions | None = None, p
                                 "note": "x, y, z, heading° of each vehicle; seen by the captures only"}
     outputs.append(write_json(project.path("truth", "site.json"), report))
     return DemoSiteResult(project.root, outputs, report, timings["total_s"])
+
+
+def _write_live_objects(project: Project, plan: Plan) -> list[Path]:
+    """``inputs/live/*.glb`` (built in scratch scenes: no truth scene ever holds them) and ``scene.json``."""
+    from operators.demo_site.blender import live_assets
+
+    folder = project.path(live_scene.LIVE_ROLE)
+    return [*live_assets.build_live_assets(folder), live_scene.write_live_scene(project, plan)]
 
 
 # ----------------------------------------------------------------- figures
@@ -229,9 +242,17 @@ def _report(project: Project, plan: Plan, mesh_report: dict, timings: dict, blen
                        "water_level_m": terrain.WATER_LEVEL},
         "render": {"engine": "Cycles CPU", "blender": blender, "samples": o.samples, "denoiser": "OpenImageDenoise",
                    "seed": o.seed, "threads": o.threads, "machine": f"{platform.machine()} {os.cpu_count()} cpus"},
+        "live_objects": _live_report(plan) if o.live_objects else None,
         "timings": timings,
         "files": files,
     }
+
+
+def _live_report(plan: Plan) -> dict:
+    scene = live_scene.live_scene(plan)
+    return {"scene": f"{FOLDERS[live_scene.LIVE_ROLE]}/{live_scene.SCENE_FILE}", "models": scene["models"],
+            "objects": [o["name"] for o in scene["objects"]],
+            "note": "animated glTF models for the viewers (docs/live-objects.md); the captures and truth/ never see them"}
 
 
 __all__ = ["DemoSiteResult", "Plan", "make_plan", "run_demo_site", "write_figures"]

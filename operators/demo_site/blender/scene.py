@@ -224,19 +224,20 @@ class _WarningsOnly(logging.Filter):
         return record.levelno >= logging.WARNING
 
 
-def export_glb(path: Path, col: bpy.types.Collection) -> Path:
-    """Export ``col``'s objects as binary glTF (Y-up, as glTF requires) atomically."""
+def export_glb(path: Path, col: bpy.types.Collection, **options) -> Path:
+    """Export ``col``'s objects as binary glTF (Y-up, as glTF requires) atomically; ``options`` add to
+    (or override) the exporter's settings."""
     gltf_log = logging.getLogger("glTFImporter")  # the add-on's logger; it resets its level per export
     if not any(isinstance(f, _WarningsOnly) for f in gltf_log.filters):
         gltf_log.addFilter(_WarningsOnly())
     for ob in bpy.context.scene.objects:
         ob.select_set(ob.name in col.objects)
+    settings = {"export_format": "GLB", "use_selection": True, "export_yup": True, "export_cameras": False,
+                "export_lights": False, "export_apply": False, "export_extras": False, **options}
     with atomic_path(path) as tmp:
         os.unlink(tmp)
         with quiet():
-            bpy.ops.export_scene.gltf(filepath=str(tmp), export_format="GLB", use_selection=True,
-                                      export_yup=True, export_cameras=False, export_lights=False,
-                                      export_apply=False, export_extras=False)
+            bpy.ops.export_scene.gltf(filepath=str(tmp), **settings)
     return path
 
 
