@@ -214,15 +214,8 @@ class LivePass:
         self.static_map.use(STATIC_UNIT)
 
     def frame_probe(self, blend: list[tuple[int, float]], variant: str) -> np.ndarray:
-        """The (9, 3) irradiance probe of a frame: its neighbours' probes with its blend weights."""
-        from mrgrid.irradiance import blend as blend_sh
-
-        if self.lighting is None:
-            return np.array([[0.5 / 0.282095] * 3] + [[0.0] * 3] * 8)  # a uniform white sky of radiance 0.5
-        got = [(self.lighting.probe(variant, self.order.get(i, -1)), w) for i, w in blend]
-        got = [(c, w) for c, w in got if c is not None]
-        total = sum(w for _, w in got)
-        return blend_sh([c for c, _ in got], [w / total for _, w in got]) if total > 0 else np.zeros((9, 3))
+        """The (9, 3) irradiance probe of a frame (``frame_probe``)."""
+        return frame_probe(self.lighting, self.order, blend, variant)
 
     def draw(self, clip_from_world: np.ndarray, sh: np.ndarray) -> None:
         """Draw the posed objects into the bound target (depth test LESS against what is there)."""
@@ -261,3 +254,17 @@ def live_pass_for(ctx, dataset, options, mesh) -> LivePass | None:
     live = LivePass(ctx, scene, lighting, mesh.positions if mesh is not None else None, options.live_shadow_px)
     live.order = {p.index: k for k, p in enumerate(dataset.manifest.points)}
     return live
+
+
+def frame_probe(lighting: Lighting | None, order: dict[int, int], blend: list[tuple[int, float]],
+                variant: str) -> np.ndarray:
+    """The (9, 3) irradiance probe of a frame: its neighbours' probes with its blend weights
+    (``order``: grid index → manifest point order); no lighting: a uniform sky of radiance 0.5."""
+    from mrgrid.irradiance import blend as blend_sh
+
+    if lighting is None:
+        return np.array([[0.5 / 0.282095] * 3] + [[0.0] * 3] * 8)
+    got = [(lighting.probe(variant, order.get(i, -1)), w) for i, w in blend]
+    got = [(c, w) for c, w in got if c is not None]
+    total = sum(w for _, w in got)
+    return blend_sh([c for c, _ in got], [w / total for _, w in got]) if total > 0 else np.zeros((9, 3))
