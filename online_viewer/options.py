@@ -63,6 +63,9 @@ class ViewerOptions:
     """Without wait_for_views: seconds over which a view that just became resident fades in."""
     live: bool = True
     """Draw the dataset's live objects (its ``live.json``, docs/live-objects.md) where it has them."""
+    live_flat: bool = False
+    """Draw live objects flat: their base colour lit by the probe's mean irradiance, no direction,
+    sun or shadows (the evaluation's unlit baseline)."""
     live_shadow_px: int = 2048
     """Edge of the live objects' sun shadow maps, texels (the frustum fits round the objects)."""
 

@@ -220,11 +220,16 @@ def test_evaluate_the_tiny_demo_site_in_one_command(tiny_run_project, capsys):
 
     args = ["evaluate", str(tiny_run_project), "--progress", "none", "--viewpoints", "2", "--spacings-m", "20", "80",
             "--reference-samples", "16", "--fps-frames", "4", "--texture-size", "512", "--face-size", "32",
-            "--bake-samples", "8"]
+            "--bake-samples", "8", "--live", "--live-views", "2"]
     assert main(args) == 0
     out = tiny_run_project / "evaluation"
     report = json.loads((out / "report.json").read_text())
     _check_report(report, [20.0, 80.0], ["nearest", "no_visibility", "textured_mesh"])
+    live = report["live"]["views"]  # the live objects against Cycles (docs/live-objects.md)
+    assert len(live) == 2 and all(r["pixels"] >= 20 for r in live)
+    assert np.mean([r["lit"]["flip"] for r in live]) < np.mean([r["flat"]["flip"] for r in live])
+    assert all(r["lit"]["halves"] > r["flat"]["halves"] for r in live if r["lit"]["halves"] and r["flat"]["halves"])
+    assert "Live objects against Cycles" in (out / "report.md").read_text()
     for name in ("report.md", "quality_vs_spacing.png", "data_vs_spacing.png", "views_downward.png",
                  "views_horizontal.png", "textured/atlas.png"):
         assert (out / name).stat().st_size > 100, name
@@ -234,6 +239,7 @@ def test_evaluate_the_tiny_demo_site_in_one_command(tiny_run_project, capsys):
     assert len(refs) == 4
     assert main(args) == 0  # resumes: the references and the study's steps are reused
     assert {p: p.stat().st_mtime_ns for p in (out / "reference").glob("*.npz")} == refs
+    assert json.loads((out / "report.json").read_text())["live"] == report["live"]  # cached references
     assert json.loads((out / "report.json").read_text())["grid_study"] == report["grid_study"]
 
 

@@ -67,7 +67,7 @@ def test_the_demo_dataset_has_its_live_objects_snapped_and_the_bakes_sun(tiny_de
     assert lighting.sun is not None and "sun lamp" in lighting.sun.source
     bake = json.loads((tiny_demo_run.project / "reports" / "bake.json").read_text())
     assert lighting.sun.irradiance_rgb == pytest.approx(bake["sun_lamps"][0]["irradiance_rgb"], rel=1e-5)
-    mesh = ViewerDataset.open(online).load_mesh()
+    mesh = ViewerDataset.open(online).load_mesh()  # the geometry the viewer draws
     for o in scene.objects:
         assert o.points[:, 2] == pytest.approx(snap_to_ground(o.points, mesh.positions, mesh.faces)[:, 2], abs=1e-6)
 
@@ -133,29 +133,34 @@ def test_a_live_objects_shadow_darkens_the_ground_as_the_baked_shadows_do(ctx, t
     ds = _copy_with_scene(online, tmp_path, [{"model": "box", "position": cart.tolist()}], {"box": "live/box.glb"})
     shutil.copy(tmp_path / "box.glb", ds / "live" / "box.glb")
     s = np.asarray(lighting.sun.direction)
-    centre = cart - s / np.linalg.norm(s[:2]) * 12.0 * np.array([1, 1, 0])  # over the shadow, which falls away from the sun
+    centre = cart - s / np.linalg.norm(s[:2]) * 10.0 * np.array([1, 1, 0])  # over the shadow, which falls away from the sun
     cam = Camera.looking(centre + [0, 0, 40.0], heading_deg=0.0, pitch_deg=-89.9, fov_y_deg=40.0)
     with_box, without = _render(ctx, ds, cam), _render(ctx, ds, cam, live=False)
     shade = (np.abs(with_box - without).max(-1) > 8) & np.all(with_box < without, axis=-1)
     assert shade.sum() > 200
     got = np.median((with_box[shade] / np.maximum(without[shade], 1)) ** 2, axis=0)  # gamma-2 frame: codes² ∝ light
     probe, sun_rgb = cam_probe(ds, cam), np.asarray(lighting.sun.irradiance_rgb)
-    # The render keeps E_sky(n) / (E_sky(n) + E_sun n·s) for the proxy's own facet normal n there
-    n = _facet_normal(online, centre)
-    local = shadow_factor(irradiance(probe, n), sun_rgb, float(n @ s))
+    # The render keeps E_sky(n) / (E_sky(n) + E_sun n·s) for the proxy's smooth normals n along the shadow
+    away = -s * np.array([1.0, 1.0, 0.0]) / np.linalg.norm(s[:2])
+    normals = [_proxy_normal(online, cart + k * away) for k in range(3, 20, 2)]
+    local = np.median([shadow_factor(irradiance(probe, n), sun_rgb, float(n @ s)) for n in normals], axis=0)
     assert got == pytest.approx(local, rel=0.1)
     # … the formula the baked shadows follow: on level ground, against the palace's shadows in every view
     up = np.array([0.0, 0.0, 1.0])
     assert shadow_factor(irradiance(probe, up), sun_rgb, s[2]) == pytest.approx(baked, rel=0.1)
 
 
-def _facet_normal(online, xy) -> np.ndarray:
+def _proxy_normal(online, xy) -> np.ndarray:
+    """The proxy mesh's smooth normal under ``xy`` (vertex normals interpolated, as the blend shader has them)."""
     import trimesh
 
     from online_viewer.dataset import ViewerDataset
 
     mesh = ViewerDataset.open(online).load_mesh()
     tm = trimesh.Trimesh(mesh.positions, mesh.faces, process=False)
-    face = tm.ray.intersects_first([[xy[0], xy[1], 1000.0]], [[0.0, 0.0, -1.0]])[0]
-    n = np.asarray(tm.face_normals[face], float)
+    hit, _, face = tm.ray.intersects_location([[xy[0], xy[1], 1000.0]], [[0.0, 0.0, -1.0]], multiple_hits=False)
+    tri = mesh.positions[mesh.faces[face[0]]].astype(float)
+    bary = trimesh.triangles.points_to_barycentric(tri[None], hit[:1])[0]
+    n = bary @ mesh.vertex_normals()[mesh.faces[face[0]]].astype(float)
+    n /= np.linalg.norm(n)
     return n if n[2] > 0 else -n

@@ -120,11 +120,13 @@ def pose(model: Model, animation: Animation | None, t: float) -> list[PosedPrimi
         joints = _joint_matrices(model, node, g)
         for k, prim in enumerate(model.meshes[node.mesh]):  # type: ignore[index]
             if joints is not None and prim.joints is not None and prim.weights is not None:
+                # blended joint matrices; normals by the blended 3 × 3 (rotations: their own inverse transpose)
                 m = np.einsum("nj,njab->nab", prim.weights, joints[np.clip(prim.joints, 0, len(joints) - 1)])
+                pos = np.einsum("nab,nb->na", m[:, :3, :3], prim.positions) + m[:, :3, 3]
+                nrm = np.einsum("nab,nb->na", m[:, :3, :3], prim.normals)
             else:
-                m = np.broadcast_to(g[i], (len(prim.positions), 4, 4))
-            pos = np.einsum("nab,nb->na", m[:, :3, :3], prim.positions) + m[:, :3, 3]
-            nrm = np.einsum("nab,nb->na", _normal_matrices(m[:, :3, :3]), prim.normals)
+                pos = prim.positions @ g[i][:3, :3].T + g[i][:3, 3]
+                nrm = prim.normals @ _normal_matrix(g[i][:3, :3]).T
             nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
             posed.append(PosedPrimitive(node.mesh, k, pos.astype(np.float32), nrm.astype(np.float32)))  # type: ignore[arg-type]
     return posed
@@ -146,13 +148,9 @@ def _joint_matrices(model: Model, node: Node, g: list[np.ndarray]) -> np.ndarray
     return np.stack([g[j] @ skin.inverse_bind[k] for k, j in enumerate(skin.joints)])
 
 
-def _normal_matrices(m3: np.ndarray) -> np.ndarray:
-    """Inverse transpose per vertex; a rotation times a uniform scale is its own (up to scale)."""
-    det = np.linalg.det(m3)
-    ok = np.abs(det) > 1e-12
-    out = np.array(m3, float)
-    out[ok] = np.linalg.inv(m3[ok]).transpose(0, 2, 1)
-    return out
+def _normal_matrix(m3: np.ndarray) -> np.ndarray:
+    """The inverse transpose of a node's 3 × 3 (non-uniform scale bends normals)."""
+    return np.linalg.inv(m3).T if abs(np.linalg.det(m3)) > 1e-12 else m3
 
 
 def bounds(posed: list[PosedPrimitive]) -> tuple[np.ndarray, np.ndarray]:

@@ -71,7 +71,7 @@ class LivePass:
     """Live objects of one scene on one GL context (see the module docstring)."""
 
     def __init__(self, ctx, scene: LiveScene, lighting: Lighting | None, static_positions: np.ndarray | None,
-                 shadow_size: int = 2048):
+                 shadow_size: int = 2048, flat: bool = False):
         self.ctx, self.scene, self.lighting = ctx, scene, lighting
         self.sun: Sun | None = lighting.sun if lighting is not None else None
         if lighting is None:
@@ -79,7 +79,7 @@ class LivePass:
         self.models: dict[str, Model] = {name: load_model(scene.model_path(name)) for name in scene.models}
         for o in scene.objects:
             self.models[o.model].animation(o.animation)  # an unknown animation fails here, naming the file
-        self.prog = program(ctx, "live", {"N_VIEWS": 1})
+        self.prog = program(ctx, "live", {"N_VIEWS": 1, **({"LIVE_FLAT": 1} if flat else {})})
         self.shadow_prog = program(ctx, "live_shadow")
         self.gpu: dict[tuple[str, int, int], _GpuPrimitive] = {}
         self._textures: dict[tuple[str, int], object] = {}
@@ -89,6 +89,7 @@ class LivePass:
         for tex in (self.live_map, self.static_map):
             tex.compare_func = "<="
             tex.repeat_x = tex.repeat_y = False
+            tex.filter = (ctx.LINEAR, ctx.LINEAR)  # hardware 2 × 2 PCF
         self.live_fbo = ctx.framebuffer(depth_attachment=self.live_map)
         self.static_fbo = ctx.framebuffer(depth_attachment=self.static_map)
         self._static = static_positions
@@ -96,6 +97,8 @@ class LivePass:
         self.light = np.eye(4)
         self.texel_m = 0.1
         self.drawn: list[tuple[str, np.ndarray, list]] = []
+        self.boxes: list[np.ndarray] = []
+        """Each drawn object's world box corners (8, 4), this frame."""
         self.order: dict[int, int] = {}
         """Grid index → the manifest's point order (the probes' order)."""
 
@@ -103,7 +106,7 @@ class LivePass:
     def update(self, t: float, static_vao_draw) -> None:
         """Pose every object at scene time ``t`` and render the shadow maps (``static_vao_draw(prog)``
         draws the proxy mesh with a program)."""
-        self.drawn = []
+        self.drawn, self.boxes = [], []
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         for o in self.scene.objects:
             world, at = o.placement(t)
@@ -114,6 +117,7 @@ class LivePass:
             corners = np.array([[x, y, z, 1.0] for x in (blo[0], bhi[0]) for y in (blo[1], bhi[1])
                                 for z in (blo[2], bhi[2])]) @ world.T
             lo, hi = np.minimum(lo, corners[:, :3].min(0)), np.maximum(hi, corners[:, :3].max(0))
+            self.boxes.append(corners)
         if self.sun is not None and self.drawn:
             self._fit_frustum(lo, hi, static_vao_draw)
             self._draw_shadow(self.live_fbo, lambda: self._draw_objects(self.shadow_prog))
@@ -210,8 +214,28 @@ class LivePass:
                      u_shadow_texel_m=float(self.texel_m))
         if "u_light_from_world" in prog:
             prog["u_light_from_world"].write(mat_bytes(self.light))
+        if "u_live_rects" in prog:
+            rects = self.shadow_rects()
+            r = np.array(rects) if rects else np.zeros((1, 4))
+            union = (float(r[:, 0].min()), float(r[:, 1].min()), float(r[:, 2].max()), float(r[:, 3].max()))
+            set_uniforms(prog, u_live_rect_count=len(rects), u_live_union=union if rects else (1.0, 1.0, 0.0, 0.0),
+                         u_live_rects=rects + [(0.0, 0.0, 0.0, 0.0)] * (8 - len(rects)))
         self.live_map.use(LIVE_UNIT)
         self.static_map.use(STATIC_UNIT)
+
+    def shadow_rects(self) -> list[tuple[float, float, float, float]]:
+        """Each object's footprint in the shadow map's uv (its box corners seen from the sun, 2 texels
+        wider); more than 8 objects: one rectangle round them all."""
+        margin = 2.0 / self.size
+        rects = []
+        for corners in self.boxes:
+            uv = (corners @ self.light.T)[:, :2] * 0.5 + 0.5
+            lo, hi = uv.min(0) - margin, uv.max(0) + margin
+            rects.append((float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+        if len(rects) > 8:
+            r = np.array(rects)
+            rects = [(float(r[:, 0].min()), float(r[:, 1].min()), float(r[:, 2].max()), float(r[:, 3].max()))]
+        return rects
 
     def frame_probe(self, blend: list[tuple[int, float]], variant: str) -> np.ndarray:
         """The (9, 3) irradiance probe of a frame (``frame_probe``)."""
@@ -251,7 +275,8 @@ def live_pass_for(ctx, dataset, options, mesh) -> LivePass | None:
     scene, lighting = open_live(dataset.root, options.live)
     if scene is None:
         return None
-    live = LivePass(ctx, scene, lighting, mesh.positions if mesh is not None else None, options.live_shadow_px)
+    live = LivePass(ctx, scene, lighting, mesh.positions if mesh is not None else None, options.live_shadow_px,
+                    options.live_flat)
     live.order = {p.index: k for k, p in enumerate(dataset.manifest.points)}
     return live
 

@@ -45,8 +45,13 @@ void main() {
     vec3 n = normalize(v_normal);
     n = gl_FrontFacing ? n : -n;
     vec3 albedo = u_base_colour.rgb * (u_has_texture ? srgb_decode(texture(u_texture, v_uv).rgb) : vec3(1.0));
+#ifdef LIVE_FLAT
+    vec3 e = u_sh[0] * 0.282095;   // the irradiance averaged over all normals
+    float cs = 0.0;
+#else
     vec3 e = sh_irradiance(n);
     float cs = dot(n, u_sun_dir);
+#endif
     if (cs > 0.0) {
         e += u_sun_rgb * cs * sun_lit(u_static_depth, v_world, n) * sun_lit(u_live_depth, v_world, n);
     }

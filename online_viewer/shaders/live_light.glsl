@@ -23,18 +23,13 @@ vec3 sh_irradiance(vec3 n) {
 }
 
 // Fraction of the sun that map m lets reach p (normal n): 1 lit, 0 shadowed; the lookup
-// point is pushed 2 texels along n (normal-offset shadows), four bilinear PCF taps.
+// point is pushed 2 texels along n (normal-offset shadows); one tap of a LINEAR-filtered
+// comparison sampler is a 2 x 2 percentage-closer filter.
 float sun_lit(sampler2DShadow m, vec3 p, vec3 n) {
     vec4 l = u_light_from_world * vec4(p + n * (2.0 * u_shadow_texel_m), 1.0);
     vec3 uvz = l.xyz * 0.5 + 0.5;
     if (any(lessThan(uvz, vec3(0.0))) || any(greaterThan(uvz, vec3(1.0)))) {
         return 1.0;
     }
-    vec2 texel = 1.0 / vec2(textureSize(m, 0));
-    float s = 0.0;
-    for (int i = 0; i < 4; i++) {
-        vec2 o = (vec2(float(i & 1), float(i >> 1)) - 0.5) * texel;
-        s += texture(m, vec3(uvz.xy + o, uvz.z));
-    }
-    return 0.25 * s;
+    return texture(m, uvz);
 }

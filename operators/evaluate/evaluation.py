@@ -36,6 +36,8 @@ class Evaluation:
     """The error budget (``operators.evaluate.budget``), when asked for."""
     ghosts: dict[str, Any] | None = None
     """The ghost study (``operators.evaluate.ghosts``), when asked for."""
+    live: dict[str, Any] | None = None
+    """The live-object study (``operators.evaluate.live``), when asked for."""
     budget_images: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     """``{strip name: {row: sRGB8}}``: the budget's image strips."""
     seconds: dict[str, float] = field(default_factory=dict)

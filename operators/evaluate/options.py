@@ -63,6 +63,15 @@ class EvaluateOptions:
     views at the grid points with robust blending off and on, against Cycles real views of the truth (docs/evaluate.md)."""
     ghost_tolerance: float = 0.35
     """The robust blending's tolerance in the ghost study (ResampleOptions.robust_tolerance)."""
+    live: bool = False
+    """Also measure the dataset's live objects (live.json) against Cycles renders of the same models at the
+    same pose in the truth scene, next to a flat (unlit) rendering of them (docs/live-objects.md)."""
+    live_views: int = 4
+    """Live objects measured by ``live`` (one of each model first)."""
+    live_time_s: float = 3.0
+    """Scene time of the live-object study, seconds."""
+    live_distance: float = 5.0
+    """Camera distance of the live-object study, in object sizes (its bounding box diagonal)."""
     out: Path | None = None
     """Folder of the evaluation; None = PROJECT/evaluation."""
     force: bool = False
@@ -87,6 +96,8 @@ class EvaluateOptions:
             ("budget_spacings_m", all(math.isfinite(s) and s > 0 for s in self.budget_spacings_m),
              "spacings must be finite and > 0"),
             ("ghost_tolerance", 0 < self.ghost_tolerance < 10, "expected 0 … 10"),
+            ("live_views", 1 <= self.live_views <= 64, "expected 1 … 64"),
+            ("live_distance", 1.0 <= self.live_distance <= 100.0, "expected 1 … 100"),
             ("budget_samples", self.budget_samples is None or self.budget_samples >= 1, "at least 1 sample"),
             ("bake_samples", self.bake_samples is None or self.bake_samples >= 1, "at least 1 sample"),
             ("texture_size", self.texture_size >= 64, "at least 64 texels"),

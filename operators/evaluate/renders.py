@@ -33,7 +33,9 @@ def camera_of(view: View, fov_y_deg: float) -> Camera:
 
 
 def viewer_options(width: int, height: int, fov_y_deg: float, **settings) -> ViewerOptions:
-    return dataclasses.replace(ViewerOptions(), width=width, height=height, fov_y_deg=fov_y_deg, **settings)
+    """The viewer's options for an evaluation render; no live objects (the truth has none) unless asked."""
+    return dataclasses.replace(ViewerOptions(), width=width, height=height, fov_y_deg=fov_y_deg,
+                               **{"live": False, **settings})
 
 
 def render_views(ctx, dataset: Path, views: list[View], width: int, height: int, fov_y_deg: float,

@@ -105,6 +105,7 @@ def write_report(ev: Evaluation) -> Path:
         "by_height": None,
         "budget": ev.budget,
         "ghosts": ev.ghosts,
+        "live": ev.live,
         "options": options_to_dict(ev.options), "seconds": ev.seconds,
     }
     report["by_height"] = flip_by_height(report["views"], tuple(ev.project.load().grid.levels))
@@ -113,6 +114,10 @@ def write_report(ev: Evaluation) -> Path:
     plots = _plots(ev.out, study)
     strips = _strips(ev)
     md = markdown(report, plots, strips) + "\n".join(height_markdown(report["by_height"]))
+    if ev.live is not None:
+        from .live import live_markdown
+
+        md += "\n" + "\n".join(live_markdown(ev.live))
     if ev.ghosts is not None:
         from .ghosts import ghosts_markdown
 

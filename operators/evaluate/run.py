@@ -67,7 +67,7 @@ def run_evaluate(project: Project, options: EvaluateOptions, progress: Progress)
         from .budget import ROWS, budget_spacings
 
         budget_units = (len(ROWS) + len(ev.views)) * len(budget_spacings(ev))  # rows, grid-point references
-    ghost_units = 3 if options.ghosts else 0  # the truth views, two resamples
+    ghost_units = (3 if options.ghosts else 0) + (options.live_views if options.live else 0)
     progress.set_total(1 + len(ev.views) + sum(len(STUDY_STEPS) for _ in study) + 3 + budget_units + ghost_units)
 
     t = time.monotonic()
@@ -118,6 +118,12 @@ def _optional_studies(ev: Evaluation, ctx, progress: Progress) -> None:
         t = time.monotonic()
         ev.ghosts = run_ghosts(ev, progress)
         ev.seconds["ghosts"] = time.monotonic() - t
+    if ev.options.live:
+        from .live import run_live
+
+        t = time.monotonic()
+        ev.live = run_live(ev, ctx, progress)
+        ev.seconds["live"] = time.monotonic() - t
 
 
 def _measure(ev: Evaluation, label: str, images: dict[str, np.ndarray]) -> None:

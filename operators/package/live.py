@@ -7,7 +7,8 @@
 - ``live.json`` and ``live/``, when the project has ``inputs/live/scene.json`` (its model
   paths relative to that folder): its models are checked (each loads; each named animation
   exists) and copied to the dataset's ``live/``, and the points of objects with
-  ``"snap_to_ground": true`` are dropped onto the dataset's simplified mesh.
+  ``"snap_to_ground": true`` are dropped onto the dataset's simplified mesh (what the viewers
+  draw: feet, shadows and occlusion then agree with the IBR frame).
 """
 
 from __future__ import annotations
@@ -102,6 +103,8 @@ def package_live(project: Project, out_dir: Path, manifest) -> list[Path]:
 
 
 def _snap(scene, out_dir: Path, manifest, src: Path) -> None:
+    """Heights from the dataset's simplified mesh: the geometry the viewers draw, so an object's feet,
+    its shadow and what hides it agree with the IBR frame (the real ground can be a metre off it)."""
     from online_viewer.dataset import load_mesh
     from online_viewer.live.scene import snap_to_ground
 
@@ -114,4 +117,3 @@ def _snap(scene, out_dir: Path, manifest, src: Path) -> None:
     for o in todo:
         o.points = snap_to_ground(np.asarray(o.points, float), mesh.positions, mesh.faces)
         o.snap_to_ground = False
-
