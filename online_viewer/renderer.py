@@ -14,7 +14,8 @@ A frame of the view blend (``Renderer.render``):
    pixels the mesh left empty with the neighbours' views sampled by direction.
 
 With a live scene (``online_viewer.live.render``), its shadow maps are drawn before pass
-2, pass 2 darkens what they shade, and the objects are drawn between passes 3 and 4.
+2; after it, the proxy mesh is drawn again inside each object's shadow (scissored) to darken
+what they shade, then the objects themselves, before pass 4.
 
 The blend programs are compiled per neighbour count (``N_VIEWS`` = 1…8) so their loops
 unroll (llvmpipe runs a uniform-bound loop 1.6× slower). ``mode="simple"`` draws the
@@ -114,11 +115,10 @@ class Renderer:
 
     def blend_program(self, kind: str, n: int):
         """The ``ibr`` or ``sky`` program for ``n`` neighbours (compiled on first use)."""
-        live = kind == "ibr" and self.live is not None and self.live.sun is not None
-        key = (kind, n, live)
+        key = (kind, n)
         prog = self._blend_progs.get(key)
         if prog is None:
-            defines: dict[str, object] = {"N_VIEWS": n, **({"LIVE_SHADOWS": 1} if live else {})}
+            defines: dict[str, object] = {"N_VIEWS": n}
             if self.options.exact_srgb:
                 defines["EXACT_SRGB"] = 1
             prog = self._blend_progs[key] = program(self.ctx, kind, defines)
@@ -218,10 +218,9 @@ class Renderer:
             ibr = self.blend_program("ibr", n)
             self._set_blend_uniforms(ibr, info, n)
             ibr["u_clip_from_world"].write(mvp)
-            if live is not None:
-                live.light_uniforms(ibr, probe)
-                set_uniforms(ibr, u_eye=tuple(float(x) for x in camera.position))
             gpu_mesh.vao(ibr).render()
+            if live is not None:
+                live.shade_receivers(clip_from_world, camera.position, probe, gpu_mesh, target.size)
         if live is not None:
             live.draw(clip_from_world, probe)
         ctx.depth_func = "<="

@@ -7,9 +7,12 @@ Per frame (``LivePass``, driven by ``online_viewer.renderer.Renderer.render``):
 2. The sun's orthographic frustum is fitted round the objects' world bounds (with a margin,
    so it moves only when an object leaves it); when it moves, the proxy mesh is drawn into
    the static shadow map. The live objects are drawn into the live shadow map every frame.
-3. The view blend (``ibr.glsl`` with ``LIVE_SHADOWS``) darkens the proxy-mesh pixels the
-   live objects shade; then ``live.glsl`` draws the objects with depth test LESS against
-   the proxy mesh's depth, lit by the frame's blended irradiance probe and the sun.
+3. After the view blend, ``live_receive.glsl`` draws the proxy mesh again inside a scissor
+   round each object's shadow (its box and the box swept along the sun, on screen) and
+   multiplies the frame by the shadow catcher's factor where the live map shades it; then
+   ``live.glsl`` draws the objects with depth test LESS against the proxy mesh's depth,
+   lit by the frame's blended irradiance probe and the sun. (Testing the shadow map in the
+   blend shader itself, for every pixel, tripled an llvmpipe frame.)
 """
 
 from __future__ import annotations
@@ -26,7 +29,9 @@ from online_viewer.gl import mat_bytes, program, set_uniforms
 
 from .gltf import Model, load_model
 from .pose import bounds, pose
+from .receivers import Receivers, footprints
 from .scene import LiveScene
+from .shadows import light_basis, light_from_world, screen_rects
 
 log = logging.getLogger("mrgrid.viewer")
 
@@ -36,26 +41,6 @@ FRUSTUM_MARGIN_M = 12.0
 LIVE_UNIT, STATIC_UNIT, TEXTURE_UNIT = 3, 4, 5
 
 
-def light_from_world(sun_dir: np.ndarray, lo: np.ndarray, hi: np.ndarray, z_lo: float, z_hi: float,
-                     basis: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-    """Orthographic NDC-from-world for the sun: light-space x, y in [lo, hi] → [−1, 1], depth z
-    (distance along −sun) in [z_lo, z_hi] → [−1, 1]."""
-    s = np.asarray(sun_dir, float) / np.linalg.norm(sun_dir)
-    u, v = basis if basis is not None else light_basis(s)
-    rot = np.eye(4)
-    rot[0, :3], rot[1, :3], rot[2, :3] = u, v, -s
-    scale = np.diag([2.0 / (hi[0] - lo[0]), 2.0 / (hi[1] - lo[1]), 2.0 / (z_hi - z_lo), 1.0])
-    scale[:3, 3] = [-(hi[0] + lo[0]) / (hi[0] - lo[0]), -(hi[1] + lo[1]) / (hi[1] - lo[1]),
-                    -(z_hi + z_lo) / (z_hi - z_lo)]
-    return scale @ rot
-
-
-def light_basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors completing the sun direction ``s`` to a right-handed frame (u, v, −s)."""
-    up = np.array([0.0, 0.0, 1.0]) if abs(s[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(up, -s)
-    u /= np.linalg.norm(u)
-    return u, np.cross(-s, u)
 
 
 @dataclass
@@ -71,7 +56,7 @@ class LivePass:
     """Live objects of one scene on one GL context (see the module docstring)."""
 
     def __init__(self, ctx, scene: LiveScene, lighting: Lighting | None, static_positions: np.ndarray | None,
-                 shadow_size: int = 2048, flat: bool = False):
+                 shadow_size: int = 2048, flat: bool = False, exact_srgb: bool = False):
         self.ctx, self.scene, self.lighting = ctx, scene, lighting
         self.sun: Sun | None = lighting.sun if lighting is not None else None
         if lighting is None:
@@ -79,7 +64,9 @@ class LivePass:
         self.models: dict[str, Model] = {name: load_model(scene.model_path(name)) for name in scene.models}
         for o in scene.objects:
             self.models[o.model].animation(o.animation)  # an unknown animation fails here, naming the file
-        self.prog = program(ctx, "live", {"N_VIEWS": 1, **({"LIVE_FLAT": 1} if flat else {})})
+        srgb = {"EXACT_SRGB": 1} if exact_srgb else {}
+        self.prog = program(ctx, "live", {"N_VIEWS": 1, **srgb, **({"LIVE_FLAT": 1} if flat else {})})
+        self.receive_prog = program(ctx, "live_receive", srgb)
         self.shadow_prog = program(ctx, "live_shadow")
         self.gpu: dict[tuple[str, int, int], _GpuPrimitive] = {}
         self._textures: dict[tuple[str, int], object] = {}
@@ -99,6 +86,8 @@ class LivePass:
         self.drawn: list[tuple[str, np.ndarray, list]] = []
         self.boxes: list[np.ndarray] = []
         """Each drawn object's world box corners (8, 4), this frame."""
+        self.receivers: Receivers | None = None
+        """The proxy triangles the receiver pass draws (made on first use)."""
         self.order: dict[int, int] = {}
         """Grid index → the manifest's point order (the probes' order)."""
 
@@ -214,28 +203,35 @@ class LivePass:
                      u_shadow_texel_m=float(self.texel_m))
         if "u_light_from_world" in prog:
             prog["u_light_from_world"].write(mat_bytes(self.light))
-        if "u_live_rects" in prog:
-            rects = self.shadow_rects()
-            r = np.array(rects) if rects else np.zeros((1, 4))
-            union = (float(r[:, 0].min()), float(r[:, 1].min()), float(r[:, 2].max()), float(r[:, 3].max()))
-            set_uniforms(prog, u_live_rect_count=len(rects), u_live_union=union if rects else (1.0, 1.0, 0.0, 0.0),
-                         u_live_rects=rects + [(0.0, 0.0, 0.0, 0.0)] * (8 - len(rects)))
         self.live_map.use(LIVE_UNIT)
         self.static_map.use(STATIC_UNIT)
 
-    def shadow_rects(self) -> list[tuple[float, float, float, float]]:
-        """Each object's footprint in the shadow map's uv (its box corners seen from the sun, 2 texels
-        wider); more than 8 objects: one rectangle round them all."""
-        margin = 2.0 / self.size
-        rects = []
-        for corners in self.boxes:
-            uv = (corners @ self.light.T)[:, :2] * 0.5 + 0.5
-            lo, hi = uv.min(0) - margin, uv.max(0) + margin
-            rects.append((float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
-        if len(rects) > 8:
-            r = np.array(rects)
-            rects = [(float(r[:, 0].min()), float(r[:, 1].min()), float(r[:, 2].max()), float(r[:, 3].max()))]
-        return rects
+    def shade_receivers(self, clip_from_world: np.ndarray, eye, probe: np.ndarray, gpu_mesh,
+                        size: tuple[int, int]) -> None:
+        """Darken the bound frame where live objects shade the proxy mesh ``gpu_mesh`` (``receivers``)."""
+        if self.sun is None or not self.drawn or gpu_mesh is None:
+            return
+        if self.receivers is None or self.receivers.gpu_mesh is not gpu_mesh:
+            if self.receivers is not None:
+                self.receivers.release()
+            self.receivers = Receivers(self.ctx, gpu_mesh)
+        if not self.receivers.select(self.light, footprints(self.boxes, self.light, 2.0 / self.size)):
+            return
+        prog, ctx = self.receive_prog, self.ctx
+        self.light_uniforms(prog, probe)
+        prog["u_clip_from_world"].write(mat_bytes(clip_from_world))
+        set_uniforms(prog, u_eye=tuple(float(x) for x in eye))
+        ctx.enable_only(ctx.DEPTH_TEST | ctx.BLEND)
+        ctx.blend_func = ctx.DST_COLOR, ctx.ZERO
+        ctx.depth_func = "<="
+        try:
+            for rect in screen_rects(self.boxes, np.asarray(self.sun.direction, float), clip_from_world, size):
+                ctx.scissor = rect
+                self.receivers.draw(prog)
+        finally:
+            ctx.scissor = None
+            ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+            ctx.enable_only(ctx.DEPTH_TEST)
 
     def frame_probe(self, blend: list[tuple[int, float]], variant: str) -> np.ndarray:
         """The (9, 3) irradiance probe of a frame (``frame_probe``)."""
@@ -250,11 +246,13 @@ class LivePass:
         self._draw_objects(self.prog)
 
     def release(self) -> None:
+        if self.receivers is not None:
+            self.receivers.release()
         for gp in self.gpu.values():
             for obj in (*gp.vaos.values(), gp.vbo, gp.uvo, gp.ibo):
                 obj.release()
         for obj in (*self._textures.values(), self.live_fbo, self.static_fbo, self.live_map, self.static_map,
-                    self.prog, self.shadow_prog):
+                    self.prog, self.shadow_prog, self.receive_prog):
             obj.release()
 
 
@@ -276,7 +274,7 @@ def live_pass_for(ctx, dataset, options, mesh) -> LivePass | None:
     if scene is None:
         return None
     live = LivePass(ctx, scene, lighting, mesh.positions if mesh is not None else None, options.live_shadow_px,
-                    options.live_flat)
+                    options.live_flat, options.exact_srgb)
     live.order = {p.index: k for k, p in enumerate(dataset.manifest.points)}
     return live
 

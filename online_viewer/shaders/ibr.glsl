@@ -11,50 +11,15 @@ in vec3 in_position;
 uniform mat4 u_clip_from_world;
 out vec3 v_world;
 invariant gl_Position;
-#ifdef LIVE_SHADOWS
-in vec3 in_normal;                   // the proxy's smooth vertex normal
-uniform mat4 u_light_from_world;
-out vec3 v_normal;
-out vec3 v_light;                    // light-space NDC (affine: interpolates exactly)
-#endif
 
 void main() {
     v_world = in_position;
-#ifdef LIVE_SHADOWS
-    v_normal = in_normal;
-    v_light = (u_light_from_world * vec4(in_position, 1.0)).xyz;
-#endif
     gl_Position = u_clip_from_world * vec4(in_position, 1.0);
 }
 
 #elif defined FRAGMENT_SHADER
 
 #include "blend.glsl"
-#ifdef LIVE_SHADOWS
-#include "live_light.glsl"
-in vec3 v_normal;
-in vec3 v_light;
-uniform vec3 u_eye;
-uniform vec4 u_live_union;           // the live objects' footprints in the shadow map: their union (uv)
-uniform vec4 u_live_rects[8];        // … and each one's (uv min, uv max)
-uniform int u_live_rect_count;
-
-bool in_rect(vec2 uv, vec4 r) {
-    return all(greaterThanEqual(uv, r.xy)) && all(lessThanEqual(uv, r.zw));
-}
-
-// Whether light-space uv may lie in a live object's shadow: inside one of their footprints.
-bool near_live_shadow(vec2 uv) {
-    if (!in_rect(uv, u_live_union)) {
-        return false;
-    }
-    bool near = false;
-    for (int i = 0; i < 8; i++) {
-        near = near || (i < u_live_rect_count && in_rect(uv, u_live_rects[i]));
-    }
-    return near;
-}
-#endif
 
 in vec3 v_world;
 out vec4 f_colour;
@@ -84,21 +49,6 @@ void main() {
         seen_w += vis ? u_weight[k] : 0.0;
     }
     vec3 colour = seen_w > 0.0 ? seen_c / seen_w : all_c;
-#ifdef LIVE_SHADOWS
-    // A live object's shadow (docs/live-objects.md): where it blocks the sun and the proxy
-    // mesh does not, keep E_sky / (E_sky + E_sun n.s) of the light, as a shadow catcher does.
-    if (near_live_shadow(v_light.xy * 0.5 + 0.5)) {
-        vec3 n = normalize(v_normal);
-        n = dot(n, u_eye - v_world) < 0.0 ? -n : n;
-        float cs = dot(n, u_sun_dir);
-        float blocked = cs > 0.0 ? 1.0 - sun_lit(u_live_depth, v_world, n) : 0.0;
-        if (blocked > 0.0) {
-            vec3 e = sh_irradiance(n);
-            vec3 keep = e / max(e + u_sun_rgb * cs, vec3(1.0e-6));
-            colour *= mix(vec3(1.0), keep, blocked * sun_lit(u_static_depth, v_world, n));
-        }
-    }
-#endif
     f_colour = vec4(encode_colour(colour), 1.0);
 }
 
