@@ -93,3 +93,15 @@ def tiny_run_project(tiny_demo_run, tmp_path):
     dst = tmp_path / "tiny"
     shutil.copytree(tiny_demo_run.project, dst, symlinks=True)
     return dst
+
+
+@pytest.fixture(scope="module")
+def egl_ctx():
+    """A moderngl context through EGL (llvmpipe here); skips where there is none."""
+    moderngl = pytest.importorskip("moderngl")
+    try:
+        context = moderngl.create_standalone_context(backend="egl")
+    except Exception as exc:  # no EGL here: the gl marker's precondition fails
+        pytest.skip(f"no OpenGL context through EGL: {exc}")
+    yield context
+    context.release()

@@ -23,14 +23,8 @@ W, H = 320, 200
 
 
 @pytest.fixture(scope="module")
-def ctx():
-    moderngl = pytest.importorskip("moderngl")
-    try:
-        context = moderngl.create_standalone_context(backend="egl")
-    except Exception as exc:
-        pytest.skip(f"no OpenGL context through EGL: {exc}")
-    yield context
-    context.release()
+def ctx(egl_ctx):
+    return egl_ctx
 
 
 def _render(ctx, online, cam, t=3.0, live=True):

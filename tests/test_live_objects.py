@@ -113,14 +113,8 @@ SUN = {"direction": [0.0, -0.6, 0.8], "irradiance_rgb": [2.0, 2.0, 2.0], "source
 
 
 @pytest.fixture(scope="module")
-def ctx():
-    moderngl = pytest.importorskip("moderngl")
-    try:
-        context = moderngl.create_standalone_context(backend="egl")
-    except Exception as exc:
-        pytest.skip(f"no OpenGL context through EGL: {exc}")
-    yield context
-    context.release()
+def ctx(egl_ctx):
+    return egl_ctx
 
 
 @pytest.fixture(scope="module")

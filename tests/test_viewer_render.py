@@ -29,14 +29,8 @@ DEPTH_RANGE = (1.0, 4096.0)
 
 
 @pytest.fixture(scope="module")
-def ctx():
-    moderngl = pytest.importorskip("moderngl")
-    try:
-        context = moderngl.create_standalone_context(backend="egl")
-    except Exception as exc:  # no EGL here: the gl marker's precondition fails
-        pytest.skip(f"no OpenGL context through EGL: {exc}")
-    yield context
-    context.release()
+def ctx(egl_ctx):
+    return egl_ctx
 
 
 @pytest.fixture(scope="module")
