@@ -221,3 +221,20 @@ def read_manifest_points(out):
     from mrgrid.dataset.io import read_manifest
 
     return read_manifest(out / "manifest.json").points
+
+
+def test_check_dataset_names_a_broken_live_scene_or_lighting_file(live_ds, tmp_path):
+    import shutil
+
+    from mrgrid.dataset import check_dataset
+
+    ds = tmp_path / "ds"
+    shutil.copytree(live_ds, ds)
+    (ds / "live.json").write_text(json.dumps(_scene([{"model": "box", "animation": "walk", "position": [0, 0, 0]}])
+                                             | {"models": {"box": "live/box.glb"}}))
+    issues = check_dataset(ds).issues
+    assert any("no animation 'walk'" in i.message and "box.glb" in i.source for i in issues), issues
+    lighting = json.loads((ds / "lighting.json").read_text())
+    lighting["variants"]["mr"] = lighting["variants"]["mr"][:3]
+    (ds / "lighting.json").write_text(json.dumps(lighting))
+    assert any(i.field == "variants.mr" and "3 probes" in i.message for i in check_dataset(ds).issues)

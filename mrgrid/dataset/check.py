@@ -73,4 +73,33 @@ def check_dataset(path: str | Path, checksums: bool = True, decode: bool = False
     result.manifest = manifest_from_dict(obj)
     result.issues = verify_files(result.manifest, mp.parent, checksums=checksums, decode=decode)
     result.files_checked = len({ref.path for _, _, ref in manifest_file_refs(result.manifest)})
+    result.issues += _optional_files(mp.parent, result.manifest)
     return result
+
+
+def _optional_files(root: Path, manifest) -> list[Issue]:
+    """Problems of the dataset's lighting.json and live.json where it has them (docs/live-objects.md)."""
+    from .lighting import FILE, read_lighting
+
+    issues = []
+    if (root / FILE).is_file():
+        try:
+            lighting = read_lighting(root / FILE)
+            for variant, rows in lighting.probes.items():
+                if len(rows) != len(manifest.points):
+                    issues.append(Issue(str(root / FILE), f"variants.{variant}",
+                                        f"{len(rows)} probes for the manifest's {len(manifest.points)} points"))
+        except InputError as exc:
+            issues.append(Issue(str(root / FILE), exc.field, exc.message))
+    if (root / "live.json").is_file():
+        from online_viewer.live.gltf import load_model
+        from online_viewer.live.scene import read_scene
+
+        try:
+            scene = read_scene(root / "live.json")
+            models = {name: load_model(scene.model_path(name)) for name in scene.models}
+            for o in scene.objects:
+                models[o.model].animation(o.animation)
+        except InputError as exc:
+            issues.append(Issue(str(exc.path or root / "live.json"), exc.field, exc.message))
+    return issues
