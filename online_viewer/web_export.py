@@ -1,20 +1,24 @@
 """``mrgrid export-web``: the browser viewer and one dataset as a static folder.
 
 ``OUT/`` holds the viewer's files (``index.html`` …) and ``OUT/data/`` the dataset: its
-``manifest.json`` byte for byte and exactly the files it lists, so any static host (or
-``python -m http.server``) serves it with no server code: the page loads
-``data/manifest.json`` relative to itself. The folder is built beside ``OUT`` under a
+``manifest.json`` byte for byte and exactly the files it lists, plus the live scene's files
+where present (``live_files``: ``live.json``, ``lighting.json``, the models), so any static
+host (or ``python -m http.server``) serves it with no server code: the page loads
+``data/manifest.json`` (and ``data/live.json``) relative to itself. The folder is built beside ``OUT`` under a
 temporary name and renamed into place when complete; with ``overwrite`` the old ``OUT``
 is replaced only then, so an interrupted export leaves the old folder (or none).
 """
 
 from __future__ import annotations
 
+import json
 import os
+import posixpath
 import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import unquote
 
 from mrgrid.atomic import TEMP_MARK
 from mrgrid.dataset import (
@@ -25,10 +29,12 @@ from mrgrid.dataset import (
     read_manifest,
     verify_files,
 )
+from mrgrid.dataset.schema import path_problem
 from mrgrid.errors import InputError
 from mrgrid.progress import Progress
 
 DATA_DIR = "data"
+LIVE_SCENE, LIGHTING = "live.json", "lighting.json"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -57,7 +63,7 @@ def export_web(dataset: str | Path, out: str | Path, options: ExportWebOptions |
     assets = _assets(assets)
     out = Path(out)
     _check_out(out, root, assets, options.overwrite)
-    paths = sorted({ref.path for _, _, ref in manifest_file_refs(manifest)})
+    paths = sorted({ref.path for _, _, ref in manifest_file_refs(manifest)} | set(live_files(root)))
     progress.set_total(len(paths) + 2)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}{TEMP_MARK}-", dir=out.parent))
@@ -76,6 +82,43 @@ def export_web(dataset: str | Path, out: str | Path, options: ExportWebOptions |
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out
+
+
+def live_files(root: str | Path) -> list[str]:
+    """The live objects' files beside the manifest (docs/live-objects.md) that exist, as safe
+    relative paths: ``lighting.json``, ``live.json`` and the models it names (with a
+    ``.gltf``'s relative buffers and images). A scene that does not parse gives only itself,
+    so the viewer can say what is wrong with it."""
+    root = Path(root)
+    out = [name for name in (LIGHTING, LIVE_SCENE) if (root / name).is_file()]
+    if LIVE_SCENE not in out:
+        return out
+    try:
+        models = json.loads((root / LIVE_SCENE).read_text(encoding="utf-8")).get("models") or {}
+        refs = [m for m in models.values() if isinstance(m, str)]
+    except (OSError, ValueError, AttributeError):
+        return out
+    for rel in refs:
+        out += _model_files(root, rel)
+    return sorted(set(out))
+
+
+def _model_files(root: Path, rel: str) -> list[str]:
+    if path_problem(rel) is not None or not (root / rel).is_file():
+        return []
+    found = [rel]
+    if rel.lower().endswith(".gltf"):
+        try:
+            doc = json.loads((root / rel).read_text(encoding="utf-8"))
+            uris = [d.get("uri") for d in (doc.get("buffers") or []) + (doc.get("images") or [])]
+        except (OSError, ValueError, AttributeError):
+            return found
+        for uri in uris:
+            if isinstance(uri, str) and not uri.startswith("data:"):
+                p = posixpath.normpath(posixpath.join(posixpath.dirname(rel), unquote(uri)))
+                if path_problem(p) is None and (root / p).is_file():
+                    found.append(p)
+    return found
 
 
 def _assets(assets: str | Path | None) -> Path:

@@ -6,8 +6,9 @@ URL layout:
   under the assets folder (``online_viewer/web/dist``; sub-folders too, hidden names not).
 - ``/data/manifest.json``: the dataset's manifest, byte for byte (a broken one too, so
   the page can show its own error); ``/data/<path>``: a file the manifest lists (point
-  depth/colour files, the mesh) and nothing else. The manifest is re-read when its
-  modification time or size changes; while it does not parse only it is served.
+  depth/colour files, the mesh) or a live-object file (``web_export.live_files``), nothing
+  else. The manifest is re-read when its modification time or size changes; while it does
+  not parse only it and the live-object files are served.
 
 Anything else is 404: a path the manifest does not list, a folder, a ``..``/``.``/empty
 component (however percent-encoded; decoding happens once), a backslash, ``:``, a control
@@ -43,15 +44,14 @@ from mrgrid.dataset import MANIFEST_FILE, load_json, manifest_path
 from mrgrid.dataset.schema import path_problem
 from mrgrid.dataset.validation import file_refs
 from mrgrid.errors import InputError, MrgridError
+from online_viewer.web_export import live_files
 
 log = logging.getLogger("mrgrid.serve")
 
-MIME_TYPES = {
-    ".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
-    ".mjs": "text/javascript; charset=utf-8", ".css": "text/css", ".json": "application/json",
-    ".map": "application/json", ".webp": "image/webp", ".png": "image/png", ".exr": "image/x-exr",
-    ".glb": "model/gltf-binary", ".wasm": "application/wasm", ".svg": "image/svg+xml",
-}
+MIME_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
+              ".mjs": "text/javascript; charset=utf-8", ".css": "text/css", ".json": "application/json",
+              ".map": "application/json", ".webp": "image/webp", ".png": "image/png", ".exr": "image/x-exr",
+              ".glb": "model/gltf-binary", ".gltf": "model/gltf+json", ".wasm": "application/wasm", ".svg": "image/svg+xml"}
 DEFAULT_MIME = "application/octet-stream"
 CHUNK = 256 * 1024
 DATA_PREFIX = "data/"
@@ -148,7 +148,7 @@ class DatasetFiles:
         """The file to send for ``/data/<rel>``, or None (404)."""
         if rel == MANIFEST_FILE:
             return self.manifest if self.manifest.is_file() else None
-        return contained_file(self.root, rel) if rel in self.listed() else None
+        return contained_file(self.root, rel) if rel in self.listed() or rel in live_files(self.root) else None
 
 
 class _Handler(BaseHTTPRequestHandler):

@@ -147,7 +147,7 @@ def test_network_fetches_only_what_the_pose_needs(browser, tmp_path):
         s.pose([10.0, 30.0, 50.0], 0, -20)  # mid-cell of points 3, 4, 6, 7
         s.settle()
         mid = data_requests(s.requests)
-    assert opened == ["manifest.json", "mesh.glb"]
+    assert opened == ["live.json", "manifest.json", "mesh.glb"]  # live.json looked for once (a 404 here)
     assert at_point == sorted(opened + ["points/p0004.depth.png", "points/p0004.mr.colour.png"])
     new = sorted(set(mid) - set(at_point))
     assert new == sorted(f"points/p{i:04d}.{k}" for i in (3, 6, 7) for k in ("depth.png", "mr.colour.png"))

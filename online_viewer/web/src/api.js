@@ -2,6 +2,9 @@
 // and every frame is drawn on request). Frames drawn by `settle` wait for every neighbour,
 // as the desktop's headless renderer does, so the same pose gives the same image.
 import { Camera, CameraPath } from "./camera.js";
+import { modelAnimation } from "./gltf.js";
+import { pose } from "./pose.js";
+import { placement } from "./scene.js";
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
@@ -33,12 +36,18 @@ export function installApi(started, net) {
     ready: started.then((app) => {
       api.app = app;
       const m = app.viewer.m;
-      return { faceSize: m.faceSize, variants: m.variants, grid: m.raw.grid, points: m.points.size, slots: app.viewer.store.nSlots };
+      const live = app.viewer.renderer.live;
+      return {
+        faceSize: m.faceSize, variants: m.variants, grid: m.raw.grid, points: m.points.size, slots: app.viewer.store.nSlots,
+        live: live ? { objects: live.scene.objects.length, models: [...live.models.keys()], sun: live.sun !== null } : null,
+      };
     }),
     setPose({ position, heading_deg: h = 0, pitch_deg: p = 0, roll_deg: r = 0, fov_y_deg: fov = 60 }) {
       api.app.setCamera(Camera.looking(position, h, p, r, fov));
     },
     setVariant(name) { api.app.viewer.setVariant(name); },
+    /** The live objects' scene time, seconds (what the desktop's `Renderer.render(..., time_s=)` takes). */
+    setTime(t) { api.app.viewer.liveTime = Number(t); },
     setSize(w, h) { const c = api.app.canvas; [c.width, c.height] = [w, h]; api.app.fixed = true; c.classList.add("fixed"); },
     /** Draw frames until every neighbour of the pose is resident; then one more. */
     async settle(timeoutMs = 30000) {
@@ -167,6 +176,22 @@ export function installApi(started, net) {
     samplePath(pathObj, t) {
       const cam = new CameraPath(pathObj).sample(t);
       return { position: cam.position, hpr: cam.hprDeg() };
+    },
+    /** The live objects' posed vertices in world space at scene time t (per object, [[x, y, z], …]), to compare with Python's. */
+    livePositions(t) {
+      const live = api.app.viewer.renderer.live;
+      return live && live.scene.objects.map((o) => {
+        const [m, at] = placement(o, t);
+        const model = live.models.get(o.model);
+        const out = [];
+        for (const p of pose(model, modelAnimation(model, o.animation), at)) {
+          for (let v = 0; v < p.positions.length; v += 3) {
+            const [x, y, z] = p.positions.subarray(v, v + 3);
+            out.push([0, 1, 2].map((r) => m[4 * r] * x + m[4 * r + 1] * y + m[4 * r + 2] * z + m[4 * r + 3]));
+          }
+        }
+        return out;
+      });
     },
     stats() {
       const v = api.app?.viewer;

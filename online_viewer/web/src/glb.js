@@ -7,21 +7,7 @@ const ARRAYS = { 5120: Int8Array, 5121: Uint8Array, 5122: Int16Array, 5123: Uint
 
 export function parseGlb(buffer, source = "mesh.glb") {
   const fail = (why) => { throw new Error(`${source}: ${why}`); };
-  if (buffer.byteLength < 20) fail("too short to be a binary glTF file");
-  const dv = new DataView(buffer);
-  if (dv.getUint32(0, true) !== 0x46546c67) fail("not a binary glTF file (no 'glTF' magic)");
-  if (dv.getUint32(4, true) !== 2) fail(`glTF version ${dv.getUint32(4, true)}, expected 2`);
-  let json = null;
-  let bin = null;
-  for (let off = 12; off + 8 <= Math.min(buffer.byteLength, dv.getUint32(8, true));) {
-    const len = dv.getUint32(off, true);
-    const type = dv.getUint32(off + 4, true);
-    if (off + 8 + len > buffer.byteLength) fail("truncated chunk");
-    if (type === 0x4e4f534a) json = JSON.parse(new TextDecoder().decode(new Uint8Array(buffer, off + 8, len)));
-    else if (type === 0x004e4942) bin = new Uint8Array(buffer, off + 8, len);
-    off += 8 + len;
-  }
-  if (!json) fail("no JSON chunk");
+  const { json, bin } = glbChunks(buffer, fail);
   const accessor = (n) => readAccessor(json, bin, n, fail);
   const positions = [];
   const indices = [];
@@ -50,6 +36,26 @@ export function parseGlb(buffer, source = "mesh.glb") {
   for (const r of roots) visit(r, IDENTITY);
   if (indices.length === 0) fail("no triangles");
   return { positions: new Float32Array(positions), indices: new Uint32Array(indices), triangles: indices.length / 3 };
+}
+
+/** The JSON and binary chunks of a GLB (`fail(why)` throws). */
+export function glbChunks(buffer, fail) {
+  if (buffer.byteLength < 20) fail("too short to be a binary glTF file");
+  const dv = new DataView(buffer);
+  if (dv.getUint32(0, true) !== 0x46546c67) fail("not a binary glTF file (no 'glTF' magic)");
+  if (dv.getUint32(4, true) !== 2) fail(`glTF version ${dv.getUint32(4, true)}, expected 2`);
+  let json = null;
+  let bin = null;
+  for (let off = 12; off + 8 <= Math.min(buffer.byteLength, dv.getUint32(8, true));) {
+    const len = dv.getUint32(off, true);
+    const type = dv.getUint32(off + 4, true);
+    if (off + 8 + len > buffer.byteLength) fail("truncated chunk");
+    if (type === 0x4e4f534a) json = JSON.parse(new TextDecoder().decode(new Uint8Array(buffer, off + 8, len)));
+    else if (type === 0x004e4942) bin = new Uint8Array(buffer, off + 8, len);
+    off += 8 + len;
+  }
+  if (!json) fail("no JSON chunk");
+  return { json, bin };
 }
 
 function readAccessor(json, bin, n, fail) {

@@ -6,10 +6,13 @@
 // variant, path (a camera path URL to play with P), verify=1 (check SHA-256 of every
 // file), slots, layers (texture layers uploaded per frame), scale (auto, or a fixed
 // fraction of the window's pixels), auto=0 (no frame loop: frames only when the API asks,
-// for tests).
+// for tests), time (the live objects' scene time at the start, seconds), live=0 (no live
+// objects). The live objects (live.json beside the manifest, docs/live-objects.md) load
+// before the first frame.
 import { installApi } from "./api.js";
 import { Camera, CameraPath } from "./camera.js";
 import { parseGlb } from "./glb.js";
+import { loadLive } from "./livedata.js";
 import { loadManifest, ViewerError } from "./manifest.js";
 import { Controls, drawHud, drawMinimap, showMessage } from "./ui.js";
 import { Viewer } from "./viewer.js";
@@ -196,8 +199,9 @@ async function boot() {
   const gl = makeGl(canvas);
   const manifestUrl = new URL(params.get("manifest") ?? "data/manifest.json", location.href).href;
   const manifest = await loadManifest(manifestUrl, countingFetch);
-  const mesh = await loadMesh(manifest);
-  const viewer = new Viewer(gl, manifest, mesh, viewerOptions());
+  const [mesh, live] = await Promise.all([loadMesh(manifest), params.get("live") === "0" ? null : loadLive(manifest, countingFetch)]);
+  const viewer = new Viewer(gl, manifest, mesh, viewerOptions(), live);
+  viewer.liveTime = num("time", 0);
   if (params.has("variant")) viewer.setVariant(params.get("variant"));
   if (params.has("pos")) viewer.camera.position = params.get("pos").split(",").map(Number);
   if (params.has("hpr")) {

@@ -2,14 +2,19 @@
 // a depth-only pre-pass of the proxy mesh, the blend pass (shaders/ibr.glsl, depth test
 // LEQUAL, each pixel shaded once), then the sky pass (shaders/sky.glsl) on the pixels the
 // mesh left empty. One program per neighbour count (N_VIEWS = 1…8) so the loops unroll.
+// With live objects (live.js), their shadow maps are drawn first; after the blend pass the
+// proxy mesh is drawn again inside each object's shadow (scissored) to darken what they
+// shade, then the objects themselves, before the sky.
 import { colMajor, invert4 } from "./camera.js";
 import { LOG_CODES } from "./depthcodes.js";
+import { LivePass } from "./live.js";
 import { program } from "./shaders.js";
 
 export const MAX_VIEWS = 8;
 
 export class Renderer {
-  constructor(gl, manifest, mesh, opts) {
+  /** `live`: the dataset's live objects ({scene, lighting, models}, livedata.js) or null. */
+  constructor(gl, manifest, mesh, opts, live = null) {
     this.gl = gl;
     this.m = manifest;
     this.opts = opts;
@@ -20,6 +25,7 @@ export class Renderer {
       this.vao = gl.createVertexArray();
       gl.bindVertexArray(this.vao);
       const vbo = gl.createBuffer();
+      this.vbo = vbo;
       gl.bindBuffer(gl.ARRAY_BUFFER, vbo);
       gl.bufferData(gl.ARRAY_BUFFER, mesh.positions, gl.STATIC_DRAW);
       gl.enableVertexAttribArray(0);
@@ -31,6 +37,9 @@ export class Renderer {
       this.mesh = mesh;
     }
     this.emptyVao = gl.createVertexArray();
+    const order = new Map(manifest.raw.points.map((p, k) => [p.index, k]));
+    this.live = live ? new LivePass(gl, live, mesh ? mesh.positions : null, order, opts.liveShadowPx, opts.exactSrgb) : null;
+    this.scene = { timeS: 0, variant: manifest.defaultVariant };
   }
 
   blendProgram(kind, n) {
@@ -56,10 +65,20 @@ export class Renderer {
     for (let n = 1; n <= (this.m.grid.is3d ? 8 : 4); n++) { this.blendProgram("ibr", n); this.blendProgram("sky", n); }
   }
 
-  /** Draw `camera` with `blend` = [[index, weight, slot], …] into the bound framebuffer of `size`. */
-  draw(camera, blend, size, flags) {
+  /**
+   * Draw `camera` with `blend` = [[index, weight, slot], …] into the bound framebuffer of `size`;
+   * `scene` = {timeS, variant}: the live objects' scene time and the probes' variant (default: the last ones).
+   */
+  draw(camera, blend, size, flags, scene = this.scene) {
     const gl = this.gl;
     const [w, h] = size;
+    const live = this.live;
+    let probe = null;
+    if (live) {
+      this.scene = scene;
+      live.update(scene.timeS, this.mesh ? (p) => this.drawMesh(p) : null);
+      probe = live.frameProbe(blend.map(([i, wt]) => [i, wt]), scene.variant);
+    }
     gl.viewport(0, 0, w, h);
     gl.clearColor(0, 0, 0, 1);
     gl.clearDepth(1);
@@ -88,8 +107,10 @@ export class Renderer {
       gl.useProgram(ibr.glo);
       this.setBlend(ibr, blend, n, flags);
       gl.uniformMatrix4fv(ibr.u.u_clip_from_world, false, mvp);
-      gl.drawElements(gl.TRIANGLES, this.mesh.indices.length, gl.UNSIGNED_INT, 0);
+      this.drawMesh(ibr);
+      if (live) live.shadeReceivers(clip, mvp, camera.position, probe, this.mesh, this.vbo, size);
     }
+    if (live) live.draw(mvp, probe);
     gl.depthFunc(gl.LEQUAL);
     const sky = this.blendProgram("sky", n);
     gl.useProgram(sky.glo);
@@ -100,6 +121,13 @@ export class Renderer {
     gl.drawArrays(gl.TRIANGLES, 0, 3);
     gl.bindVertexArray(null);
     gl.depthFunc(gl.LESS);
+  }
+
+  /** The proxy mesh drawn with the program in use. */
+  drawMesh() {
+    const gl = this.gl;
+    gl.bindVertexArray(this.vao);
+    gl.drawElements(gl.TRIANGLES, this.mesh.indices.length, gl.UNSIGNED_INT, 0);
   }
 
   setBlend(p, blend, n, flags) {

@@ -6,10 +6,19 @@
 import blend from "../../shaders/blend.glsl";
 import depth from "../../shaders/depth.glsl";
 import ibr from "../../shaders/ibr.glsl";
+import live from "../../shaders/live.glsl";
+import liveLight from "../../shaders/live_light.glsl";
+import liveReceive from "../../shaders/live_receive.glsl";
+import liveShadow from "../../shaders/live_shadow.glsl";
 import sky from "../../shaders/sky.glsl";
 
-const FILES = { "blend.glsl": blend, "depth.glsl": depth, "ibr.glsl": ibr, "sky.glsl": sky };
-const PRECISION = "precision highp float;\nprecision highp int;\nprecision highp sampler2DArray;\n";
+const FILES = {
+  "blend.glsl": blend, "depth.glsl": depth, "ibr.glsl": ibr, "sky.glsl": sky,
+  "live.glsl": live, "live_light.glsl": liveLight, "live_receive.glsl": liveReceive, "live_shadow.glsl": liveShadow,
+};
+const PRECISION = "precision highp float;\nprecision highp int;\nprecision highp sampler2DArray;\nprecision highp sampler2DShadow;\n";
+/** Fixed attribute locations, so one vertex array serves every program. */
+const ATTRIBUTES = ["in_position", "in_normal", "in_uv"];
 
 export function shaderSource(name, stage, defines = {}) {
   const text = FILES[`${name}.glsl`];
@@ -37,7 +46,7 @@ export function program(gl, name, defines = {}) {
   const p = gl.createProgram();
   gl.attachShader(p, compile(gl, gl.VERTEX_SHADER, shaderSource(name, "VERTEX_SHADER", defines), `${name} vertex`));
   gl.attachShader(p, compile(gl, gl.FRAGMENT_SHADER, shaderSource(name, "FRAGMENT_SHADER", defines), `${name} fragment`));
-  gl.bindAttribLocation(p, 0, "in_position");
+  ATTRIBUTES.forEach((name, i) => gl.bindAttribLocation(p, i, name));
   gl.linkProgram(p);
   if (!gl.getProgramParameter(p, gl.LINK_STATUS)) throw new Error(`${name}: ${gl.getProgramInfoLog(p)}`);
   const u = {};

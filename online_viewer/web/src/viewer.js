@@ -10,15 +10,19 @@ import { ViewStore } from "./stream.js";
 export const DEFAULTS = {
   near: 0.5, far: 20000, relTol: 0.04, absTol: 0.25, depthRange: [1, 4096], depthPrepass: true, exactSrgb: false,
   slots: 0, workers: 2, inFlight: 4, readyMax: 8, layersPerFrame: 6, lookaheadS: 1.5, fadeMs: 200, verify: false,
+  liveShadowPx: 2048,
 };
 
 export class Viewer {
-  constructor(gl, manifest, mesh, opts) {
+  /** `live`: the dataset's live objects (livedata.js) or null. */
+  constructor(gl, manifest, mesh, opts, live = null) {
     this.gl = gl;
     this.m = manifest;
     this.opts = { ...DEFAULTS, ...opts };
     if (!this.opts.slots) this.opts.slots = manifest.grid.is3d ? 32 : 16;
-    this.renderer = new Renderer(gl, manifest, mesh, this.opts);
+    this.renderer = new Renderer(gl, manifest, mesh, this.opts, live);
+    /** Scene time of the live objects, seconds: the sum of the frames' dt unless set. */
+    this.liveTime = 0;
     this.store = new ViewStore(gl, manifest, this.opts);
     this.variant = manifest.defaultVariant;
     this.flags = { visibility: true, nearestOnly: false };
@@ -128,7 +132,8 @@ export class Viewer {
 
   frame(size, dt, now, fade = true) {
     const info = this.prepare(dt, now, fade);
-    this.renderer.draw(this.camera, info.blend, size, this.flags);
+    this.liveTime += dt || 0;
+    this.renderer.draw(this.camera, info.blend, size, this.flags, { timeS: this.liveTime, variant: this.variant });
     return info;
   }
 
