@@ -232,6 +232,8 @@ def test_a_base_colour_texture_follows_gltfs_uv_convention(browser, tmp_path):  
     rows = np.arange(H)[:, None].repeat(W, 1)
     assert red.sum() > 500 and blue.sum() > 500
     assert rows[red].mean() < rows[blue].mean() - 20  # red (v < 0.5) to the north: the image's top
+    on_desktop = desktop(root, CAMS[1:], 0.0)[0].astype(int)  # the desktop viewer follows the same convention
+    assert np.abs(on_desktop[tile] - frame[tile]).mean() <= 3
 
 
 def test_serve_and_export_ship_the_live_files(live_root, tmp_path):

@@ -170,7 +170,8 @@ class LivePass:
     def _texture(self, name: str, index: int, image: np.ndarray):
         key = (name, index)
         if key not in self._textures:
-            tex = self.ctx.texture((image.shape[1], image.shape[0]), 4, np.ascontiguousarray(image[::-1]).tobytes())
+            # glTF UV (0, 0) is the image's top-left: rows go up top first, so t = 0 is the top row
+            tex = self.ctx.texture((image.shape[1], image.shape[0]), 4, np.ascontiguousarray(image).tobytes())
             tex.build_mipmaps()
             self._textures[key] = tex
         return self._textures[key]
