@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,6 +196,11 @@ def test_live_objects_are_written_and_stay_out_of_the_truth_scene(tiny_site):
     assert site["live_objects"]["scene"] == "inputs/live/scene.json" and (live / "scene.json") in tiny_site.outputs
     for rel in scene["models"].values():
         assert (live / rel).is_file() and f"inputs/live/{rel}" in site["files"] and (live / rel) in tiny_site.outputs
-    with bpy.data.libraries.load(str(root / "truth" / "site.blend")) as (src, _):
-        names = [*src.objects, *src.meshes, *src.armatures, *src.actions, *src.scenes]
+    blend = (root / "truth" / "site.blend").resolve()
+    if bpy.data.filepath and Path(bpy.data.filepath).resolve() == blend:  # open already (an earlier test): read it
+        d = bpy.data
+        names = [x.name for coll in (d.objects, d.meshes, d.armatures, d.actions, d.scenes) for x in coll]
+    else:
+        with bpy.data.libraries.load(str(blend)) as (src, _):
+            names = [*src.objects, *src.meshes, *src.armatures, *src.actions, *src.scenes]
     assert names and not [n for n in names if n.startswith(("walker", "cart", "live_"))]

@@ -58,9 +58,10 @@ def test_the_demo_dataset_has_its_live_objects_snapped_and_the_bakes_sun(tiny_de
     scene = read_scene(online / "live.json")
     lighting = read_lighting(online / "lighting.json")
     assert {o.model for o in scene.objects} >= {"cart"} and len(scene.objects) >= 5
-    assert lighting.sun is not None and "sun lamp" in lighting.sun.source
-    bake = json.loads((tiny_demo_run.project / "reports" / "bake.json").read_text())
+    assert lighting.sun is not None and "estimated from the captures" in lighting.sun.source
+    bake = json.loads((tiny_demo_run.project / "reports" / "bake.json").read_text())  # the lamp the bake set up
     assert lighting.sun.irradiance_rgb == pytest.approx(bake["sun_lamps"][0]["irradiance_rgb"], rel=1e-5)
+    assert lighting.sun.direction == pytest.approx(bake["sun_lamps"][0]["direction"], abs=1e-5)
     mesh = ViewerDataset.open(online).load_mesh()  # the geometry the viewer draws
     for o in scene.objects:
         assert o.points[:, 2] == pytest.approx(snap_to_ground(o.points, mesh.positions, mesh.faces)[:, 2], abs=1e-6)

@@ -1,9 +1,9 @@
 """The package step's lighting and live scene (docs/live-objects.md).
 
-- ``lighting.json``, always: the sun the bake lit the virtual model with (the sun lamps the
-  bake's scene held, recorded in ``reports/bake.json``; a project baked before that record
-  existed: the sun a bake would set up now, ``resolve_sun``) and every point's irradiance
-  probe (``mrgrid.dataset.lighting.write_lighting``).
+- ``lighting.json``, always: the sun the bake lit the virtual model with (``dataset_sun``: the
+  one a bake sets up from the template, or the artist's .blend's strongest sun lamp, which
+  the bake records in ``reports/bake.json``) and every point's irradiance probe
+  (``mrgrid.dataset.lighting.write_lighting``).
 - ``live.json`` and ``live/``, when the project has ``inputs/live/scene.json`` (its model
   paths relative to that folder): its models are checked (each loads; each named animation
   exists) and copied to the dataset's ``live/``, and the points of objects with
@@ -32,25 +32,37 @@ DATASET_MODELS = "live"
 
 
 def dataset_sun(project: Project) -> Sun | None:
-    """The strongest sun lamp of the last bake's scene, else the sun a bake would set up now."""
+    """The sun the bake lit with: with the template, the one it sets up (``resolve_sun`` of the project's
+    bake options); with the artist's .blend, its strongest sun lamp as the last bake recorded it."""
+    from mrgrid.steps import step
+    from operators.bake.options import blend_path
+    from operators.bake.sun import resolve_sun, solar_direction
+
+    options = step("bake").options_for(project)
+    if blend_path(project, options).is_file():
+        return _recorded_sun(project)
+    sun = resolve_sun(project, options)
+    direction = sun.direction if sun.direction is not None else solar_direction(project)
+    if sun.strength <= 0 or direction is None:
+        return None
+    source = sun.source.replace(f"{project.root}/", "").replace(str(project.root), ".")  # the same for a copy
+    return Sun(tuple(float(x) for x in direction), tuple(sun.strength * c for c in sun.colour), source)  # type: ignore[arg-type]
+
+
+def _recorded_sun(project: Project) -> Sun | None:
     try:
         lamps = read_json(project.report_path("bake")).get("sun_lamps")
     except (InputError, OSError, AttributeError):
         lamps = None
-    if isinstance(lamps, list) and lamps:
-        best = max(lamps, key=lambda d: max(d["irradiance_rgb"]))
-        if len(lamps) > 1:
-            log.warning("package: the bake's scene has %d sun lamps; lighting.json keeps the strongest, %s",
-                        len(lamps), best.get("name"))
-        return Sun(tuple(best["direction"]), tuple(best["irradiance_rgb"]), f"the bake's sun lamp {best.get('name')}")
-    from operators.bake.options import BakeOptions
-    from operators.bake.sun import resolve_sun, solar_direction
-
-    sun = resolve_sun(project, BakeOptions())
-    direction = sun.direction if sun.direction is not None else solar_direction(project)
-    if sun.strength <= 0 or direction is None:
+    if not isinstance(lamps, list) or not lamps:
+        log.warning("package: no sun lamp recorded by the bake of the artist's .blend (reports/bake.json); "
+                    "lighting.json has no sun: live objects get no sunlight or shadows until the bake runs again")
         return None
-    return Sun(tuple(float(x) for x in direction), tuple(sun.strength * c for c in sun.colour), sun.source)  # type: ignore[arg-type]
+    best = max(lamps, key=lambda d: max(d["irradiance_rgb"]))
+    if len(lamps) > 1:
+        log.warning("package: the bake's scene has %d sun lamps; lighting.json keeps the strongest, %s",
+                    len(lamps), best.get("name"))
+    return Sun(tuple(best["direction"]), tuple(best["irradiance_rgb"]), f"the bake's sun lamp {best.get('name')}")
 
 
 def lighting_stale(project: Project, out_dir: Path) -> str | None:

@@ -195,6 +195,10 @@ class Triangulated:
     """Observations in captures that did not register."""
     why: str = ""
     """Why it was skipped (empty when triangulated)."""
+    centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    """(n, 3) the used rays' origins (SfM frame)."""
+    dirs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    """(n, 3) the used rays' unit directions (SfM frame)."""
 
 
 def triangulate_gcps(gcps: GcpSet, poses: dict[str, Any], size: tuple[int, int],
@@ -232,6 +236,7 @@ def triangulate_gcps(gcps: GcpSet, poses: dict[str, Any], size: tuple[int, int],
                 continue
             t.point, t.images = x, [o.image for o, k in zip(reg, keep, strict=True) if k]
             t.ray_residuals, t.ray_angles_px = res, ang[keep]
+            t.centres, t.dirs = centres[keep], dirs[keep] / np.linalg.norm(dirs[keep], axis=1, keepdims=True)
             break
         out.append(t)
     return out

@@ -57,11 +57,14 @@ class GcpFit:
 
 def fit_with_gcps(tri: list[Triangulated], surveyed: dict[str, np.ndarray], gps_src: np.ndarray,
                   gps_dst: np.ndarray, initial: Sim3, sigma_gcp_m: float, sigma_gps_m: float,
-                  max_gcp_error_m: float, check: set[str] | None = None) -> GcpFit:
+                  max_gcp_error_m: float, check: set[str] | None = None, anisotropic: bool = False,
+                  width_px: int | None = None) -> GcpFit:
     """The similarity ENU ← SfM fitted to GCPs and GPS inliers (module docstring); ``sim3`` None when no
     GCP survives.
 
-    ``initial`` (the GPS fit) converts the triangulation residuals to metres for the GCPs' σ."""
+    ``initial`` (the GPS fit) converts the triangulation residuals to metres for the GCPs' σ;
+    ``anisotropic``: the final fit is refined with each GCP's triangulation covariance
+    (``gcp_aniso``; ``width_px``, the captures' width, turns the rays' misses into angles)."""
     check = check or set()
     ok = [t for t in tri if t.point is not None]
     cand = [t for t in ok if t.name not in check]
@@ -84,8 +87,31 @@ def fit_with_gcps(tri: list[Triangulated], surveyed: dict[str, np.ndarray], gps_
             rejected[worst] = f"residual {res[worst]:.2f} m > max_gcp_error_m {max_gcp_error_m:g} m"
             cand = [t for t in cand if t.name != worst]
             continue
+        if anisotropic and width_px:
+            sim3 = _refined(sim3, cand, surveyed, gps_src, gps_dst, sigma_gcp_m, sigma_gps_m, width_px)
+            res = {t.name: float(np.linalg.norm(sim3.apply(t.point) - surveyed[t.name])) for t in cand}
         checks = {t.name: float(np.linalg.norm(sim3.apply(t.point) - surveyed[t.name])) for t in ok
                   if t.name in check}
         return GcpFit(sim3, [t.name for t in cand], res, checks, rejected, sig,
                       np.array([t.point for t in cand]), np.array([surveyed[t.name] for t in cand]))
     return GcpFit(None, [], {}, {}, rejected, sig, np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+#: The least angular noise assumed of a clicked GCP ray, capture pixels (exact synthetic clicks).
+MIN_CLICK_SIGMA_PX = 0.02
+
+
+def _refined(sim3: Sim3, cand: list[Triangulated], surveyed: dict[str, np.ndarray], gps_src: np.ndarray,
+             gps_dst: np.ndarray, sigma_gcp_m: float, sigma_gps_m: float, width_px: int) -> Sim3:
+    """``sim3`` refined with the GCPs' triangulation covariances; the rays' angular σ is estimated from
+    their misses: Σ |miss|² over Σ (2 n − 3) degrees of freedom (n rays fix a point's 3 coordinates),
+    at least ``MIN_CLICK_SIGMA_PX``."""
+    from operators.reconstruct.gcp_aniso import point_information, refine_anisotropic
+
+    sq = float(sum(np.sum(t.ray_angles_px**2) for t in cand))
+    dof = sum(max(2 * len(t.ray_angles_px) - 3, 0) for t in cand)
+    sigma_px = max(math.sqrt(sq / dof) if dof else 0.0, MIN_CLICK_SIGMA_PX)
+    sigma_rad = sigma_px * 2.0 * math.pi / width_px
+    infos = [point_information(t.centres, t.dirs, t.point, sigma_rad) for t in cand]
+    return refine_anisotropic(sim3, np.array([t.point for t in cand]), np.array([surveyed[t.name] for t in cand]),
+                              infos, sigma_gcp_m, gps_src, gps_dst, sigma_gps_m)

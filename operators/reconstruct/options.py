@@ -62,6 +62,9 @@ class ReconstructOptions:
     """Standard deviation of a GCP's surveyed position in the weighted fit, metres (its triangulation's own variance is added)."""
     gps_sigma_m: float = 2.5
     """Standard deviation of a GPS fix in the weighted fit with GCPs, metres (isotropic)."""
+    gcp_anisotropic: bool = True
+    """Refine the GCP fit with each GCP's triangulation covariance (steep rays: known well across, poorly along
+    the vertical) instead of one isotropic σ per GCP (docs/reconstruct.md)."""
     max_gcp_error_m: float = 1.0
     """A GCP farther than this from its surveyed position after the fit is dropped (named) and the fit redone, metres."""
     max_gcp_ray_px: float = 5.0

@@ -123,7 +123,8 @@ def _align_gcps(inputs: Inputs, poses: dict[str, PanoPoseSfm], options: Reconstr
     inl = aligned.gps.inliers
     aligned.gcp_fit = fit_with_gcps(aligned.gcp_tri, inputs.gcps.enu, aligned.src[inl], aligned.dst[inl],
                                     aligned.gps.sim3, options.gcp_sigma_m, options.gps_sigma_m,
-                                    options.max_gcp_error_m, set(check_names(options)))
+                                    options.max_gcp_error_m, set(check_names(options)),
+                                    options.gcp_anisotropic, inputs.gcps.size[0])
     if aligned.gcp_fit.sim3 is not None:
         aligned.sim3 = aligned.gcp_fit.sim3
 

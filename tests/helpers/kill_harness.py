@@ -39,6 +39,10 @@ ROOT = Path(__file__).resolve().parents[2]
 VOLATILE_KEYS = frozenset({"seconds", "timings_s", "created_utc", "started_utc", "farm_run"})
 #: Folders and files that are not outputs (logs, timing reports, the lock while held).
 NOT_OUTPUTS = ("logs", "reports", ".mrgrid-lock", "evaluation")
+#: Outputs not compared bit for bit: COLMAP's binary model (``reconstruction/colmap/``) is not
+#: bit-reproducible when a killed multi-threaded mapper starts again; what the pipeline takes from it
+#: (``reconstruction/poses.json``, the points, everything downstream) is compared.
+NOT_COMPARED = ("reconstruction/colmap/",)
 #: Share of kills sent during start-up (before the first progress event) instead of inside the work.
 STARTUP_SHARE = 0.15
 #: Share of kills aimed at a write: sent the moment a new temporary file appears after the event.
@@ -219,7 +223,7 @@ def output_digests(root: Path) -> dict[str, str]:
         for name in filenames:
             p = here / name
             rel = p.relative_to(root).as_posix()
-            if rel in NOT_OUTPUTS or TEMP_MARK in name:
+            if rel in NOT_OUTPUTS or TEMP_MARK in name or rel.startswith(NOT_COMPARED):
                 continue
             if p.suffix == ".json":
                 text = json.dumps(_strip(json.loads(p.read_text(encoding="utf-8"))), sort_keys=True)
