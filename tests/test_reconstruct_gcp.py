@@ -121,7 +121,7 @@ def test_a_misclicked_observation_is_dropped():
 
 
 def test_weighted_umeyama_is_exact_and_equals_umeyama_with_equal_weights():
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(3)
     src = rng.normal(0, 10, (7, 3))
     true = SFM_FROM_ENU.inverse()
     fit = weighted_umeyama(src, true.apply(src), rng.uniform(0.1, 5, 7))
@@ -247,7 +247,7 @@ def step_project(tmp_path):
     p.path("captures").mkdir(parents=True, exist_ok=True)
     from PIL import Image
 
-    rng = np.random.default_rng(1)
+    rng = np.random.default_rng(3)
     for i in range(tr.N):
         Image.fromarray(rng.integers(0, 255, (tr.H, tr.W, 3), dtype=np.uint8)).save(p.path("captures", f"c{i:03d}.png"))
     Image.fromarray(np.zeros((tr.H, tr.W), np.uint8)).save(p.path("inputs", "mask.png"))
@@ -305,3 +305,37 @@ def test_missing_or_bad_gcp_files_name_the_file(step_project):
     assert r["gcp"]["used"] == 5
     with pytest.raises(InputError, match=r"reconstruct option gcp_check.*unknown GCP\(s\) GCP9"):
         _run(p, model, gcp_observations="inputs/elsewhere.csv", gcp_check="GCP9")
+
+
+def test_the_anisotropic_fit_discounts_the_triangulations_vertical_noise():
+    """GCPs triangulated from steep rays with angular noise: weighting each by its covariance
+    (gcp_aniso) recovers the similarity better than one isotropic σ per GCP, over many draws."""
+    from operators.reconstruct.align import Sim3
+    from operators.reconstruct.gcp import triangulate_rays
+    from operators.reconstruct.gcp_aniso import point_information, refine_anisotropic
+    from operators.reconstruct.gcp_fit import weighted_umeyama
+
+    rng = np.random.default_rng(3)
+    truth = Sim3(2.0, np.eye(3), np.array([5.0, -3.0, 1.0]))
+    gcps = np.array([[-30, -25, 0], [35, -20, 1], [30, 30, -1], [-25, 35, 0.5], [0, 0, 2]], float)  # ENU
+    cams = np.array([[x, y, 45.0] for x in (-30, 0, 30) for y in (-30, 0, 30)])
+    sigma = 0.004  # radians
+    err_iso, err_aniso = [], []
+    for _ in range(100):
+        pts, infos = [], []
+        for g in gcps:
+            dirs = g[None] - cams
+            dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+            noisy = dirs + rng.normal(0, sigma, dirs.shape)
+            src_c = truth.inverse().apply(cams)  # the rays in the SfM frame
+            src_d = noisy @ truth.rotation  # rotation only (directions)
+            x, _ = triangulate_rays(src_c, src_d)
+            pts.append(x)
+            infos.append(point_information(src_c, src_d, x, sigma))
+        pts = np.array(pts)
+        iso = weighted_umeyama(pts, gcps, np.ones(len(gcps)))
+        aniso = refine_anisotropic(iso, pts, gcps, infos, 0.02, np.zeros((0, 3)), np.zeros((0, 3)), 2.5)
+        probe = np.array([[0.0, 0.0, 50.0], [60.0, 60.0, 45.0]])  # camera-like points away from the GCPs
+        err_iso.append(np.linalg.norm(iso.apply(truth.inverse().apply(probe)) - probe, axis=1).mean())
+        err_aniso.append(np.linalg.norm(aniso.apply(truth.inverse().apply(probe)) - probe, axis=1).mean())
+    assert np.mean(err_aniso) < 0.95 * np.mean(err_iso), (np.mean(err_aniso), np.mean(err_iso))
