@@ -2,13 +2,16 @@
 
 For up to ``live_views`` objects of the dataset's ``live.json`` (one per model first), at scene
 time ``live_time_s``: a camera looks at the object from the side square to the sun (so its sunny
-and its shaded side both show), ``live_distance`` × its size away and 20° above. The viewer draws
-the object alone (a per-view ``live.json`` beside hard links to the dataset's files) lit, and flat (its
-base colour under the probe's mean irradiance: no direction, sun or shadow); Cycles renders the
-same model, imported by Blender's glTF importer at the same placement and animation time, into the
-truth scene (``operators.demo_site.blender.live_reference``). FLIP, PSNR and SSIM are measured over
-the model's pixels of the reference (``live/viewNN/strip.png``: reference, lit, flat), and the ratio of the mean luminance of its sunward half to its
-other half (image halves split at the object's centre) in each image. References are cached by key.
+and its shaded side both show), ``live_distance`` × its size away and 20° above. Cycles renders
+the same model, imported by Blender's glTF importer at the same placement and animation time,
+into the truth scene, standing on the truth's ground (``operators.demo_site.blender.live_reference``;
+the dataset stands it on its proxy, and the lift between the two is reported). The viewer draws
+the object alone (a per-view ``live.json`` beside hard links to the dataset's files), ``CONFIGS``:
+lit and flat (its base colour under the probe's mean irradiance: no direction, sun or shadow)
+raised as the reference is, and lit where the dataset puts it. FLIP, PSNR and SSIM are measured
+over the model's pixels of the reference (``live/viewNN/strip.png``: the reference, then
+``CONFIGS``), and the mean luminance of its sunward image half over its other half (split at the
+object's centre) in each image. References are cached by key.
 """
 
 from __future__ import annotations
@@ -33,7 +36,8 @@ from operators.demo_site.figures import write_png
 from .heights import table_cell
 from .reference import srgb8, truth_blend
 
-LINKED = ("manifest.json", "points", "mesh.glb", "lighting.json", "live")
+LINKED = ("manifest.json", "points", "lighting.json", "live")
+"""The dataset's files a view's dataset links (and its mesh, whichever file the manifest names)."""
 #: (label, the object raised onto the true ground as the reference is, flat shading)
 CONFIGS = (("lit", True, False), ("flat", True, True), ("lit_on_proxy", False, False))
 
@@ -81,8 +85,11 @@ def _link(src: Path, dst: Path) -> None:
 
 def _view_dataset(online: Path, folder: Path, scene_dict: dict, obj, lift_m: float) -> Path:
     """A dataset of links to ``online``'s files whose live scene is ``obj`` alone, raised by ``lift_m``."""
+    from mrgrid.dataset.io import read_manifest
+
     folder.mkdir(parents=True, exist_ok=True)
-    for name in LINKED:
+    mesh = read_manifest(online / "manifest.json").mesh
+    for name in (*LINKED, *([mesh.file.path] if mesh is not None else [])):
         src, dst = online / name, folder / name
         if src.is_dir() and not dst.exists():
             shutil.copytree(src, dst, copy_function=_link)
