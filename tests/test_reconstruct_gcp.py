@@ -287,6 +287,11 @@ def test_the_step_uses_gcps_and_reports_them(step_project):
     assert g["used"] == 4 and g["used_names"] == ["GCP1", "GCP2", "GCP3", "GCP4"] and g["rmse_m"] < 0.02
     assert set(g["residuals_m"]) == {"GCP1", "GCP2", "GCP3", "GCP4"}
     assert g["check_points"] == ["GCP5"] and g["check_rmse_m"] < 0.02
+    u = g["uncertainty"]  # the GCP fit's covariance, propagated (operators/reconstruct/uncertainty.py)
+    assert u["centre_sigma_m"] and all(k.startswith("inputs/captures/c") for k in u["centre_sigma_m"])
+    # the survey σ (gcp_sigma_m 0.05 m) over a 60 m spread bounds it: ≈ 0.15°, ≈ 0.2 m at the cameras 80 m off
+    assert all(0 < v < 0.5 for v in u["centre_sigma_m"].values()) and 0 < u["rotation_sigma_deg"] < 0.3
+    assert set(u["check_points"]) == {"GCP5"} and np.isfinite(u["check_points"]["GCP5"]["mahalanobis"])
     for key in ("registered", "total", "reprojection_error_px", "centre_rmse_m", "rotation_err_deg", "seconds"):
         assert key in r
     text = p.path("reports", "reconstruct.txt").read_text()
@@ -334,7 +339,7 @@ def test_the_anisotropic_fit_discounts_the_triangulations_vertical_noise():
             infos.append(point_information(src_c, src_d, x, sigma))
         pts = np.array(pts)
         iso = weighted_umeyama(pts, gcps, np.ones(len(gcps)))
-        aniso = refine_anisotropic(iso, pts, gcps, infos, 0.02, np.zeros((0, 3)), np.zeros((0, 3)), 2.5)
+        aniso = refine_anisotropic(iso, pts, gcps, infos, 0.02, np.zeros((0, 3)), np.zeros((0, 3)), 2.5)[0]
         probe = np.array([[0.0, 0.0, 50.0], [60.0, 60.0, 45.0]])  # camera-like points away from the GCPs
         err_iso.append(np.linalg.norm(iso.apply(truth.inverse().apply(probe)) - probe, axis=1).mean())
         err_aniso.append(np.linalg.norm(aniso.apply(truth.inverse().apply(probe)) - probe, axis=1).mean())

@@ -39,10 +39,29 @@ def _whitening(cov: np.ndarray) -> np.ndarray:
     return np.linalg.cholesky(np.linalg.inv(cov)).T
 
 
+def sim3_of(p: np.ndarray) -> Sim3:
+    """The similarity of parameters (log s, rotation vector, t)."""
+    from scipy.spatial.transform import Rotation
+
+    return Sim3(math.exp(p[0]), Rotation.from_rotvec(p[1:4]).as_matrix(), np.asarray(p[4:7], float).copy())
+
+
+def propagate(params: np.ndarray, cov: np.ndarray, points: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """(n, 3, 3) covariance of ``sim3_of(params).apply(points)`` from the parameters' covariance (numeric Jacobian)."""
+    pts = np.asarray(points, float).reshape(-1, 3)
+    jac = np.zeros((len(pts), 3, 7))
+    for k in range(7):
+        d = np.zeros(7)
+        d[k] = h
+        jac[:, :, k] = (sim3_of(params + d).apply(pts) - sim3_of(params - d).apply(pts)) / (2 * h)
+    return np.einsum("nik,kl,njl->nij", jac, cov, jac)
+
+
 def refine_anisotropic(start: Sim3, src: np.ndarray, dst: np.ndarray, infos: list[np.ndarray],
                        sigma_gcp_m: float, gps_src: np.ndarray, gps_dst: np.ndarray, sigma_gps_m: float,
-                       rounds: int = 3) -> Sim3:
-    """The similarity ENU ← SfM refined with each GCP's triangulation covariance (module docstring)."""
+                       rounds: int = 3) -> tuple[Sim3, np.ndarray, np.ndarray]:
+    """The similarity ENU ← SfM refined with each GCP's triangulation covariance (module docstring), its
+    parameters (log s, rotation vector, t) and their (7, 7) covariance (the whitened problem's (JᵀJ)⁻¹)."""
     from scipy.optimize import least_squares
     from scipy.spatial.transform import Rotation
 
@@ -62,5 +81,5 @@ def refine_anisotropic(start: Sim3, src: np.ndarray, dst: np.ndarray, infos: lis
 
         p0 = np.concatenate([[math.log(sim.scale)], Rotation.from_matrix(sim.rotation).as_rotvec(), sim.translation])
         sol = least_squares(residuals, p0, method="lm", xtol=1e-12, ftol=1e-12)
-        sim = Sim3(math.exp(sol.x[0]), Rotation.from_rotvec(sol.x[1:4]).as_matrix(), sol.x[4:7].copy())
-    return sim
+        sim = sim3_of(sol.x)
+    return sim, sol.x, np.linalg.pinv(sol.jac.T @ sol.jac)

@@ -53,6 +53,12 @@ class GcpFit:
     """(k, 3) the used GCPs in the SfM frame."""
     dst: np.ndarray
     """(k, 3) their surveyed ENU positions."""
+    params: np.ndarray | None = None
+    """The anisotropic fit's parameters (log s, rotation vector, t), or None (isotropic fit)."""
+    covariance: np.ndarray | None = None
+    """Their (7, 7) covariance (``gcp_aniso.refine_anisotropic``), or None."""
+    sigma_ray_px: float | None = None
+    """The rays' angular σ the anisotropic fit assumed, capture pixels."""
 
 
 def fit_with_gcps(tri: list[Triangulated], surveyed: dict[str, np.ndarray], gps_src: np.ndarray,
@@ -87,13 +93,16 @@ def fit_with_gcps(tri: list[Triangulated], surveyed: dict[str, np.ndarray], gps_
             rejected[worst] = f"residual {res[worst]:.2f} m > max_gcp_error_m {max_gcp_error_m:g} m"
             cand = [t for t in cand if t.name != worst]
             continue
+        params = cov = sigma_px = None
         if anisotropic and width_px:
-            sim3 = _refined(sim3, cand, surveyed, gps_src, gps_dst, sigma_gcp_m, sigma_gps_m, width_px)
+            sim3, params, cov, sigma_px = _refined(sim3, cand, surveyed, gps_src, gps_dst, sigma_gcp_m, sigma_gps_m,
+                                                   width_px)
             res = {t.name: float(np.linalg.norm(sim3.apply(t.point) - surveyed[t.name])) for t in cand}
         checks = {t.name: float(np.linalg.norm(sim3.apply(t.point) - surveyed[t.name])) for t in ok
                   if t.name in check}
         return GcpFit(sim3, [t.name for t in cand], res, checks, rejected, sig,
-                      np.array([t.point for t in cand]), np.array([surveyed[t.name] for t in cand]))
+                      np.array([t.point for t in cand]), np.array([surveyed[t.name] for t in cand]), params, cov,
+                      sigma_px)
     return GcpFit(None, [], {}, {}, rejected, sig, np.zeros((0, 3)), np.zeros((0, 3)))
 
 
@@ -102,7 +111,8 @@ MIN_CLICK_SIGMA_PX = 0.02
 
 
 def _refined(sim3: Sim3, cand: list[Triangulated], surveyed: dict[str, np.ndarray], gps_src: np.ndarray,
-             gps_dst: np.ndarray, sigma_gcp_m: float, sigma_gps_m: float, width_px: int) -> Sim3:
+             gps_dst: np.ndarray, sigma_gcp_m: float, sigma_gps_m: float,
+             width_px: int) -> tuple[Sim3, np.ndarray, np.ndarray, float]:
     """``sim3`` refined with the GCPs' triangulation covariances; the rays' angular σ is estimated from
     their misses: Σ |miss|² over Σ (2 n − 3) degrees of freedom (n rays fix a point's 3 coordinates),
     at least ``MIN_CLICK_SIGMA_PX``."""
@@ -113,5 +123,7 @@ def _refined(sim3: Sim3, cand: list[Triangulated], surveyed: dict[str, np.ndarra
     sigma_px = max(math.sqrt(sq / dof) if dof else 0.0, MIN_CLICK_SIGMA_PX)
     sigma_rad = sigma_px * 2.0 * math.pi / width_px
     infos = [point_information(t.centres, t.dirs, t.point, sigma_rad) for t in cand]
-    return refine_anisotropic(sim3, np.array([t.point for t in cand]), np.array([surveyed[t.name] for t in cand]),
-                              infos, sigma_gcp_m, gps_src, gps_dst, sigma_gps_m)
+    sim, params, cov = refine_anisotropic(sim3, np.array([t.point for t in cand]),
+                                          np.array([surveyed[t.name] for t in cand]), infos, sigma_gcp_m, gps_src,
+                                          gps_dst, sigma_gps_m)
+    return sim, params, cov, sigma_px

@@ -20,6 +20,7 @@ from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 from operators.reconstruct.align import umeyama
 from operators.reconstruct.frames import rotation_angle_deg
+from operators.reconstruct.uncertainty import georeferencing_uncertainty
 
 if TYPE_CHECKING:
     from operators.reconstruct.inputs import Inputs
@@ -119,6 +120,8 @@ def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -
         "skipped": {t.name: t.why for t in aligned.gcp_tri if t.why},
         "residuals_all_m": final,
         "triangulation": tri,
+        "uncertainty": georeferencing_uncertainty(fit, aligned, aligned.gcp_tri, g.enu, options.gcp_sigma_m, g.size[0])
+        if aligned.gcp_used else None,
         "sigma_gcp_m": options.gcp_sigma_m, "sigma_gps_m": options.gps_sigma_m,
         "max_gcp_error_m": options.max_gcp_error_m,
         "gps_inliers_in_fit": int(aligned.gps.inliers.sum()) if aligned.gcp_used else 0,
@@ -200,16 +203,7 @@ def render_text(r: dict[str, Any]) -> str:
         lines.append(f"  GPS outliers (not used): {', '.join(Path(x).name for x in r['gps']['outliers'])}")
     if r["gps"]["rejected"]:
         lines.append("  GPS fixes rejected: " + "; ".join(f"{Path(k).name}: {v}" for k, v in r["gps"]["rejected"].items()))
-    g = r.get("gcp")
-    if g:
-        res = ", ".join(f"{k} {v:.2f}" for k, v in g["residuals_m"].items())
-        lines.append(f"  GCP: {g['used']} of {g['gcps']} used ({g['observations']} observations), residual RMS "
-                     f"{f(g['rmse_m'], '.3f')} m" + (f" ({res} m)" if res else ""))
-        if g["check_points"]:
-            lines.append(f"  GCP check points: RMS {f(g['check_rmse_m'], '.3f')} m (" + ", ".join(
-                f"{k} {v:.2f}" for k, v in g["check_residuals_m"].items()) + " m)")
-        for name, why in {**g["skipped"], **g["rejected"]}.items():
-            lines.append(f"  GCP {name} not used: {why}")
+    lines += _gcp_lines(r.get("gcp"), f)
     if r["gps"].get("mesh_refinement") and not r["gps"]["mesh_refinement"].get("kept"):
         lines.append(f"  mesh refinement not kept: {r['gps']['mesh_refinement'].get('why')}")
     if r["unregistered"]:
@@ -230,3 +224,26 @@ def render_text(r: dict[str, Any]) -> str:
     lines.append(f"  time {r['seconds']:.1f} s ({times}); Table I row: {r['table_i']['minutes']:.2f} min "
                  f"for {r['total']} panoramas (paper: 118 min for 174)")
     return "\n".join(lines) + "\n"
+
+
+def _gcp_lines(g: dict[str, Any] | None, f) -> list[str]:
+    """The text report's GCP lines (none without GCPs)."""
+    lines: list[str] = []
+    if not g:
+        return lines
+    res = ", ".join(f"{k} {v:.2f}" for k, v in g["residuals_m"].items())
+    lines.append(f"  GCP: {g['used']} of {g['gcps']} used ({g['observations']} observations), residual RMS "
+                 f"{f(g['rmse_m'], '.3f')} m" + (f" ({res} m)" if res else ""))
+    if g["check_points"]:
+        lines.append(f"  GCP check points: RMS {f(g['check_rmse_m'], '.3f')} m (" + ", ".join(
+            f"{k} {v:.2f}" for k, v in g["check_residuals_m"].items()) + " m)")
+    for name, why in {**g["skipped"], **g["rejected"]}.items():
+        lines.append(f"  GCP {name} not used: {why}")
+    if u := g.get("uncertainty"):
+        cs = sorted(u["centre_sigma_m"].values())
+        lines.append(f"  georeferencing σ (GCP fit): scale {u['scale_sigma_ppm']:.0f} ppm, rotation "
+                     f"{u['rotation_sigma_deg']:.3f}°, panorama centres {cs[len(cs) // 2]:.3f} m median")
+        for name, c in u["check_points"].items():
+            lines.append(f"  check point {name}: residual {c['residual_m']:.3f} m, σ {c['sigma_m']:.3f} m "
+                         f"({c['mahalanobis']:.2f} σ)")
+    return lines
