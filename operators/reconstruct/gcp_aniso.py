@@ -71,7 +71,7 @@ def refine_anisotropic(start: Sim3, src: np.ndarray, dst: np.ndarray, infos: lis
     sim = start
     for _ in range(rounds):
         whiten = np.array([_whitening(sim.scale**2 * sim.rotation @ c @ sim.rotation.T + sigma_gcp_m**2 * np.eye(3))
-                           for c in covs_sfm])
+                           for c in covs_sfm]).reshape(-1, 3, 3)
 
         def residuals(p: np.ndarray, whiten: np.ndarray = whiten) -> np.ndarray:
             s, rot = math.exp(p[0]), Rotation.from_rotvec(p[1:4]).as_matrix()

@@ -20,7 +20,7 @@ from mrgrid.poses import PoseSet
 from mrgrid.project import Project
 from operators.reconstruct.align import umeyama
 from operators.reconstruct.frames import rotation_angle_deg
-from operators.reconstruct.uncertainty import georeferencing_uncertainty
+from operators.reconstruct.uncertainty import georeferencing_uncertainty, gps_uncertainty
 
 if TYPE_CHECKING:
     from operators.reconstruct.inputs import Inputs
@@ -77,6 +77,7 @@ def gps_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -
         "registered_without_fix": [c for c in inputs.captures if c not in inputs.gps_enu],
         "sim3_enu_from_sfm": aligned.sim3.to_dict(),
         "mesh_refinement": aligned.refinement or None,
+        "expected_accuracy": gps_uncertainty(aligned, options.gps_sigma_m),
         "method": "RANSAC over triples of centre↔fix pairs (metric threshold), Umeyama least squares on the inliers; "
                   "WGS84 → ENU with pyproj" + ("; the final similarity is the weighted fit over GCPs and these inliers "
                                                "(see gcp)" if aligned.gcp_used else ""),
@@ -199,6 +200,9 @@ def render_text(r: dict[str, Any]) -> str:
         f"  GPS: {r['gps']['used']} fixes used, residual RMS {f(r['gps']['residual_rmse_inliers_m'], '.2f')} m "
         f"(threshold {r['gps']['max_error_m']:g} m)",
     ]
+    if (e := r["gps"].get("expected_accuracy")) and not r.get("gcp"):
+        lines.append(f"  expected accuracy of this GPS-only frame: centres σ {e['centre_sigma_median_m']:.2f} m "
+                     f"median, rotation σ {e['rotation_sigma_deg']:.2f}° (add GCPs for better)")
     if r["gps"]["outliers"]:
         lines.append(f"  GPS outliers (not used): {', '.join(Path(x).name for x in r['gps']['outliers'])}")
     if r["gps"]["rejected"]:

@@ -14,7 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from operators.reconstruct.gcp_aniso import point_information, propagate, sim3_of
+from operators.reconstruct.gcp_aniso import (
+    point_information,
+    propagate,
+    refine_anisotropic,
+    sim3_of,
+)
 
 
 def georeferencing_uncertainty(fit, aligned, tri: list, surveyed: dict[str, np.ndarray], sigma_gcp_m: float,
@@ -48,3 +53,19 @@ def georeferencing_uncertainty(fit, aligned, tri: list, surveyed: dict[str, np.n
                           "mahalanobis": float(math.sqrt(max(res @ np.linalg.solve(c, res), 0.0)))}
     out["check_points"] = checks
     return out
+
+
+def gps_uncertainty(aligned, sigma_gps_m: float) -> dict[str, Any] | None:
+    """What accuracy to expect of a GPS-only frame: the similarity's covariance from the GPS inliers alone
+    (each fix isotropic, ``sigma_gps_m``) propagated to the panorama centres; None with fewer than 3 inliers."""
+    inl = np.asarray(aligned.gps.inliers, bool)
+    if inl.sum() < 3:
+        return None
+    empty = np.zeros((0, 3))
+    _, params, cov = refine_anisotropic(aligned.gps.sim3, empty, empty, [], 0.0, aligned.src[inl], aligned.dst[inl],
+                                        sigma_gps_m, rounds=1)
+    centres = propagate(params, cov, aligned.src)
+    sig = sorted(float(math.sqrt(max(np.trace(c), 0.0))) for c in centres)
+    return {"covers": f"the GPS fit alone, each fix σ {sigma_gps_m:g} m", "centre_sigma_median_m": sig[len(sig) // 2],
+            "rotation_sigma_deg": float(math.degrees(math.sqrt(max(np.linalg.eigvalsh(cov[1:4, 1:4]).max(), 0.0)))),
+            "scale_sigma_ppm": float(math.sqrt(max(cov[0, 0], 0.0)) * 1e6)}
