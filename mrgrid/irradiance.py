@@ -13,8 +13,8 @@ and the irradiance for a unit normal n, E(n) = ∫ L(ω) max(0, n·ω) dω, is
 (about 1 % from the exact integral for smooth skies, up to 9 % at the sun's disc: a clipped
 8-bit sun is not in the views' cubes anyway, it is the dataset's separate sun). Coefficient
 order (``SH_ORDER``): Y00, Y1−1, Y10, Y11, Y2−2, Y2−1, Y20, Y21, Y22 with the usual
-(x, y, z) = ENU; the GLSL twin is ``mrgrid/glsl/irradiance.glsl``, the web viewer's
-``lighting.js``. A texel's solid angle on a cube face of size S at face coordinates
+(x, y, z) = ENU; the GLSL twin is ``sh_irradiance`` in ``online_viewer/shaders/live_light.glsl``, the
+web viewer's ``lighting.js``. A texel's solid angle on a cube face of size S at face coordinates
 (u, v) ∈ [−1, 1]² is (2/S)² / (1 + u² + v²)^(3/2).
 """
 

@@ -32,7 +32,7 @@ def screen_rects(boxes: list[np.ndarray], sun: np.ndarray, clip_from_world: np.n
              size: tuple[int, int]) -> list[tuple[int, int, int, int]]:
     """Scissor rectangles (x, y, w, h) holding every object's shadow on screen: its box (world corners
     (8, 4)) and the box swept along −``sun`` to 3 m below it, projected; overlapping ones merged (a
-    pixel is darkened once); a volume across the camera's plane is clipped to the part in front."""
+    pixel is darkened once); the whole screen when any corner lies behind the camera (no clipping)."""
     s = np.asarray(sun, float)
     w, h = size
     rects = []
@@ -68,15 +68,3 @@ def _merged(rects: list[list[float]]) -> list[list[float]]:
             if merged:
                 break
     return out
-
-
-def _in_front(pts: np.ndarray, eps: float = 1e-3) -> np.ndarray:
-    """The clip-space points (N, 4) in front of the camera (w > eps), with every segment between one in
-    front and one behind cut at w = eps: the corners of the convex hull's part in front, and some more."""
-    front, back = pts[pts[:, 3] > eps], pts[pts[:, 3] <= eps]
-    if not len(back) or not len(front):
-        return front
-    a, b = front[:, None, :], back[None, :, :]
-    t = (a[..., 3] - eps) / (a[..., 3] - b[..., 3])
-    cut = (a + t[..., None] * (b - a)).reshape(-1, 4)
-    return np.vstack([front, cut])
