@@ -203,6 +203,7 @@ def test_package_writes_lighting_and_the_live_scene_snapped_to_the_mesh(tmp_path
     lighting = read_lighting(out / "lighting.json")
     assert len(lighting.probes["mr"]) == len(read_manifest_points(out)) and all(p is not None for p in lighting.probes["mr"])
     assert lighting.probe("mr", 0)[0].min() > 0  # band 0: the mean radiance, positive
+    assert lighting.probe("mr", -1) is None and lighting.probe("mr", len(lighting.probes["mr"])) is None
     written = json.loads((out / "live.json").read_text())
     assert written["models"] == {"box": "live/box.glb"} and (out / "live" / "box.glb").is_file()
     pts = np.array(written["objects"][0]["path"]["points"])

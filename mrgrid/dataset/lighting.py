@@ -45,8 +45,9 @@ class Lighting:
     sha256: dict[str, list[str | None]]
 
     def probe(self, variant: str, point_order: int) -> np.ndarray | None:
+        """Manifest point ``point_order``'s probe of ``variant``; None out of range (e.g. −1: no such point)."""
         rows = self.probes.get(variant)
-        return rows[point_order] if rows is not None and point_order < len(rows) else None
+        return rows[point_order] if rows is not None and 0 <= point_order < len(rows) else None
 
 
 def _sun(d: Any, src: str) -> Sun | None:
