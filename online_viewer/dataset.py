@@ -26,14 +26,15 @@ import numpy as np
 from mrgrid.dataset import FileRef, Manifest, ManifestError, file_problem, manifest_path
 from mrgrid.errors import InputError
 from mrgrid.grid import GridSpec
+from mrgrid.meshes import GLTF_FROM_ENU
 
 log = logging.getLogger("mrgrid.viewer")
 
 #: Manifests with at most this many points are validated before the viewer opens them.
 SYNC_VALIDATION_POINTS = 200
 
-#: glTF (x, y, z) = ENU (east, up, −north): ENU = GLTF_TO_ENU @ gltf.
-GLTF_TO_ENU = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+#: glTF (x, y, z) = ENU (east, up, −north): ENU = GLTF_TO_ENU @ gltf (``mrgrid.meshes`` owns the convention).
+GLTF_TO_ENU = GLTF_FROM_ENU.T
 
 
 @dataclass(frozen=True)

@@ -92,14 +92,11 @@ def _optional_files(root: Path, manifest) -> list[Issue]:
         except InputError as exc:
             issues.append(Issue(str(root / FILE), exc.field, exc.message))
     if (root / "live.json").is_file():
-        from online_viewer.live.gltf import load_model
+        from online_viewer.live.gltf import load_scene_models
         from online_viewer.live.scene import read_scene
 
         try:
-            scene = read_scene(root / "live.json")
-            models = {name: load_model(scene.model_path(name)) for name in scene.models}
-            for o in scene.objects:
-                models[o.model].animation(o.animation)
+            load_scene_models(read_scene(root / "live.json"))
         except InputError as exc:
             issues.append(Issue(str(exc.path or root / "live.json"), exc.field, exc.message))
     return issues

@@ -137,6 +137,14 @@ def load_model(path: str | Path) -> Model:
                  {a.name or f"animation{i}": reader.animation(a, i) for i, a in enumerate(doc.animations or [])})
 
 
+def load_scene_models(scene) -> dict[str, Model]:
+    """Every model of a ``LiveScene`` loaded, and every animation its objects name checked (errors name the file)."""
+    models = {name: load_model(scene.model_path(name)) for name in scene.models}
+    for o in scene.objects:
+        models[o.model].animation(o.animation)
+    return models
+
+
 def _roots(nodes: list[Node]) -> list[int]:
     children = {c for n in nodes for c in n.children}
     return [i for i in range(len(nodes)) if i not in children]

@@ -157,3 +157,10 @@ def bounds(posed: list[PosedPrimitive]) -> tuple[np.ndarray, np.ndarray]:
     """The model-space AABB (min, max) of posed primitives."""
     pts = np.concatenate([p.positions for p in posed]) if posed else np.zeros((1, 3), np.float32)
     return pts.min(axis=0).astype(float), pts.max(axis=0).astype(float)
+
+
+def world_box(posed: list[PosedPrimitive], world_from_model: np.ndarray) -> np.ndarray:
+    """(8, 4) homogeneous world corners of the posed primitives' model-space AABB, placed."""
+    lo, hi = bounds(posed)
+    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    return corners @ np.asarray(world_from_model, float).T

@@ -3,7 +3,7 @@
 Per frame (``LivePass``, driven by ``online_viewer.renderer.Renderer.render``):
 
 1. CPU: every object placed at the scene time (``LiveObject.placement``) and posed
-   (``pose.pose``: node animation, skins); the posed vertices are uploaded.
+   (``pose.pose``: node animation, skins); the posed vertices are uploaded, once.
 2. The sun's orthographic frustum is fitted round the objects' world bounds (with a margin,
    so it moves only when an object leaves it); when it moves, the proxy mesh is drawn into
    the static shadow map. The live objects are drawn into the live shadow map every frame.
@@ -27,8 +27,8 @@ from mrgrid.dataset.lighting import Lighting, Sun
 from mrgrid.irradiance import COSINE_LOBE
 from online_viewer.gl import mat_bytes, program, set_uniforms
 
-from .gltf import Model, load_model
-from .pose import bounds, pose
+from .gltf import Model, load_scene_models
+from .pose import pose, world_box
 from .receivers import Receivers, footprints
 from .scene import LiveScene
 from .shadows import light_basis, light_from_world, screen_rects
@@ -39,8 +39,6 @@ log = logging.getLogger("mrgrid.viewer")
 FRUSTUM_MARGIN_M = 12.0
 #: Shadow-map texture units (the views use unit 1).
 LIVE_UNIT, STATIC_UNIT, TEXTURE_UNIT = 3, 4, 5
-
-
 
 
 @dataclass
@@ -61,14 +59,12 @@ class LivePass:
         self.sun: Sun | None = lighting.sun if lighting is not None else None
         if lighting is None:
             log.warning("live objects: the dataset has no lighting.json; ambient light only, no shadows")
-        self.models: dict[str, Model] = {name: load_model(scene.model_path(name)) for name in scene.models}
-        for o in scene.objects:
-            self.models[o.model].animation(o.animation)  # an unknown animation fails here, naming the file
+        self.models: dict[str, Model] = load_scene_models(scene)  # an unknown animation fails here, naming the file
         srgb = {"EXACT_SRGB": 1} if exact_srgb else {}
         self.prog = program(ctx, "live", {"N_VIEWS": 1, **srgb, **({"LIVE_FLAT": 1} if flat else {})})
         self.receive_prog = program(ctx, "live_receive", srgb)
         self.shadow_prog = program(ctx, "live_shadow")
-        self.gpu: dict[tuple[str, int, int], _GpuPrimitive] = {}
+        self.gpu: dict[tuple[int, int, int], _GpuPrimitive] = {}
         self._textures: dict[tuple[str, int], object] = {}
         self.size = shadow_size
         self.live_map = ctx.depth_texture((shadow_size, shadow_size))
@@ -83,7 +79,8 @@ class LivePass:
         self._box: tuple[np.ndarray, np.ndarray] | None = None
         self.light = np.eye(4)
         self.texel_m = 0.1
-        self.drawn: list[tuple[str, np.ndarray, list]] = []
+        self.drawn: list[tuple[int, str, np.ndarray, list]] = []
+        """(object index, model, world_from_model, posed primitives) of this frame."""
         self.boxes: list[np.ndarray] = []
         """Each drawn object's world box corners (8, 4), this frame."""
         self.receivers: Receivers | None = None
@@ -97,14 +94,15 @@ class LivePass:
         draws the proxy mesh with a program)."""
         self.drawn, self.boxes = [], []
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-        for o in self.scene.objects:
+        for i, o in enumerate(self.scene.objects):
             world, at = o.placement(t)
             model = self.models[o.model]
             posed = pose(model, model.animation(o.animation), at)
-            self.drawn.append((o.model, world, posed))
-            blo, bhi = bounds(posed)
-            corners = np.array([[x, y, z, 1.0] for x in (blo[0], bhi[0]) for y in (blo[1], bhi[1])
-                                for z in (blo[2], bhi[2])]) @ world.T
+            for p in posed:  # uploaded once, into the object's own buffers: both passes draw them
+                self._primitive(i, o.model, p.mesh, p.primitive).vbo.write(
+                    np.hstack([p.positions, p.normals]).astype("f4").tobytes())
+            self.drawn.append((i, o.model, world, posed))
+            corners = world_box(posed, world)
             lo, hi = np.minimum(lo, corners[:, :3].min(0)), np.maximum(hi, corners[:, :3].max(0))
             self.boxes.append(corners)
         if self.sun is not None and self.drawn:
@@ -141,19 +139,19 @@ class LivePass:
         self.shadow_prog["u_light_from_world"].write(mat_bytes(self.light))
         draw()
 
-    def _draw_objects(self, prog, clip_from_world: np.ndarray | None = None) -> None:
-        for name, world, posed in self.drawn:
+    def _draw_objects(self, prog) -> None:
+        for i, name, world, posed in self.drawn:
             prog["u_world_from_model"].write(mat_bytes(world))
             for p in posed:
-                gp = self._primitive(name, p.mesh, p.primitive)
-                gp.vbo.write(np.hstack([p.positions, p.normals]).astype("f4").tobytes())
+                gp = self._primitive(i, name, p.mesh, p.primitive)
                 if prog is self.prog:
                     self._set_material(name, gp)
                 self._vao(gp, prog).render()
 
     # ------------------------------------------------------------ resources
-    def _primitive(self, name: str, mesh: int, k: int) -> _GpuPrimitive:
-        key = (name, mesh, k)
+    def _primitive(self, obj: int, name: str, mesh: int, k: int) -> _GpuPrimitive:
+        """Object ``obj``'s buffers of primitive ``k`` of ``name``'s ``mesh`` (objects sharing a model pose apart)."""
+        key = (obj, mesh, k)
         gp = self.gpu.get(key)
         if gp is None:
             model = self.models[name]

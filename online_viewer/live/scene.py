@@ -16,12 +16,14 @@ import numpy as np
 
 from mrgrid.errors import InputError
 from mrgrid.jsonio import read_json
+from mrgrid.meshes import GLTF_FROM_ENU
 
 FORMAT, VERSION = "mrgrid-live", 1
 LOOPS = ("cycle", "pingpong", "once")
 
-#: glTF (x, y, z) → ENU (x, −z, y); the same matrix as ``online_viewer.dataset.GLTF_TO_ENU``.
-GLTF_TO_ENU4 = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
+#: glTF (x, y, z) → ENU (x, −z, y), homogeneous: the inverse of ``mrgrid.meshes.GLTF_FROM_ENU``.
+GLTF_TO_ENU4 = np.eye(4)
+GLTF_TO_ENU4[:3, :3] = GLTF_FROM_ENU.T
 
 
 @dataclass

@@ -44,7 +44,7 @@ CONFIGS = (("lit", True, False), ("flat", True, True), ("lit_on_proxy", False, F
 
 def _views(scene, options) -> list[dict[str, Any]]:
     from online_viewer.live.gltf import load_model
-    from online_viewer.live.pose import bounds, pose
+    from online_viewer.live.pose import pose, world_box
 
     chosen: list = []
     for o in scene.objects:  # one object of each model first, then the rest in order
@@ -56,9 +56,7 @@ def _views(scene, options) -> list[dict[str, Any]]:
     for o in chosen:
         world, at = o.placement(options.live_time_s)
         model = load_model(scene.model_path(o.model))
-        lo, hi = bounds(pose(model, model.animation(o.animation), at))
-        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        w = (corners @ world.T)[:, :3]
+        w = world_box(pose(model, model.animation(o.animation), at), world)[:, :3]
         out.append({"object": o, "world": world, "time": at, "centre": w.mean(0),
                     "size": float(np.linalg.norm(w.max(0) - w.min(0)))})
     return out

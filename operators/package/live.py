@@ -86,7 +86,7 @@ def package_lighting(project: Project, out_dir: Path, manifest) -> list[Path]:
 
 def package_live(project: Project, out_dir: Path, manifest) -> list[Path]:
     """Copy the project's live scene into the dataset (module docstring); [] without one."""
-    from online_viewer.live.gltf import load_model
+    from online_viewer.live.gltf import load_scene_models
     from online_viewer.live.scene import parse_scene
 
     src = project.path(*SCENE)
@@ -94,20 +94,18 @@ def package_live(project: Project, out_dir: Path, manifest) -> list[Path]:
         (out_dir / "live.json").unlink(missing_ok=True)
         return []
     scene = parse_scene(read_json(src), src)
+    for name, rel in scene.models.items():
+        if not scene.model_path(name).is_file() or Path(rel).is_absolute() or ".." in Path(rel).parts:
+            raise InputError(src, f"models.{name}: {rel} is not a file in {src.parent}")
+    load_scene_models(scene)
     written = []
     for name, rel in list(scene.models.items()):
-        model_src = src.parent / rel
-        if not model_src.is_file() or Path(rel).is_absolute() or ".." in Path(rel).parts:
-            raise InputError(src, f"models.{name}: {rel} is not a file in {src.parent}")
-        model = load_model(model_src)
-        for o in scene.objects:
-            if o.model == name:
-                model.animation(o.animation)
+        data = scene.model_path(name).read_bytes()
         scene.models[name] = f"{DATASET_MODELS}/{Path(rel).as_posix()}"
         dst = out_dir / scene.models[name]
-        if not dst.is_file() or dst.read_bytes() != model_src.read_bytes():
+        if not dst.is_file() or dst.read_bytes() != data:
             dst.parent.mkdir(parents=True, exist_ok=True)
-            write_bytes(dst, model_src.read_bytes())
+            write_bytes(dst, data)
         written.append(dst)
     _snap(scene, out_dir, manifest, src)
     written.append(write_json(out_dir / "live.json", scene.to_dict()))

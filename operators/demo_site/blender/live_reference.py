@@ -20,12 +20,10 @@ import numpy as np
 from mathutils import Matrix
 
 from mrgrid.errors import InputError
+from online_viewer.live.scene import GLTF_TO_ENU4  # what the importer applies to a model
 
 from . import scene
 from .reference import _depth, _pinhole_dirs, look_at, open_truth_scene
-
-#: glTF (x, y, z) → Blender/ENU (x, −z, y): what the importer applies to a model.
-_GLTF_TO_ENU4 = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
 
 
 def _import(glb: Path, world_from_model: np.ndarray) -> tuple[bpy.types.Collection, list[bpy.types.Object]]:
@@ -44,7 +42,7 @@ def _import(glb: Path, world_from_model: np.ndarray) -> tuple[bpy.types.Collecti
     bpy.context.scene.collection.children.link(col)
     root = bpy.data.objects.new("mrgrid_live_root", None)
     col.objects.link(root)
-    root.matrix_world = Matrix((world_from_model @ np.linalg.inv(_GLTF_TO_ENU4)).tolist())
+    root.matrix_world = Matrix((world_from_model @ np.linalg.inv(GLTF_TO_ENU4)).tolist())
     for ob in new:
         for c in list(ob.users_collection):
             c.objects.unlink(ob)
