@@ -121,7 +121,7 @@ def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -
         "skipped": {t.name: t.why for t in aligned.gcp_tri if t.why},
         "residuals_all_m": final,
         "triangulation": tri,
-        "uncertainty": georeferencing_uncertainty(fit, aligned, aligned.gcp_tri, g.enu, options.gcp_sigma_m, g.size[0])
+        "uncertainty": georeferencing_uncertainty(aligned, g.enu, options.gcp_sigma_m, g.size[0])
         if aligned.gcp_used else None,
         "sigma_gcp_m": options.gcp_sigma_m, "sigma_gps_m": options.gps_sigma_m,
         "max_gcp_error_m": options.max_gcp_error_m,

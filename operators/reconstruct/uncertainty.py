@@ -22,9 +22,10 @@ from operators.reconstruct.gcp_aniso import (
 )
 
 
-def georeferencing_uncertainty(fit, aligned, tri: list, surveyed: dict[str, np.ndarray], sigma_gcp_m: float,
+def georeferencing_uncertainty(aligned, surveyed: dict[str, np.ndarray], sigma_gcp_m: float,
                                width_px: int) -> dict[str, Any] | None:
-    """The ``uncertainty`` section (module docstring); None without an anisotropic fit."""
+    """The ``uncertainty`` section of ``aligned``'s GCP fit (module docstring); None without an anisotropic fit."""
+    fit = aligned.gcp_fit
     if fit is None or fit.covariance is None or fit.params is None:
         return None
     params, cov = fit.params, fit.covariance
@@ -42,7 +43,7 @@ def georeferencing_uncertainty(fit, aligned, tri: list, surveyed: dict[str, np.n
     }
     sigma_rad = (fit.sigma_ray_px or 0.0) * 2.0 * math.pi / width_px
     checks = {}
-    for t in tri:
+    for t in aligned.gcp_tri:
         if t.point is None or t.name not in fit.check_residuals_m:
             continue
         info = point_information(t.centres, t.dirs, t.point, sigma_rad)
