@@ -18,12 +18,12 @@ import numpy as np
 
 from mrgrid.atomic import write_json
 from mrgrid.project import Project
+from online_viewer.live.scene import FORMAT, VERSION
 
 from . import live_models as lm
 from .terrain import RAILWAY_Y
 from .transients import free_for_vehicle
 
-FORMAT, VERSION = "mrgrid-live", 1
 #: The project's folder role of live objects (``inputs/live/``: the models and ``scene.json``).
 LIVE_ROLE = "live"
 SCENE_FILE = "scene.json"
