@@ -72,6 +72,28 @@ def test_estimator_recovers_a_known_sun_from_a_synthetic_capture():
     assert max(spread) < 0.5
 
 
+def test_pixels_next_to_a_shadow_edge_are_left_out_of_the_pairs():
+    """A capture whose pixels mix their neighbours' (a 5 × 5 box: footprint, pixel filter, denoiser) under a
+    low sun: pairs taken right at the shadow edges read a weaker sun; a 1-pixel margin recovers it."""
+    from scipy import ndimage
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    mesh = _scene()
+    rays = RayMeshIntersector(mesh)
+    s = np.array([np.cos(np.radians(8)), 0.0, np.sin(np.radians(8))])
+    sky = S.SkyLight(np.tile(SKY_L, (64, 64, 1)), np.pi / 2, rays)
+    centre = np.array([0.0, -5.0, 40.0])
+    img = ndimage.uniform_filter(_render(mesh, rays, sky, s, centre), size=(5, 5, 1), mode="nearest")
+    pts = S.cast_capture(rays, mesh.face_normals, centre, np.eye(3), img, np.ones(img.shape[:2], bool), 2)
+    found = {}
+    for margin in (0.0, 1.0):
+        label = S.classify(rays, pts, S.sun_ring(s, 1.0), 0.05, margin)
+        u, v = S.find_pairs(pts, label, 3.0)
+        found[margin] = S.summarise(S.pair_estimates(pts, u, v, sky.irradiance(pts["x"], pts["n"]), s), 30)[0]
+    assert np.all(np.asarray(found[0.0]) / E_SUN < 0.94)  # the edge pixels bias it low
+    np.testing.assert_allclose(found[1.0], E_SUN, rtol=0.03)
+
+
 def test_summarise_needs_enough_pairs_and_drops_non_finite():
     assert S.summarise(np.ones((5, 3)), 30) == (None, None)
     est, spread = S.summarise(np.vstack([np.full((40, 3), 2.0), [[np.inf, 1, 1]]]), 30)

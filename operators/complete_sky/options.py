@@ -57,6 +57,10 @@ class CompleteSkyOptions:
     """A shadowed point is compared with lit points of the same capture within this distance, metres."""
     sun_margin_deg: float = 1.0
     """Points whose sun rays within this angle of the sun disagree (penumbra, mesh error) are left out, degrees."""
+    sun_margin_px: float = 1.0
+    """Points within this many capture pixels (their width on the surface) of a shadow edge are left out: a
+    pixel's colour mixes its neighbours' (footprint, pixel filter, denoiser), so one next to the edge reads as a
+    weaker sun (0 = the point's own sun rays alone; docs/complete-sky.md has the measurement)."""
 
     def validate(self) -> None:
         """Raise InputError naming the option when a value is out of range."""
@@ -74,6 +78,7 @@ class CompleteSkyOptions:
             ("sun_samples", self.sun_samples >= 100, "expected at least 100"),
             ("sun_pair_radius_m", 0 < self.sun_pair_radius_m <= 100, "expected 0 < metres ≤ 100"),
             ("sun_margin_deg", 0 <= self.sun_margin_deg <= 10, "expected 0 … 10"),
+            ("sun_margin_px", 0 <= self.sun_margin_px <= 10, "expected 0 … 10"),
         ]
         for name, ok, what in checks:
             if not ok:

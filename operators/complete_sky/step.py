@@ -47,7 +47,7 @@ def fingerprint(inputs: SkyInputs, options: CompleteSkyOptions) -> str:
 
 
 #: Options of the sun estimate only: they change no sky pixel (left out of the sky's fingerprint).
-SUN_OPTIONS = ("estimate_sun", "sun_samples", "sun_pair_radius_m", "sun_margin_deg")
+SUN_OPTIONS = ("estimate_sun", "sun_samples", "sun_pair_radius_m", "sun_margin_deg", "sun_margin_px")
 
 
 def sun_key(project: Project, fp: str, options: CompleteSkyOptions) -> str:
@@ -84,6 +84,7 @@ def _sun(project: Project, inputs: SkyInputs, options: CompleteSkyOptions, grid:
     t0 = time.monotonic()
     est = estimate_sun(project, inputs, grid, sky_rgb, samples_per_capture=options.sun_samples,
                        pair_radius_m=options.sun_pair_radius_m, jitter_deg=options.sun_margin_deg,
+                       margin_px=options.sun_margin_px,
                        saturation_code=options.saturation_code)
     state = {"key": key, **est.to_dict(), "strength": est.strength, "colour": est.colour,
              "seconds": round(time.monotonic() - t0, 2)}

@@ -13,7 +13,8 @@ V_sun = 0) a shadow the real mesh predicts give r = I_lit / I_sh, and ρ cancels
 
 per colour channel. Here: pixels of every capture below the horizon are cast onto the real
 mesh (Embree through trimesh); a point is lit when none of 5 rays towards the sun disc
-(±``jitter_deg``) hits the mesh, in umbra when all do (penumbrae dropped); E_sky comes from
+(±``jitter_deg``) hits the mesh, nor the sun rays of the surface ``margin_px`` capture pixels round
+it, in umbra when all do (penumbrae and pixels that mix both dropped); E_sky comes from
 the completed sky image with visibility from ``SKY_RAYS`` rays per point; pairs are an
 umbra point and its lit neighbours within ``pair_radius_m`` with nearly the same normal,
 in the same capture (same exposure); clipped pixels, the vehicle mask and grazing surfaces
@@ -37,7 +38,7 @@ from mrgrid.conventions import equirect_dirs, skyimg_px_from_dirs
 from mrgrid.errors import InputError
 
 #: Bumped whenever the estimator changes what it computes: an estimate of another version is stale.
-METHOD_VERSION = 4
+METHOD_VERSION = 5
 #: Sky directions sampled per point for E_sky (Fibonacci upper hemisphere).
 SKY_RAYS = 96
 #: Rays towards the sun per point: its centre and four around it.
@@ -162,7 +163,8 @@ class Bounce:
 
 def cast_capture(intersector: Any, faces_normal: np.ndarray, centre: np.ndarray, world_from_pano: np.ndarray,
                  image: np.ndarray, keep: np.ndarray, step: int) -> dict[str, np.ndarray]:
-    """Surface points of every ``step``-th pixel below the horizon: position, normal, colour, distance."""
+    """Surface points of every ``step``-th pixel below the horizon: position, normal, colour, distance and
+    ``footprint``, the width of one capture pixel on the surface (metres; its long axis where the view is oblique)."""
     h, w = image.shape[:2]
     ys, xs = np.mgrid[step // 2:h:step, step // 2:w:step]
     d = equirect_dirs(w, h)[ys, xs] @ world_from_pano.T
@@ -170,21 +172,47 @@ def cast_capture(intersector: Any, faces_normal: np.ndarray, centre: np.ndarray,
     d, colour = d[sel], image[ys[sel], xs[sel]].astype(np.float64)
     loc, ray, tri = intersector.intersects_location(np.tile(centre, (len(d), 1)), d, multiple_hits=False)
     n = faces_normal[tri]
-    n = np.where(((n * d[ray]).sum(-1) > 0)[:, None], -n, n)  # face the camera
-    return {"x": loc, "n": n, "rgb": colour[ray], "dist": np.linalg.norm(loc - centre, axis=1)}
+    cos_view = (n * d[ray]).sum(-1)
+    n = np.where((cos_view > 0)[:, None], -n, n)  # face the camera
+    dist = np.linalg.norm(loc - centre, axis=1)
+    footprint = dist * (2 * np.pi / w) / np.maximum(np.abs(cos_view), 0.3)
+    return {"x": loc, "n": n, "rgb": colour[ray], "dist": dist, "footprint": footprint}
 
 
-def classify(intersector: Any, pts: dict[str, np.ndarray], ring: np.ndarray, min_cos: float) -> np.ndarray:
-    """+1 lit, 0 umbra, −1 neither (penumbra, facing away, grazing) for each point."""
+def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (P, 3) perpendicular to each normal and to each other."""
+    a = np.cross(n, [0.0, 0.0, 1.0])
+    flat = np.linalg.norm(a, axis=1) < 1e-3
+    a[flat] = np.cross(n[flat], [1.0, 0.0, 0.0])
+    a /= np.linalg.norm(a, axis=1)[:, None]
+    return a, np.cross(n, a)
+
+
+def classify(intersector: Any, pts: dict[str, np.ndarray], ring: np.ndarray, min_cos: float,
+             margin_px: float = 0.0) -> np.ndarray:
+    """+1 lit, 0 umbra, −1 neither (penumbra, facing away, grazing) for each point.
+
+    Lit: no ray towards the ``ring`` is blocked; umbra: all are. With ``margin_px`` > 0, the sun ray
+    from 8 points ``margin_px`` footprints round the point on its tangent plane must agree too: a
+    pixel's colour mixes its neighbours' (its footprint, the pixel filter, the denoiser), so a pixel
+    next to a shadow edge is neither lit nor in umbra (left in, it reads as a weaker sun)."""
     s = ring[0]
     cos = pts["n"] @ s
     p = len(cos)
     origins = np.repeat(pts["x"] + EPS_M * pts["n"], len(ring), axis=0)
     blocked = intersector.intersects_any(origins, np.tile(ring, (p, 1))).reshape(p, len(ring)).sum(1)
+    votes = len(ring)
+    if margin_px > 0 and p:
+        a, b = _tangents(pts["n"])
+        rho = (margin_px * pts["footprint"])[:, None]
+        for ang in np.arange(8) * (np.pi / 4):
+            off = pts["x"] + rho * (np.cos(ang) * a + np.sin(ang) * b) + EPS_M * pts["n"]
+            blocked += intersector.intersects_any(off, np.tile(s, (p, 1)))
+        votes += 8
     out = np.full(p, -1)
     ok = cos > min_cos
     out[ok & (blocked == 0)] = 1
-    out[ok & (blocked == len(ring))] = 0
+    out[ok & (blocked == votes)] = 0
     return out
 
 
@@ -227,8 +255,8 @@ def summarise(estimates: np.ndarray, min_pairs: int) -> tuple[list[float] | None
 
 
 def estimate_sun(project: Any, inputs: Any, grid: Any, sky_rgb: np.ndarray, *, samples_per_capture: int = 20000,
-                 pair_radius_m: float = 3.0, jitter_deg: float = 1.0, min_cos: float = 0.05,
-                 min_pairs: int = 30, saturation_code: int = 250) -> SunEstimate:
+                 pair_radius_m: float = 3.0, jitter_deg: float = 1.0, margin_px: float = 1.0,
+                 min_cos: float = 0.05, min_pairs: int = 30, saturation_code: int = 250) -> SunEstimate:
     """The sun of ``project`` from its captures (``inputs``: the step's ``SkyInputs``), its real mesh
     and poses, and the completed sky (``sky_rgb`` on ``grid``)."""
     from trimesh.ray.ray_pyembree import RayMeshIntersector
@@ -261,7 +289,7 @@ def estimate_sun(project: Any, inputs: Any, grid: Any, sky_rgb: np.ndarray, *, s
         step = max(1, int(np.sqrt(h * w / 2 / samples_per_capture)))
         pts = cast_capture(rays, mesh.face_normals, centres[cap.image], cap.world_from_pano, rgb,
                            ~inputs.missing & ~saturated, step)
-        label = classify(rays, pts, ring, min_cos)
+        label = classify(rays, pts, ring, min_cos, margin_px)
         result.points["cast"] += int(label.size)
         used = label >= 0
         pts = {k: v[used] for k, v in pts.items()}
