@@ -147,3 +147,25 @@ def test_whole_pipeline_without_truth_estimates_the_sun_and_bakes_with_it(tiny_d
     assert np.argmax(truth) == np.argmax(sun["irradiance_rgb"])  # the same dominant colour
     ratio, sky_ratio = np.asarray(check["ratio_rgb"]), np.asarray(check["sky_ratio_rgb"])
     np.testing.assert_allclose(ratio, sky_ratio, rtol=0.35)
+
+
+def test_sky_light_integrates_a_small_bright_patch_whatever_the_rays():
+    """Each ray carries its cell's mean radiance: an open point's E_sky is the sky image's own integral,
+    also for a bright aureole a few pixels wide that point samples would count or miss."""
+    import math
+
+    from mrgrid.conventions import skyimg_dirs, skyimg_pixel_solid_angle
+
+    size = 128
+    dirs, valid = skyimg_dirs(size, math.pi / 2)
+    sun = np.array([np.cos(np.radians(10)), 0.0, np.sin(np.radians(10))])
+    img = np.where((dirs @ sun > np.cos(np.radians(3)))[..., None], 50.0, 0.2) * np.ones(3)
+    img = np.where((valid & (dirs[..., 2] >= 0))[..., None], img, 0.0)
+    exact = (img[..., 0] * np.clip(dirs[..., 2], 0, None)).sum() * skyimg_pixel_solid_angle(size, math.pi / 2)
+
+    class Open:  # nothing blocks any ray
+        def intersects_any(self, origins, directions):
+            return np.zeros(len(origins), bool)
+
+    got = S.SkyLight(img.astype(np.float32), math.pi / 2, Open()).irradiance(np.zeros((1, 3)), np.array([[0.0, 0, 1]]))
+    np.testing.assert_allclose(got[0], exact, rtol=0.03)

@@ -15,7 +15,8 @@ per colour channel. Here: pixels of every capture below the horizon are cast ont
 mesh (Embree through trimesh); a point is lit when none of 5 rays towards the sun disc
 (±``jitter_deg``) hits the mesh, nor the sun rays of the surface ``margin_px`` capture pixels round
 it, in umbra when all do (penumbrae and pixels that mix both dropped); E_sky comes from
-the completed sky image with visibility from ``SKY_RAYS`` rays per point; pairs are an
+the completed sky image with visibility from ``SKY_RAYS`` rays per point, each carrying the mean
+radiance and solid angle of its cell of the sky; pairs are an
 umbra point and its lit neighbours within ``pair_radius_m`` with nearly the same normal,
 in the same capture (same exposure); clipped pixels, the vehicle mask and grazing surfaces
 are left out. A sky direction the mesh blocks is not dark: it adds the radiance of the
@@ -34,13 +35,13 @@ from typing import Any
 
 import numpy as np
 
-from mrgrid.conventions import equirect_dirs, skyimg_px_from_dirs
+from mrgrid.conventions import equirect_dirs, skyimg_dirs
 from mrgrid.errors import InputError
 
 #: Bumped whenever the estimator changes what it computes: an estimate of another version is stale.
-METHOD_VERSION = 5
+METHOD_VERSION = 6
 #: Sky directions sampled per point for E_sky (Fibonacci upper hemisphere).
-SKY_RAYS = 96
+SKY_RAYS = 256
 #: Rays towards the sun per point: its centre and four around it.
 SUN_RAYS = 5
 #: Offset of secondary rays off the surface, metres.
@@ -105,11 +106,21 @@ class SkyLight:
     """E_sky(X, n) with visibility, from the completed sky image (``mrgrid.conventions.skyimg``)."""
 
     def __init__(self, sky_image: np.ndarray, max_zenith: float, intersector: Any):
+        """Each of the ``SKY_RAYS`` directions carries the mean radiance of its cell (the sky pixels
+        nearer to it than to any other direction) and the cell's solid angle: the unoccluded
+        E_sky is the image's own integral, whatever the number of rays (point samples were not: a
+        bright aureole counted or missed by the nearest ray moved the estimate by several per cent)."""
+        from scipy.spatial import cKDTree
+
         self.dirs = hemisphere(SKY_RAYS)
         size = sky_image.shape[0]
-        px = np.floor(skyimg_px_from_dirs(self.dirs, size, max_zenith)).astype(int).clip(0, size - 1)
-        self.radiance = sky_image[px[:, 1], px[:, 0], :3].astype(np.float64)  # (M, 3)
-        self.d_omega = 2.0 * np.pi / SKY_RAYS
+        pix, valid = skyimg_dirs(size, max_zenith)
+        up = valid & (pix[..., 2] >= 0)
+        cell = cKDTree(self.dirs).query(pix[up])[1]
+        count = np.bincount(cell, minlength=SKY_RAYS).astype(np.float64)
+        total = np.stack([np.bincount(cell, sky_image[..., c][up].astype(np.float64), SKY_RAYS) for c in range(3)], -1)
+        self.radiance = total / np.maximum(count, 1.0)[:, None]  # (M, 3); a cell without pixels weighs 0
+        self.d_omega = count * (2.0 * np.pi / count.sum())  # (M,) sr: the pixels share the hemisphere
         self.rays = intersector
 
     def irradiance(self, x: np.ndarray, n: np.ndarray, bounce: Bounce | None = None) -> np.ndarray:
@@ -121,11 +132,11 @@ class SkyLight:
         cos = np.clip(n @ self.dirs.T, 0.0, None)
         if bounce is None:
             blocked = self.rays.intersects_any(origins, dirs).reshape(p, m)
-            return (cos * ~blocked) @ self.radiance * self.d_omega
+            return (cos * self.d_omega * ~blocked) @ self.radiance
         loc, ray, _ = self.rays.intersects_location(origins, dirs, multiple_hits=False)
         radiance = np.repeat(self.radiance[None], p, axis=0).reshape(p * m, 3)
         radiance[ray] = bounce.radiance(loc)
-        return np.einsum("pm,pmc->pc", cos, radiance.reshape(p, m, 3)) * self.d_omega
+        return np.einsum("pm,pmc->pc", cos * self.d_omega, radiance.reshape(p, m, 3))
 
 
 class Bounce:
