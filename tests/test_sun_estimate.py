@@ -19,6 +19,7 @@ trimesh = pytest.importorskip("trimesh")
 
 from mrgrid.conventions import equirect_dirs  # noqa: E402
 from operators.complete_sky import sun as S  # noqa: E402
+from operators.complete_sky import sun_light as L  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 E_SUN = np.array([6.0, 5.0, 3.0])  # a low, orange sun
@@ -59,7 +60,7 @@ def test_estimator_recovers_a_known_sun_from_a_synthetic_capture():
     mesh = _scene()
     rays = RayMeshIntersector(mesh)
     s = np.array([np.cos(np.radians(25)), 0.0, np.sin(np.radians(25))])
-    sky = S.SkyLight(np.tile(SKY_L, (64, 64, 1)), np.pi / 2, rays)
+    sky = L.SkyLight(np.tile(SKY_L, (64, 64, 1)), np.pi / 2, rays)
     centre = np.array([0.0, -5.0, 40.0])
     img = _render(mesh, rays, sky, s, centre)
     pts = S.cast_capture(rays, mesh.face_normals, centre, np.eye(3), img, np.ones(img.shape[:2], bool), 2)
@@ -81,7 +82,7 @@ def test_pixels_next_to_a_shadow_edge_are_left_out_of_the_pairs():
     mesh = _scene()
     rays = RayMeshIntersector(mesh)
     s = np.array([np.cos(np.radians(8)), 0.0, np.sin(np.radians(8))])
-    sky = S.SkyLight(np.tile(SKY_L, (64, 64, 1)), np.pi / 2, rays)
+    sky = L.SkyLight(np.tile(SKY_L, (64, 64, 1)), np.pi / 2, rays)
     centre = np.array([0.0, -5.0, 40.0])
     img = ndimage.uniform_filter(_render(mesh, rays, sky, s, centre), size=(5, 5, 1), mode="nearest")
     pts = S.cast_capture(rays, mesh.face_normals, centre, np.eye(3), img, np.ones(img.shape[:2], bool), 2)
@@ -167,5 +168,5 @@ def test_sky_light_integrates_a_small_bright_patch_whatever_the_rays():
         def intersects_any(self, origins, directions):
             return np.zeros(len(origins), bool)
 
-    got = S.SkyLight(img.astype(np.float32), math.pi / 2, Open()).irradiance(np.zeros((1, 3)), np.array([[0.0, 0, 1]]))
+    got = L.SkyLight(img.astype(np.float32), math.pi / 2, Open()).irradiance(np.zeros((1, 3)), np.array([[0.0, 0, 1]]))
     np.testing.assert_allclose(got[0], exact, rtol=0.03)
