@@ -130,18 +130,20 @@ def classify(intersector: Any, pts: dict[str, np.ndarray], ring: np.ndarray, min
     p = len(cos)
     origins = np.repeat(pts["x"] + EPS_M * pts["n"], len(ring), axis=0)
     blocked = intersector.intersects_any(origins, np.tile(ring, (p, 1))).reshape(p, len(ring)).sum(1)
-    votes = len(ring)
-    if margin_px > 0 and p:
-        a, b = _tangents(pts["n"])
-        rho = (margin_px * pts["footprint"])[:, None]
-        for ang in np.arange(8) * (np.pi / 4):
-            off = pts["x"] + rho * (np.cos(ang) * a + np.sin(ang) * b) + EPS_M * pts["n"]
-            blocked += intersector.intersects_any(off, np.tile(s, (p, 1)))
-        votes += 8
     out = np.full(p, -1)
     ok = cos > min_cos
     out[ok & (blocked == 0)] = 1
-    out[ok & (blocked == votes)] = 0
+    out[ok & (blocked == len(ring))] = 0
+    cand = np.flatnonzero(out >= 0)
+    if margin_px > 0 and len(cand):  # only points still lit or in umbra need the 8 surface rays
+        x, n = pts["x"][cand], pts["n"][cand]
+        a, b = _tangents(n)
+        rho = (margin_px * pts["footprint"][cand])[:, None]
+        ang = np.arange(8) * (np.pi / 4)
+        off = x + rho * (np.cos(ang)[:, None, None] * a + np.sin(ang)[:, None, None] * b) + EPS_M * n  # (8, C, 3)
+        hits = intersector.intersects_any(off.reshape(-1, 3), np.tile(s, (off.shape[0] * len(cand), 1)))
+        hits = hits.reshape(8, len(cand)).sum(0)
+        out[cand[hits != np.where(out[cand] == 1, 0, 8)]] = -1
     return out
 
 
