@@ -9,6 +9,9 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
+#: ``ViewerOptions.view_filter``'s choices.
+VIEW_FILTERS = ("catmull-rom", "bilinear")
+
 
 @dataclass(frozen=True, kw_only=True)
 class ViewerOptions:
@@ -38,6 +41,10 @@ class ViewerOptions:
     """Draw the mesh's depth first so the blend runs once per pixel (pays off when the mesh has much overdraw)."""
     exact_srgb: bool = False
     """Blend in linear light with the exact sRGB curve (default: gamma 2.0, exact at grid points, faster)."""
+    view_filter: str = "catmull-rom"
+    """How a view's colour is read between its texels: ``catmull-rom`` (bicubic, 9 bilinear taps, sharper:
+    the views' texels are about as large as the screen's pixels) or ``bilinear`` (1 tap, softer, cheaper on
+    a software renderer); the depth is read bilinearly either way."""
     depth_range_m: tuple[float, ...] = (1.0, 4096.0)
     """Range (near, far) of the 8-bit logarithmic depth the viewer keeps beside each colour texel, metres."""
     gpu_slots: int = 0
@@ -84,6 +91,8 @@ class ViewerOptions:
             bad("rel_tol", "tolerances must be ≥ 0")
         if len(self.depth_range_m) != 2 or not 0 < self.depth_range_m[0] < self.depth_range_m[1]:
             bad("depth_range_m", "expected two numbers 0 < near < far")
+        if self.view_filter not in VIEW_FILTERS:
+            bad("view_filter", f"expected one of {', '.join(VIEW_FILTERS)}")
         if self.gpu_slots < 0 or self.gpu_slots == 1:
             bad("gpu_slots", "must be 0 (automatic) or ≥ 2")
         if not 64 <= self.live_shadow_px <= 8192:

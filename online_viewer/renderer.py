@@ -121,6 +121,8 @@ class Renderer:
             defines: dict[str, object] = {"N_VIEWS": n}
             if self.options.exact_srgb:
                 defines["EXACT_SRGB"] = 1
+            if self.options.view_filter == "catmull-rom":
+                defines["CUBIC_VIEWS"] = 1
             prog = self._blend_progs[key] = program(self.ctx, kind, defines)
             near, far = self.options.depth_range_m
             set_uniforms(prog, u_views=self.slots.unit, u_log_near=math.log2(near),

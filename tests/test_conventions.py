@@ -166,6 +166,37 @@ def test_sample_cube_bilinear_is_seamless():
     assert np.abs(near - smooth(dirs)).max() < 2 * 2 / s
 
 
+@pytest.mark.parametrize("mode", ["bilinear", "catmull-rom"])
+def test_filter_taps_interpolate_texels_and_reproduce_linear_ramps(mode):
+    f = np.linspace(0.0, 0.999, 101)
+    taps = mc.filter_taps(mode, f)
+    np.testing.assert_allclose(sum(w for _, w in taps), 1.0, atol=1e-12)
+    np.testing.assert_allclose(sum(w * o for o, w in taps), f, atol=1e-12)  # a linear ramp is exact
+    at_centre = dict(mc.filter_taps(mode, np.array(0.0)))
+    assert at_centre[0] == 1.0 and all(at_centre[o] == 0.0 for o in at_centre if o != 0)
+
+
+def test_sample_cube_catmull_rom_is_seamless_and_sharper_than_bilinear():
+    s = 32
+    cube = smooth(mc.cube_dirs(s))
+    dirs = random_dirs(20000, seed=3)
+    err_cr = np.abs(mc.sample_cube(cube, dirs, "catmull-rom") - smooth(dirs))
+    err_bl = np.abs(mc.sample_cube(cube, dirs, "bilinear") - smooth(dirs))
+    assert err_cr.max() < 3 * (2 / s) ** 2 + 1e-3, err_cr.max()  # edges included
+    assert err_cr.mean() < 0.5 * err_bl.mean(), (err_cr.mean(), err_bl.mean())
+    # At texel centres both return the texels; a step keeps more contrast through Catmull-Rom.
+    np.testing.assert_allclose(mc.sample_cube(cube, mc.cube_dirs(s), "catmull-rom"), cube, atol=1e-6)
+    step = np.zeros((6, s, s))
+    step[4, :, s // 2:] = 1.0
+    rows = np.arange(8) + 12.5
+    lo, hi = (mc.dirs_from_cube_texel(np.full(8, 4), np.full(8, s / 2 + ds), rows, s) for ds in (-0.25, 0.25))
+    contrast = {m: mc.sample_cube(step, hi, m) - mc.sample_cube(step, lo, m) for m in ("catmull-rom", "bilinear")}
+    np.testing.assert_allclose(contrast["bilinear"], 0.5, atol=1e-6)
+    np.testing.assert_allclose(contrast["catmull-rom"], 0.59375, atol=1e-6)
+    with pytest.raises(ValueError, match="catmull-rom"):
+        mc.sample_cube(cube, dirs, "bicubic")
+
+
 def test_cube_equirect_resampling_close_to_identity():
     w, h, s = 256, 128, 64
     img = smooth(mc.equirect_dirs(w, h))

@@ -27,7 +27,6 @@ import numpy as np
 import pytest
 
 from mrgrid.cli import main
-from mrgrid.conventions import sample_cube
 from mrgrid.grid import GridSpec
 from online_viewer.camera import Camera, CameraPath, Keyframe
 from online_viewer.dataset import ViewerDataset
@@ -43,6 +42,7 @@ from tests.test_viewer_render import (  # noqa: F401 - ctx: the GL fixture
     draw,
     near_face_edge,
     path_steps,
+    view_lookup,
 )
 from tests.test_web_viewer import browser  # noqa: F401 - the web viewer's fixture
 
@@ -114,8 +114,8 @@ def test_each_grid_point_of_each_level_shows_its_view_and_between_levels_eight_a
             img = draw(r, target, cam)
             assert r.frame.blend == [(index, 1.0)], (index, r.frame.blend)
             dirs = cam.pixel_dirs(W, H)
-            keep = ~near_face_edge(dirs, FACE)
-            err = np.abs(img - sample_cube(view[..., :3], dirs, "bilinear")).mean(-1)[keep].mean()
+            keep = ~near_face_edge(dirs, FACE, 2.5)
+            err = np.abs(img - view_lookup(view, dirs, r.options.view_filter)).mean(-1)[keep].mean()
             worst = max(worst, err)
             assert err <= 1.0, (index, heading, pitch, err)
     lo, hi = grid.bounds()

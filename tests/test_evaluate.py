@@ -167,6 +167,7 @@ def test_a_subproject_shares_the_inputs_and_has_its_own_grid(tmp_path):
     ({"spacings_m": ()}, "--spacings-m"), ({"directions": ("sideways",)}, "--directions"),
     ({"baselines": ("magic",)}, "--baselines"), ({"downward_pitch_deg": -95.0}, "--downward-pitch-deg"),
     ({"width": 4}, "--width"), ({"reference_samples": 0}, "--reference-samples"),
+    ({"view_filter": "bicubic"}, "--view-filter"),
 ])
 def test_bad_options_are_named(change, flag):
     with pytest.raises(InputError, match=flag):

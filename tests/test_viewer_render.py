@@ -66,10 +66,21 @@ def near_face_edge(dirs: np.ndarray, size: int, texels: float = 1.5) -> np.ndarr
 VIEWS = [(30.0, -30.0), (200.0, 0.0), (95.0, 20.0), (0.0, -89.0), (300.0, -55.0)]
 
 
-@pytest.mark.parametrize("which", ["2d", "3d"])
-def test_at_a_grid_point_the_output_is_that_points_view(ctx, ds2, ds3, which):
+@pytest.mark.parametrize(("change", "field"), [({"view_filter": "bicubic"}, "view_filter"), ({"gpu_slots": 1}, "gpu_slots")])
+def test_bad_viewer_options_are_named(change, field):
+    with pytest.raises(ValueError, match=f"^{field}: "):
+        ViewerOptions(**change).checked()
+
+
+def view_lookup(view: np.ndarray, dirs: np.ndarray, view_filter: str) -> np.ndarray:
+    """What the viewer reads from a decoded view's colour (codes): its filter, clamped to [0, 255]."""
+    return np.clip(sample_cube(view[..., :3], dirs, view_filter), 0.0, 255.0)
+
+
+@pytest.mark.parametrize(("which", "view_filter"), [("2d", "catmull-rom"), ("3d", "catmull-rom"), ("2d", "bilinear")])
+def test_at_a_grid_point_the_output_is_that_points_view(ctx, ds2, ds3, which, view_filter):
     path, grid, face = (ds2, GRID, FACE) if which == "2d" else (ds3, GRID3, 32)
-    renderer, target = make_renderer(ctx, path)
+    renderer, target = make_renderer(ctx, path, view_filter=view_filter)
     try:
         worst = 0.0
         for index in (0, grid.n_points - 1, grid.n_points // 2):
@@ -79,12 +90,12 @@ def test_at_a_grid_point_the_output_is_that_points_view(ctx, ds2, ds3, which):
                 img = draw(renderer, target, cam)
                 assert renderer.frame.blend == [(index, 1.0)]
                 dirs = cam.pixel_dirs(W, H)
-                ref = sample_cube(view[..., :3], dirs, "bilinear")
-                keep = ~near_face_edge(dirs, face)
+                ref = view_lookup(view, dirs, view_filter)
+                keep = ~near_face_edge(dirs, face, 2.5)
                 err = np.abs(img - ref).mean(-1)[keep].mean()
                 worst = max(worst, err)
                 assert err <= 1.0, (index, heading, pitch, err)
-        print(f"{which}: worst mean |Δ| away from face edges = {worst:.3f} codes (≤ 1 = 1/255)")
+        print(f"{which}, {view_filter}: worst mean |Δ| away from face edges = {worst:.3f} codes (≤ 1 = 1/255)")
     finally:
         renderer.release()
 
@@ -135,7 +146,7 @@ def cpu_reference(renderer, cam, rel_tol, abs_tol):
         view = decode_view(*ds.point_files(index, "mr"), ds.manifest, DEPTH_RANGE)
         d = p - grid.position(index)
         dist = np.linalg.norm(d, axis=-1)
-        c = w * (sample_cube(view[..., :3], d, "bilinear") / 255.0) ** 2
+        c = w * (view_lookup(view, d, renderer.options.view_filter) / 255.0) ** 2
         code = sample_cube(view[..., 3], d, "bilinear")  # the GPU filters the log depth too
         depth = decode_log_depth(code, *DEPTH_RANGE)
         limit = depth * (1 + rel_tol) + abs_tol
@@ -231,8 +242,8 @@ def test_sky_and_missing_mesh_use_the_view_direction(ctx, tmp_path):
         img = draw(renderer, target, cam)
         view = decode_view(*renderer.dataset.point_files(4, "mr"), renderer.dataset.manifest, DEPTH_RANGE)
         dirs = cam.pixel_dirs(W, H)
-        keep = ~near_face_edge(dirs, 32)
-        assert np.abs(img - sample_cube(view[..., :3], dirs, "bilinear")).mean(-1)[keep].mean() <= 1.0
+        keep = ~near_face_edge(dirs, 32, 2.5)
+        assert np.abs(img - view_lookup(view, dirs, renderer.options.view_filter)).mean(-1)[keep].mean() <= 1.0
         assert img[0].mean() > img[-1].mean() - 80  # sky at the top: the PNG row 0 is the top
     finally:
         renderer.release()

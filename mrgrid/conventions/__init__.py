@@ -28,11 +28,13 @@ from .blender_cameras import (
 from .colour import decode_srgb8, encode_srgb8, linear_to_srgb, srgb_to_linear
 from .cube import (
     CUBE_FACE_NAMES,
+    CUBE_SAMPLE_MODES,
     cube_dirs,
     cube_face_axes,
     cube_texel_from_dirs,
     cube_to_strip,
     dirs_from_cube_texel,
+    filter_taps,
     sample_cube,
     strip_to_cube,
 )
@@ -84,6 +86,8 @@ __all__ = [
     "planar_from_radial",
     "radial_from_planar",
     "sample_cube",
+    "filter_taps",
+    "CUBE_SAMPLE_MODES",
     "sample_equirect",
     "skyimg_dirs",
     "skyimg_pixel_solid_angle",

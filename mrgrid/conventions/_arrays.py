@@ -56,15 +56,15 @@ def check_cube(cube: np.ndarray) -> np.ndarray:
     return cube
 
 
-def check_mode(mode: str) -> str:
-    """Validate a sampling mode name."""
-    if mode not in ("bilinear", "nearest"):
-        raise ValueError(f"{mode=} but expected 'bilinear' or 'nearest'")
+def check_mode(mode: str, modes: tuple[str, ...] = ("bilinear", "nearest")) -> str:
+    """Validate a sampling mode name against ``modes``."""
+    if mode not in modes:
+        raise ValueError(f"{mode=} but expected one of {', '.join(map(repr, modes))}")
     return mode
 
 
 def sample_dtype(img: np.ndarray, mode: str) -> np.dtype:
-    """Result dtype of sampling: the image's own for nearest, float for bilinear."""
+    """Result dtype of sampling: the image's own for nearest, float for the filters."""
     if mode == "nearest":
         return img.dtype
     return np.result_type(img.dtype, np.float32)

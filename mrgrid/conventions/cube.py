@@ -108,15 +108,35 @@ def _nearest_texel(cube: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.n
     return face, row, col
 
 
+#: ``sample_cube``'s modes.
+CUBE_SAMPLE_MODES = ("bilinear", "nearest", "catmull-rom")
+
+
+def filter_taps(mode: str, f: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """(offset, weight) of the 1D taps at texel offset ``f`` in [0, 1) from the texel below.
+
+    ``bilinear``: the 2 texels around; ``catmull-rom``: the 4 around (the cubic through the
+    texel values with central-difference tangents, a = -0.5; weights sum to 1, negative lobes:
+    the result can overshoot the texels' range). The viewer's ``CUBIC_VIEWS`` lookup in
+    ``online_viewer/shaders/blend.glsl`` folds the two inner Catmull-Rom taps into one
+    bilinear fetch: the same weights.
+    """
+    if mode == "bilinear":
+        return [(0, 1 - f), (1, f)]
+    return [(-1, f * (-0.5 + f * (1 - 0.5 * f))), (0, 1 + f * f * (-2.5 + 1.5 * f)),
+            (1, f * (0.5 + f * (2 - 1.5 * f))), (2, f * f * (-0.5 + 0.5 * f))]
+
+
 def sample_cube(cube: np.ndarray, dirs: np.ndarray, mode: str = "bilinear") -> np.ndarray:
     """Sample a cube map (6, S, S[, C]) along ``dirs_in_world`` (..., 3) -> (...[, C]).
 
     ``nearest`` returns the texel ``cube_texel_from_dirs`` floors to (image dtype).
-    ``bilinear`` is seamless: a tap beyond a face edge is the texel of the adjacent face
-    nearest to that tap's direction (like GL_TEXTURE_CUBE_MAP_SEAMLESS); returns float.
+    ``bilinear`` and ``catmull-rom`` (``filter_taps``; not clamped) are seamless: a tap beyond
+    a face edge is the texel of the adjacent face nearest to that tap's direction (like
+    GL_TEXTURE_CUBE_MAP_SEAMLESS); they return float.
     """
     cube = check_cube(cube)
-    mode = check_mode(mode)
+    mode = check_mode(mode, CUBE_SAMPLE_MODES)
     size = cube.shape[1]
     if mode == "nearest":
         return cube[_nearest_texel(cube, dirs)]
@@ -128,14 +148,10 @@ def sample_cube(cube: np.ndarray, dirs: np.ndarray, mode: str = "bilinear") -> n
         fx, fy = fx[..., None], fy[..., None]
     dtype = sample_dtype(cube, mode)
     out = 0
-    for dx, dy, w in (
-        (0, 0, (1 - fx) * (1 - fy)),
-        (1, 0, fx * (1 - fy)),
-        (0, 1, (1 - fx) * fy),
-        (1, 1, fx * fy),
-    ):
-        tap_dirs = dirs_from_cube_texel(face, x0 + dx + 0.5, y0 + dy + 0.5, size)
-        out = out + cube[_nearest_texel(cube, tap_dirs)].astype(dtype) * w
+    for dy, wy in filter_taps(mode, fy):
+        for dx, wx in filter_taps(mode, fx):
+            tap_dirs = dirs_from_cube_texel(face, x0 + dx + 0.5, y0 + dy + 0.5, size)
+            out = out + cube[_nearest_texel(cube, tap_dirs)].astype(dtype) * (wx * wy)
     return np.asarray(out, dtype=dtype)
 
 

@@ -31,9 +31,46 @@ vec3 cube_face_st(vec3 d) {
     return vec3(sc * h + 0.5, tc * h + 0.5, face);
 }
 
+#ifdef CUBIC_VIEWS
+// Catmull-Rom colour from the 4 x 4 texels around (texelFetch: exact weights in float, the
+// same in every GL implementation, where folding taps into bilinear fetches would inherit
+// each one's sub-texel rounding), clamped to [0, 1] against the kernel's overshoot; the
+// depth (A) is the bilinear mix of the inner 2 x 2, so the visibility test is the same as
+// without it. Taps beyond the face's edge repeat the edge texels, like the sampler's clamp.
+// The weights are mrgrid.conventions.filter_taps("catmull-rom", f).
+vec4 cubic_weights(float f) {
+    return vec4(f * (-0.5 + f * (1.0 - 0.5 * f)), 1.0 + f * f * (-2.5 + 1.5 * f),
+                f * (0.5 + f * (2.0 - 1.5 * f)), f * f * (-0.5 + 0.5 * f));
+}
+
+vec4 view_texel(int k, vec3 st) {
+    ivec2 size = textureSize(u_views, 0).xy;
+    int layer = int(st.z + u_layer[k] + 0.5);
+    vec2 p = st.xy * vec2(size) - 0.5;
+    vec2 p0 = floor(p);
+    vec2 f = p - p0;
+    vec4 wx = cubic_weights(f.x);
+    vec4 wy = cubic_weights(f.y);
+    ivec2 base = ivec2(p0) - 1;
+    ivec4 xs = clamp(base.x + ivec4(0, 1, 2, 3), 0, size.x - 1);
+    vec3 rgb = vec3(0.0);
+    float depth = 0.0;
+    for (int j = 0; j < 4; ++j) {
+        int y = clamp(base.y + j, 0, size.y - 1);
+        vec4 t0 = texelFetch(u_views, ivec3(xs.x, y, layer), 0);
+        vec4 t1 = texelFetch(u_views, ivec3(xs.y, y, layer), 0);
+        vec4 t2 = texelFetch(u_views, ivec3(xs.z, y, layer), 0);
+        vec4 t3 = texelFetch(u_views, ivec3(xs.w, y, layer), 0);
+        rgb += (t0.rgb * wx.x + t1.rgb * wx.y + t2.rgb * wx.z + t3.rgb * wx.w) * wy[j];
+        if (j == 1 || j == 2) depth += mix(t1.a, t2.a, f.x) * (j == 1 ? 1.0 - f.y : f.y);
+    }
+    return vec4(clamp(rgb, 0.0, 1.0), depth);
+}
+#else
 vec4 view_texel(int k, vec3 st) {
     return textureLod(u_views, vec3(st.xy, st.z + u_layer[k]), 0.0);
 }
+#endif
 
 #ifdef EXACT_SRGB
 vec3 decode_colour(vec3 c) {

@@ -189,7 +189,7 @@ def run_budget(ev: Evaluation, ctx, progress: Progress) -> dict[str, Any]:
         for row in ROWS:
             online = _row_dataset(ev, row, g, pts, shared, made, progress)
             images = render_views(ctx, online, ev.views + at_points, o.width, o.height, o.fov_y_deg,
-                                  ["method"])["method"]
+                                  ["method"], o.view_filter)["method"]
             per_view[row.name] = view_metrics(ev, images, ev.views + at_points)
             for name, tiles in strips.items():
                 tiles[row.name] = images[name]

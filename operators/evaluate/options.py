@@ -7,11 +7,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mrgrid.errors import InputError
+from online_viewer.options import VIEW_FILTERS, ViewerOptions
 
 #: The paper's grid sizes of the naturalness study (§7.3, Fig. 18), metres.
 PAPER_SPACINGS_M = (10.0, 20.0, 40.0, 60.0, 80.0, 100.0)
 DIRECTIONS = ("downward", "horizontal")
 BASELINES = ("nearest", "no_visibility", "textured_mesh")
+#: What ``baselines`` may also name: ablations of the method, not run unless asked.
+ABLATIONS = ("bilinear_views",)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -45,9 +48,13 @@ class EvaluateOptions:
     bake_samples: int | None = None
     """Cycles samples of the study's bakes; None = the project's bake samples."""
     baselines: tuple[str, ...] = BASELINES
-    """Baselines to compare at the project's own spacing: nearest, no_visibility, textured_mesh."""
+    """Baselines to compare at the project's own spacing: nearest, no_visibility, textured_mesh; and, when
+    named, the ablation bilinear_views (the method with its views read bilinearly, not Catmull-Rom)."""
     texture_size: int = 1024
     """Texture atlas size of the textured-mesh baseline, texels."""
+    view_filter: str = ViewerOptions().view_filter
+    """How the viewer reads its views in every render of the method (grid study, baselines, budget rows):
+    catmull-rom or bilinear (the viewer's option of that name)."""
     viewer_fps: bool = True
     """Measure the viewer's frame rates (Table II) on the project's dataset for the report."""
     fps_frames: int = 24
@@ -86,7 +93,9 @@ class EvaluateOptions:
              "spacings must be finite and > 0"),
             ("directions", bool(self.directions) and all(d in DIRECTIONS for d in self.directions),
              f"expected some of {', '.join(DIRECTIONS)}"),
-            ("baselines", all(b in BASELINES for b in self.baselines), f"expected some of {', '.join(BASELINES)}"),
+            ("view_filter", self.view_filter in VIEW_FILTERS, f"expected one of {', '.join(VIEW_FILTERS)}"),
+            ("baselines", all(b in BASELINES + ABLATIONS for b in self.baselines),
+             f"expected some of {', '.join(BASELINES + ABLATIONS)}"),
             ("downward_pitch_deg", pitch_ok(self.downward_pitch_deg), "pitch must lie in [-89, 89] degrees"),
             ("horizontal_pitch_deg", pitch_ok(self.horizontal_pitch_deg), "pitch must lie in [-89, 89] degrees"),
             ("width", self.width >= 16 and self.height >= 16, "images must be at least 16 × 16"),

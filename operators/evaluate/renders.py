@@ -4,7 +4,8 @@
 ``Renderer`` — the same code the window and ``mrgrid render`` run — for each named
 configuration: the full method (the viewer's defaults) and the baselines that are
 viewer settings (``nearest``: the nearest grid point's view alone; ``no_visibility``:
-Eq. 6 without the per-pixel visibility test). Every frame waits for its views, so the
+Eq. 6 without the per-pixel visibility test; the ablation ``bilinear_views``: the views
+read bilinearly instead of Catmull-Rom). Every frame waits for its views, so the
 images do not depend on timing. Output: 8-bit sRGB (H, W, 3), row 0 = top.
 """
 
@@ -25,6 +26,7 @@ CONFIGS: dict[str, dict] = {
     "method": {},
     "nearest": {"nearest_only": True},
     "no_visibility": {"visibility": False},
+    "bilinear_views": {"view_filter": "bilinear"},
 }
 
 
@@ -39,8 +41,10 @@ def viewer_options(width: int, height: int, fov_y_deg: float, **settings) -> Vie
 
 
 def render_views(ctx, dataset: Path, views: list[View], width: int, height: int, fov_y_deg: float,
-                 configs: list[str]) -> dict[str, dict[str, np.ndarray]]:
-    """``{config: {view name: sRGB8 image}}`` of ``dataset`` seen from every view."""
+                 configs: list[str], view_filter: str | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """``{config: {view name: sRGB8 image}}`` of ``dataset`` seen from every view; ``view_filter``
+    (None: the viewer's default) for every config that does not set its own."""
+    base = {} if view_filter is None else {"view_filter": view_filter}
     from online_viewer.dataset import ViewerDataset
     from online_viewer.gl import offscreen_target, read_rgb
     from online_viewer.renderer import Renderer
@@ -50,7 +54,7 @@ def render_views(ctx, dataset: Path, views: list[View], width: int, height: int,
     out: dict[str, dict[str, np.ndarray]] = {}
     try:
         for name in configs:
-            renderer = Renderer(ctx, ds, viewer_options(width, height, fov_y_deg, **CONFIGS[name]))
+            renderer = Renderer(ctx, ds, viewer_options(width, height, fov_y_deg, **{**base, **CONFIGS[name]}))
             try:
                 imgs = {}
                 for view in views:

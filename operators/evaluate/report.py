@@ -36,7 +36,7 @@ from mrgrid.atomic import atomic_path, write_json, write_text
 from mrgrid.options import options_to_dict
 
 from .heights import flip_by_height, height_markdown
-from .options import DIRECTIONS
+from .options import ABLATIONS, DIRECTIONS
 from .sun import sun_check
 
 if TYPE_CHECKING:
@@ -135,7 +135,7 @@ def findings(study: list[dict[str, Any]], base: dict[str, Any]) -> dict[str, Any
     """The two questions of the evaluation, answered: does quality fall with spacing, does the method win."""
     rows = sorted((r for r in study if r["flip_mean"] is not None), key=lambda r: r["spacing_m"])
     better = [b["spacing_m"] for a, b in itertools.pairwise(rows) if b["flip_mean"] < a["flip_mean"]]
-    losers = [k for k, v in base.items() if k != "method" and v.get("beats_method_on_flip")]
+    losers = [k for k, v in base.items() if k not in ("method", *ABLATIONS) and v.get("beats_method_on_flip")]
     return {"flip_rises_with_spacing": not better and len(rows) > 1,
             "spacings_better_than_the_next_smaller": better,
             "method_beats_every_baseline_on_flip": bool(base) and "method" in base and not losers,

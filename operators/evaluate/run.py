@@ -26,7 +26,7 @@ from .grids import (
 )
 from .options import EvaluateOptions
 from .reference import render_references, truth_blend
-from .renders import render_views
+from .renders import CONFIGS, render_views
 from .viewpoints import make_views
 
 log = logging.getLogger("mrgrid.evaluate")
@@ -143,7 +143,7 @@ def _study_one(ev: Evaluation, ctx, g: GridSpec, pts: list[int], progress: Progr
     seconds = {k: v for k, v in stage_seconds(sub).items() if k in STUDY_STEPS}
     label = f"grid-{g.spacing[0]:g}"
     _measure(ev, label, render_views(ctx, sub.path("online"), ev.views, o.width, o.height, o.fov_y_deg,
-                                     ["method"])["method"])
+                                     ["method"], o.view_filter)["method"])
     return {"label": label, "spacing_m": float(g.spacing[0]), "grid": g.to_dict(), "points_in_grid": g.n_points,
             "points_rendered": len(pts), "folder": str(folder), "seconds": seconds,
             "dataset": str(sub.path("online"))}
@@ -153,8 +153,9 @@ def _baselines(ev: Evaluation, ctx, progress: Progress) -> None:
     """The full method and the baselines on the project's own dataset (its spacing)."""
     o = ev.options
     online = ev.project.path("online")
-    configs = ["method", *[b for b in o.baselines if b in ("nearest", "no_visibility")]]
-    for label, images in render_views(ctx, online, ev.views, o.width, o.height, o.fov_y_deg, configs).items():
+    configs = ["method", *[b for b in o.baselines if b in CONFIGS]]
+    for label, images in render_views(ctx, online, ev.views, o.width, o.height, o.fov_y_deg, configs,
+                                      o.view_filter).items():
         _measure(ev, label, images)
     progress.advance(1, "baselines")
     if "textured_mesh" in o.baselines:

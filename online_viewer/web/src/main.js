@@ -186,7 +186,8 @@ function download(blob, name) {
 function viewerOptions() {
   return {
     workerUrl: new URL("decode-worker.js", import.meta.url), verify: params.get("verify") === "1",
-    slots: num("slots", 0), layersPerFrame: num("layers", 6), onBad: (key, error) => showMessage(`${error} — blending the other views without it`),
+    slots: num("slots", 0), layersPerFrame: num("layers", 6),
+    ...(params.has("filter") ? { viewFilter: params.get("filter") } : {}), onBad: (key, error) => showMessage(`${error} — blending the other views without it`),
   };
 }
 

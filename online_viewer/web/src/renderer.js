@@ -48,6 +48,7 @@ export class Renderer {
     if (!p) {
       const defines = { N_VIEWS: n };
       if (this.opts.exactSrgb) defines.EXACT_SRGB = 1;
+      if (this.opts.viewFilter === "catmull-rom") defines.CUBIC_VIEWS = 1;
       p = program(this.gl, kind, defines);
       const gl = this.gl;
       gl.useProgram(p.glo);

@@ -9,6 +9,7 @@ import { ViewStore } from "./stream.js";
 
 export const DEFAULTS = {
   near: 0.5, far: 20000, relTol: 0.04, absTol: 0.25, depthRange: [1, 4096], depthPrepass: true, exactSrgb: false,
+  viewFilter: "catmull-rom",
   slots: 0, workers: 2, inFlight: 4, readyMax: 8, layersPerFrame: 6, lookaheadS: 1.5, fadeMs: 200, verify: false,
   liveShadowPx: 2048,
 };
