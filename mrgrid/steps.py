@@ -119,7 +119,7 @@ STEPS: list[StepInfo] = [
     ),
     _step(
         "simplify",
-        "Merge the real mesh and the virtual model(s), decimate to 1.4 % (quadric), measure the error, write online/mesh.glb",
+        "Merge the real mesh and the virtual model(s), decimate to 1.4 % but ≥ 50,000 triangles (quadric), measure the error, write online/mesh.glb",
         needs=("fast_simplification", "trimesh"),
     ),
     _step(

@@ -9,12 +9,12 @@ from mrgrid.errors import InputError
 from mrgrid.progress import Progress
 from mrgrid.project import Project, ProjectSettings, Site
 from mrgrid.steps import step
-from operators.simplify.decimate import simplify_meshes
+from operators.simplify.decimate import simplify_meshes, target_count
 from operators.simplify.options import BorderMode, SimplifyOptions
 from operators.simplify.step import find_inputs, run_simplify, simplify_status
 from tests.helpers.synth_views import GRID, terrain_mesh, write_meshes
 
-FAST = {"error_samples": 300}
+FAST = {"error_samples": 300, "min_triangles": 0}
 
 
 def _terrain():
@@ -64,6 +64,16 @@ def test_decimation_reaches_the_ratio_with_small_error_and_stays_sane():
     assert e["flipped_share"] < 0.01 and rep["sane"]["ok"], rep["sane"]
     assert set(e["by_part"]) == {"real", "virtual"}
     assert rep["after"]["boundary_edges"] <= rep["before"]["boundary_edges"]
+
+
+def test_the_ratio_keeps_at_least_min_triangles_and_target_triangles_overrides_both():
+    assert target_count(100_000, SimplifyOptions(target_ratio=0.014, min_triangles=50_000)) == 50_000
+    assert target_count(10_000_000, SimplifyOptions(target_ratio=0.014, min_triangles=50_000)) == 140_000
+    assert target_count(30_000, SimplifyOptions(target_ratio=0.014, min_triangles=50_000)) == 30_000  # keeps all
+    assert target_count(100_000, SimplifyOptions(target_ratio=0.014, min_triangles=0)) == 1400
+    assert target_count(100_000, SimplifyOptions(target_triangles=300, min_triangles=50_000)) == 300
+    with pytest.raises(InputError, match="min_triangles"):
+        SimplifyOptions(min_triangles=-1).validate()
 
 
 def test_target_triangles_overrides_the_ratio_and_a_bigger_target_keeps_all():

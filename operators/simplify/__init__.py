@@ -3,7 +3,7 @@
 Reads ``inputs/real_mesh.ply|obj|glb`` and ``inputs/virtual/*.glb|gltf|obj|ply`` (site ENU,
 ``mrgrid.meshes``), merges them into one mesh, decimates it with quadric error
 metrics (Garland & Heckbert 1997, as the paper; fast-simplification = Fast Quadric Mesh
-Simplification) to ``target_ratio`` of the triangles (the paper's 1.4 %) or to
+Simplification) to ``target_ratio`` of the triangles (the paper's 1.4 %; at least ``min_triangles``) or to
 ``target_triangles``, and writes::
 
     online/mesh.glb        the simplified mesh, binary glTF with glTF's Y-up axes

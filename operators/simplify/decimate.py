@@ -18,8 +18,12 @@ from operators.simplify.options import STEP, BorderMode, SimplifyOptions
 
 # --------------------------------------------------------------------------- the work
 def target_count(n_faces: int, options: SimplifyOptions) -> int:
-    """Triangles to keep: ``target_triangles`` or round(ratio × n), at least 1, at most n."""
-    want = options.target_triangles if options.target_triangles is not None else round(options.target_ratio * n_faces)
+    """Triangles to keep: ``target_triangles``, or round(ratio × n) but at least ``min_triangles``; at least 1,
+    at most n."""
+    if options.target_triangles is not None:
+        want = options.target_triangles
+    else:
+        want = max(round(options.target_ratio * n_faces), options.min_triangles)
     return int(min(max(want, 1), n_faces))
 
 

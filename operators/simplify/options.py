@@ -43,7 +43,12 @@ class SimplifyOptions:
     target_ratio: float = 0.014
     """Keep this share of the merged triangles (the paper: 1.4 %)."""
     target_triangles: int | None = None
-    """Keep this many triangles instead of ``target_ratio``."""
+    """Keep this many triangles instead of ``target_ratio`` (and ``min_triangles``)."""
+    min_triangles: int = 50_000
+    """Keep at least this many triangles whatever ``target_ratio`` gives (all of them if the merged
+    mesh has fewer); 0 = no floor. The paper's 1.4 % kept 104,054 triangles of its 7.5 M; 1.4 % of a
+    small mesh is a proxy metres off the surface, which the views' blend pays for (the demo sites:
+    docs/evaluate.md), while the viewer's frame time hardly depends on the proxy's triangles."""
     include_real: bool = True
     """Merge the real mesh (inputs/real_mesh.*)."""
     include_virtual: bool = True
@@ -65,6 +70,7 @@ class SimplifyOptions:
         checks = [
             ("target_ratio", 0 < self.target_ratio <= 1, "expected 0 < ratio ≤ 1"),
             ("target_triangles", self.target_triangles is None or self.target_triangles >= 1, "expected ≥ 1"),
+            ("min_triangles", self.min_triangles >= 0, "expected ≥ 0"),
             ("include_virtual", self.include_real or self.include_virtual, "include_real or include_virtual must be on"),
             ("aggressiveness", math.isfinite(self.aggressiveness) and self.aggressiveness > 0, "expected > 0"),
             ("error_samples", self.error_samples >= 100, "expected at least 100"),
