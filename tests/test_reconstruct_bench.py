@@ -1,5 +1,5 @@
 """``mrgrid bench reconstruct`` (operators/reconstruct/bench.py): its summary against #21's targets, and one
-seed end to end on the session's tiny site (its SfM model reused: both runs are alignments only)."""
+seed end to end on the session's tiny site (its SfM model reused: the five runs are alignments only)."""
 
 from __future__ import annotations
 
@@ -27,8 +27,14 @@ def test_one_seed_on_the_tiny_site_gps_only_and_with_gcps(tiny_run_project, tmp_
     work.mkdir()
     shutil.move(tiny_run_project, work / "seed00")  # the session's tiny site is seed 0: reused, not made again
     result = run_bench([0], "tiny", work)
-    gps, gcp = (result["runs"][k]["per_seed"][0] for k in ("gps_only", "gcp"))
-    assert gps["gcp_used"] == 0 and gcp["gcp_used"] >= 3
-    for r in (gps, gcp):
+    runs = {k: v["per_seed"][0] for k, v in result["runs"].items()}
+    assert list(runs) == ["gps_only", "gcp", "gcp_refined", "gcp_no_mesh", "gcp_no_mesh_refined"]
+    assert runs["gps_only"]["gcp_used"] == 0 and all(runs[k]["gcp_used"] >= 3 for k in list(runs)[1:])
+    assert runs["gcp"]["clicks_refined"] == runs["gcp_no_mesh"]["clicks_refined"] == 0
+    assert runs["gcp_refined"]["clicks_refined"] >= 30 and runs["gcp_no_mesh_refined"]["clicks_refined"] >= 30
+    # the refined clicks triangulate closer to the survey, and the GCPs alone then give a better frame
+    assert runs["gcp_no_mesh_refined"]["gcp_rmse_m"] < runs["gcp_no_mesh"]["gcp_rmse_m"]
+    assert runs["gcp_no_mesh_refined"]["centre_rmse_m"] < runs["gcp_no_mesh"]["centre_rmse_m"]
+    for r in runs.values():
         assert r["registered"] == r["total"] and 0 < r["centre_rmse_m"] < 5 and 0 < r["rotation_deg"] < 2
-    print("bench reconstruct, seed 0:", gps, gcp)
+    print("bench reconstruct, seed 0:", runs)

@@ -2,8 +2,10 @@
 
 For each seed a demo site of ``--size`` (tiny) is made in ``--work DIR/seedNN`` (reused when it is
 already there with the same options; a temporary folder without ``--work``), then ``reconstruct``
-runs on it twice: GPS only (``use_gcp`` off) and with the GCPs (the default). SfM runs once: the
-second run reuses its model. From each run's report, which compares the poses with
+runs on it five times (``RUNS``): GPS only (``use_gcp`` off); with the GCPs (the project's settings);
+the same with the clicks refined to the targets' centres (``gcp_target_m``, the demo's marker width);
+and both GCP runs again with the GCPs alone deciding the frame (``mesh_align`` off, as on a site
+without a site-frame mesh). SfM runs once: the later runs reuse its model. From each run's report, which compares the poses with
 ``truth/poses.json`` (only the report and this bench read it), the bench keeps:
 
 - the centre RMSE and maximum;
@@ -27,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from operators.reconstruct.icp import MeshAlign
+
 #: Issue #21's targets on the tiny site, over 10 seeds.
 TARGETS = {"centre_rmse_median_m": 0.15, "centre_rmse_worst_m": 0.3, "rotation_median_deg": 0.1,
            "rotation_worst_deg": 0.2}
@@ -45,7 +49,8 @@ def _seeds(spec: str) -> list[int]:
     return parse_points(spec, 1 << 20)
 
 
-def _site(root: Path, size: str, seed: int) -> Path:
+def _site(root: Path, size: str, seed: int) -> tuple[Path, float]:
+    """The site's folder and its targets' width."""
     from mrgrid.quiet import quiet
     from operators.demo_site import PRESETS, Size, existing_site, run_demo_site
 
@@ -53,16 +58,23 @@ def _site(root: Path, size: str, seed: int) -> Path:
     if not existing_site(root, options):
         with quiet():  # Blender's own prints (Cycles' start-up) would land in the --json output
             run_demo_site(root, options, overwrite=True)
-    return root
+    return root, options.gcp_marker_m
 
 
-def _reconstruct(root: Path, use_gcp: bool) -> dict[str, Any]:
+#: The runs: name → option overrides (the project's settings otherwise); "TARGET" = the demo's marker width.
+RUNS = {"gps_only": {"use_gcp": False}, "gcp": {}, "gcp_refined": {"gcp_target_m": "TARGET"},
+        "gcp_no_mesh": {"mesh_align": MeshAlign.OFF},
+        "gcp_no_mesh_refined": {"mesh_align": MeshAlign.OFF, "gcp_target_m": "TARGET"}}
+
+
+def _reconstruct(root: Path, **overrides: Any) -> dict[str, Any]:
     from mrgrid.project import Project
     from mrgrid.steps import run_step, step
 
     project = Project(root)
     info = step("reconstruct")
-    options = dataclasses.replace(info.options_for(project), use_gcp=use_gcp)
+    options = dataclasses.replace(info.options_for(project), **overrides)
+    use_gcp = options.use_gcp
     report = run_step(info, project, options).report
     truth = report.get("truth") or {}
     gcp = report.get("gcp") or {}
@@ -71,7 +83,9 @@ def _reconstruct(root: Path, use_gcp: bool) -> dict[str, Any]:
             "rotation_deg": truth.get("rotation_err_deg"), "rotation_max_deg": truth.get("rotation_err_max_deg"),
             "sfm_alone_centre_rmse_m": (truth.get("after_best_fit_to_truth") or {}).get("centre_rmse_m"),
             "gcp_used": gcp.get("used", 0) if use_gcp else 0, "gcp_rmse_m": gcp.get("rmse_m") if use_gcp else None,
-            "check_rmse_m": gcp.get("check_rmse_m") if use_gcp else None, "seconds": round(report["seconds"], 1)}
+            "check_rmse_m": gcp.get("check_rmse_m") if use_gcp else None,
+            "clicks_refined": (gcp.get("refinement") or {}).get("refined", 0) if use_gcp else 0,
+            "seconds": round(report["seconds"], 1)}
 
 
 def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -88,11 +102,12 @@ def run_bench(seeds: list[int], size: str = "tiny", work: Path | None = None) ->
     """The bench (module docstring); a JSON-ready dict."""
     with tempfile.TemporaryDirectory(prefix="mrgrid-bench-reconstruct-") as tmp:
         base = work or Path(tmp)
-        rows: dict[str, list[dict[str, Any]]] = {"gps_only": [], "gcp": []}
+        rows: dict[str, list[dict[str, Any]]] = {name: [] for name in RUNS}
         for seed in seeds:
-            root = _site(base / f"seed{seed:02d}", size, seed)
-            for name, use_gcp in (("gps_only", False), ("gcp", True)):
-                rows[name].append({"seed": seed, **_reconstruct(root, use_gcp)})
+            root, target_m = _site(base / f"seed{seed:02d}", size, seed)
+            for name, overrides in RUNS.items():
+                kw = {k: (target_m if v == "TARGET" else v) for k, v in overrides.items()}
+                rows[name].append({"seed": seed, **_reconstruct(root, **kw)})
     return {"size": size, "seeds": seeds, "targets": TARGETS,
             "runs": {name: {"summary": _summary(r), "per_seed": r} for name, r in rows.items()}}
 

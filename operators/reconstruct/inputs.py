@@ -54,6 +54,8 @@ class Inputs:
     """Ground control points and their observations (validated, ENU), or None."""
     files: list[Path] = field(default_factory=list)
     """Every input file, for the fingerprints."""
+    root: Path | None = None
+    """The project's root (capture and observation paths are relative to it)."""
     mesh: Any = None
     """The mesh file read and checked (``operators.reconstruct.mesh.check_mesh``) before any work, or None
     (no mesh, or ``load_inputs(verify=False)``: the import reads it)."""
@@ -87,7 +89,7 @@ def load_inputs(project: Project, options: ReconstructOptions, verify: bool = Tr
         files += [gcps.path, gcps.obs_path]
     if model is not None:
         files += sorted(p for p in model.glob("*") if p.is_file())
-    return Inputs(captures, gps, gps_enu, mask, mesh, model, gcps, files, loaded)
+    return Inputs(captures, gps, gps_enu, mask, mesh, model, gcps, files, project.root, loaded)
 
 
 def _load_gcps(project: Project, options: ReconstructOptions, captures: list[str],

@@ -51,6 +51,8 @@ class Aligned:
     """The GCPs triangulated in the SfM frame (empty without GCPs)."""
     gcp_fit: GcpFit | None = None
     """The weighted GCP + GPS fit, when GCPs were given."""
+    gcp_refine: Any = None
+    """The clicks' refinement (``gcp_refine.RefineReport``), when the targets' width was given."""
     gps_sigma_m: float = 2.5
     """σ of a GPS fix in the weighted fits with GCPs (ReconstructOptions.gps_sigma_m)."""
 

@@ -69,6 +69,12 @@ class ReconstructOptions:
     """A GCP farther than this from its surveyed position after the fit is dropped (named) and the fit redone, metres."""
     max_gcp_ray_px: float = 5.0
     """Triangulation: drop an observation whose ray misses the GCP by more than this angle, in capture pixels."""
+    gcp_target_m: float = 0.0
+    """Width of the GCP targets in metres (a checker's side, a disc's diameter). Given, each click is refined to
+    its target's centre in the capture (the centroid of a point-symmetric target's contrast; docs/reconstruct.md);
+    0 = unknown: the clicks are used as they are."""
+    gcp_refine_max_px: float = 1.5
+    """A refined click that moves further than this from the click (capture pixels) is refused and the click kept."""
     gcp_check: str = ""
     """Comma-separated GCP names held out of the fit as check points (their residuals are reported)."""
     max_gps_error_m: float = 10.0
@@ -113,6 +119,10 @@ class ReconstructOptions:
              "expected a positive distance in metres"),
             ("max_gcp_ray_px", math.isfinite(self.max_gcp_ray_px) and self.max_gcp_ray_px > 0,
              "expected a positive angle in pixels"),
+            ("gcp_target_m", math.isfinite(self.gcp_target_m) and self.gcp_target_m >= 0,
+             "expected a width in metres (0 = unknown: no refinement)"),
+            ("gcp_refine_max_px", math.isfinite(self.gcp_refine_max_px) and self.gcp_refine_max_px > 0,
+             "expected a positive distance in pixels"),
         ]
         for name, ok, what in checks:
             if not ok:

@@ -121,6 +121,7 @@ def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -
         "skipped": {t.name: t.why for t in aligned.gcp_tri if t.why},
         "residuals_all_m": final,
         "triangulation": tri,
+        "refinement": aligned.gcp_refine.to_dict() if aligned.gcp_refine is not None else None,
         "uncertainty": georeferencing_uncertainty(aligned, g.enu, options.gcp_sigma_m, g.size[0])
         if aligned.gcp_used else None,
         "sigma_gcp_m": options.gcp_sigma_m, "sigma_gps_m": options.gps_sigma_m,
@@ -241,6 +242,12 @@ def _gcp_lines(g: dict[str, Any] | None, f) -> list[str]:
     if g["check_points"]:
         lines.append(f"  GCP check points: RMS {f(g['check_rmse_m'], '.3f')} m (" + ", ".join(
             f"{k} {v:.2f}" for k, v in g["check_residuals_m"].items()) + " m)")
+    if r := g.get("refinement"):
+        lines.append(f"  GCP clicks refined to the targets' centres ({r['target_m']:g} m targets): {r['refined']} of "
+                     f"{r['refined'] + len(r['kept'])}, moved {f(r['shift_px_median'], '.2f')} px median, "
+                     f"{f(r['shift_px_max'], '.2f')} px at most")
+        for k in r["kept"]:
+            lines.append(f"  GCP {k['gcp']} in {k['image']}: click kept ({k['why']})")
     for name, why in {**g["skipped"], **g["rejected"]}.items():
         lines.append(f"  GCP {name} not used: {why}")
     if u := g.get("uncertainty"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -16,7 +17,7 @@ from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import StepResult, StepStatus
 from operators.reconstruct.align import ransac_sim3
-from operators.reconstruct.gcp import triangulate_gcps
+from operators.reconstruct.gcp import GcpSet, triangulate_gcps
 from operators.reconstruct.gcp_fit import fit_with_gcps
 from operators.reconstruct.icp import MeshAlign
 from operators.reconstruct.inputs import Inputs, check_names, fingerprints, load_inputs
@@ -119,7 +120,10 @@ def _align(inputs: Inputs, poses: dict[str, PanoPoseSfm], options: ReconstructOp
 def _align_gcps(inputs: Inputs, poses: dict[str, PanoPoseSfm], options: ReconstructOptions, aligned: Aligned) -> None:
     """Triangulate the GCPs in the SfM frame and refit ENU ← SfM to them and the GPS inliers (sfm/gcp.py)."""
     aligned.gps_sigma_m = options.gps_sigma_m
-    aligned.gcp_tri = triangulate_gcps(inputs.gcps, poses, inputs.gcps.size, options.max_gcp_ray_px)
+    gcps = inputs.gcps
+    if options.gcp_target_m > 0:
+        gcps = _refined_gcps(inputs, poses, options, aligned)
+    aligned.gcp_tri = triangulate_gcps(gcps, poses, gcps.size, options.max_gcp_ray_px)
     inl = aligned.gps.inliers
     aligned.gcp_fit = fit_with_gcps(aligned.gcp_tri, inputs.gcps.enu, aligned.src[inl], aligned.dst[inl],
                                     aligned.gps.sim3, options.gcp_sigma_m, options.gps_sigma_m,
@@ -127,6 +131,25 @@ def _align_gcps(inputs: Inputs, poses: dict[str, PanoPoseSfm], options: Reconstr
                                     options.gcp_anisotropic, inputs.gcps.size[0])
     if aligned.gcp_fit.sim3 is not None:
         aligned.sim3 = aligned.gcp_fit.sim3
+
+
+def _refined_gcps(inputs: Inputs, poses: dict[str, PanoPoseSfm], options: ReconstructOptions,
+                  aligned: Aligned) -> GcpSet:
+    """The GCP set with every click refined to its target's centre (``gcp_refine``); distances from the GPS frame."""
+    from operators.reconstruct.gcp_refine import refine_clicks
+    from operators.reconstruct.rig import vehicle_mask
+
+    g = inputs.gcps
+    ranges = {(o.image, o.gcp): float(np.linalg.norm(g.enu[o.gcp] - aligned.gps.sim3.apply(poses[o.image].centre)))
+              for o in g.observations if o.image in poses}
+    mask = vehicle_mask(inputs.mask_path, g.size, 0)
+    report = refine_clicks(inputs.root, g.observations, ranges, options.gcp_target_m, mask,
+                           options.gcp_refine_max_px)
+    aligned.gcp_refine = report
+    moved = {(c.image, c.gcp): c.refined for c in report.clicks}
+    return dataclasses.replace(g, observations=[dataclasses.replace(o, x_px=moved[o.image, o.gcp][0],
+                                                                    y_px=moved[o.image, o.gcp][1])
+                                                for o in g.observations])
 
 
 def _import_mesh(inputs: Inputs, options: ReconstructOptions, model: Model, aligned: Aligned) -> Any | None:
