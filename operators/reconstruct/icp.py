@@ -7,7 +7,7 @@ elsewhere) the SfM's sparse points are registered to it, by Gauss–Newton on
     Σ_points (nᵀ(T p − q))² / σ_mesh²   [ + Σ_fixes |T c − g|² / σ_gps²  in ``full`` mode ]
 
 with q, n the nearest dense surface sample and its face normal, over the points within a
-trimmed band (it starts GPS-wide, 6 m, and narrows to 0.5 m). Each source gives what it
+trimmed band (it starts GPS-wide, 6 m — 2 m with GCPs in the fit — and narrows to 0.5 m). Each source gives what it
 determines (``MeshAlign``):
 
 * ``vertical`` (default): the mesh gives tilt and height (3 parameters); heading and
@@ -64,6 +64,12 @@ MIN_TRIM_M = 0.5
 #: capture missing, a MAD band stayed 3 m wide around a poor fit and left a 2° tilt; the schedule 0.3°.
 START_TRIM_M = 6.0
 TRIM_DECAY = 0.7
+#: With GCPs in the fit the frame is good to decimetres, and a GPS-wide first band only lets points on
+#: trees and walls pull the early iterations into a tilt that the narrow band then keeps. Measured over
+#: the 10 tiny seeds of ``mrgrid bench reconstruct`` (docs/reconstruct.md): a first band of 6 / 2 / 1 /
+#: 0.5 m gave a median centre RMSE of 0.249 / 0.216 / 0.220 / 0.220 m and rotation 0.204 / 0.171 /
+#: 0.188 / 0.187°.
+START_TRIM_GCP_M = 2.0
 
 
 def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: MeshAlign,
@@ -82,11 +88,12 @@ def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: Me
     if samples is None:
         return {"kept": False, "why": "no mesh surface near the sparse points"}
     before = samples.median_distance(pts0)
+    start = START_TRIM_GCP_M if fit is not None else START_TRIM_M
     if mode == MeshAlign.VERTICAL:
         refined, info = refine_vertical(samples, points_sfm, aligned.sim3, ctrl_sfm, ctrl_enu, iterations,
-                                        weights=weights)
+                                        weights=weights, start_trim_m=start)
     else:
-        delta, info = icp_sim3(samples, pts0, aligned.sim3.apply(cams_sfm), fixes, mode, iterations)
+        delta, info = icp_sim3(samples, pts0, aligned.sim3.apply(cams_sfm), fixes, mode, iterations, start)
         refined = delta.compose(aligned.sim3)
     after = samples.median_distance(refined.apply(points_sfm))
     gps_rms = float(np.sqrt(np.mean(((refined.apply(cams_sfm) - fixes) ** 2).sum(1))))
@@ -110,14 +117,14 @@ def refine_on_mesh(mesh: Any, points_sfm: np.ndarray, aligned: Aligned, mode: Me
 
 def refine_vertical(samples: SurfaceSamples, points_sfm: np.ndarray, sim3: Sim3, cams_sfm: np.ndarray,
                     fixes: np.ndarray, iterations: int = 40, rounds: int = 3,
-                    weights: np.ndarray | None = None) -> tuple[Sim3, dict[str, Any]]:
+                    weights: np.ndarray | None = None, start_trim_m: float = START_TRIM_M) -> tuple[Sim3, dict[str, Any]]:
     """Alternate tilt/height on the mesh with heading/position on the control points (GPS fixes, or
     GCPs + fixes with ``weights``), ``rounds`` times (a horizontal offset biases the tilt through
     points on walls until the control points have removed it)."""
     info: dict[str, Any] = {}
     for _ in range(rounds):
         delta, info = icp_sim3(samples, sim3.apply(points_sfm), sim3.apply(cams_sfm), fixes, MeshAlign.VERTICAL,
-                               iterations)
+                               iterations, start_trim_m)
         sim3 = gps_heading_and_position(delta.compose(sim3), cams_sfm, fixes, weights)
     return sim3, {**info, "rounds": rounds}
 
@@ -184,15 +191,17 @@ class SurfaceSamples:
 
 
 def icp_sim3(samples: SurfaceSamples, pts: np.ndarray, cams: np.ndarray, fixes: np.ndarray,
-             mode: MeshAlign = MeshAlign.FULL, iterations: int = 40) -> tuple[Sim3, dict[str, Any]]:
+             mode: MeshAlign = MeshAlign.FULL, iterations: int = 40,
+             start_trim_m: float = START_TRIM_M) -> tuple[Sim3, dict[str, Any]]:
     """The similarity ``delta`` (in ENU) that registers ``pts`` to the surface; in ``full`` mode with the
-    GPS prior pulling ``cams`` towards ``fixes``, in ``vertical`` mode changing tilt and height only."""
+    GPS prior pulling ``cams`` towards ``fixes``, in ``vertical`` mode changing tilt and height only; the
+    inlier band starts ``start_trim_m`` wide."""
     delta = Sim3.identity()
     trim, n_in, it = np.inf, 0, 0
     for it in range(1, iterations + 1):
         p = delta.apply(pts)
         q, n, d = samples.nearest(p)
-        trim = max(MIN_TRIM_M, START_TRIM_M * TRIM_DECAY ** (it - 1))
+        trim = max(MIN_TRIM_M, start_trim_m * TRIM_DECAY ** (it - 1))
         inl = np.abs(d) <= trim
         n_in = int(inl.sum())
         if n_in < 10:
