@@ -312,6 +312,21 @@ def test_missing_or_bad_gcp_files_name_the_file(step_project):
         _run(p, model, gcp_observations="inputs/elsewhere.csv", gcp_check="GCP9")
 
 
+def test_the_clicks_refinement_reports_every_click_and_bad_widths_are_named(step_project):
+    """The step's plumbing of gcp_target_m (the refinement itself: test_reconstruct_gcp_refine.py). The
+    synthetic captures are noise without targets, so most clicks are kept, each named with why."""
+    p, model = step_project
+    r = _run(p, model, gcp_target_m=2.5)
+    ref = r["gcp"]["refinement"]
+    assert ref["target_m"] == 2.5 and len(ref["clicks"]) == 40 and ref["refined"] + len(ref["kept"]) == 40
+    assert all(k["why"] for k in ref["kept"]) and {c["gcp"] for c in ref["clicks"]} == {f"GCP{i}" for i in range(1, 6)}
+    assert "GCP clicks refined to the targets' centres (2.5 m targets)" in p.path("reports", "reconstruct.txt").read_text()
+    assert _run(p, model)["gcp"]["refinement"] is None  # 0 = no width given: the clicks as they are
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(InputError, match="reconstruct option gcp_target_m"):
+            _run(p, model, gcp_target_m=bad)
+
+
 def test_the_anisotropic_fit_discounts_the_triangulations_vertical_noise():
     """GCPs triangulated from steep rays with angular noise: weighting each by its covariance
     (gcp_aniso) recovers the similarity better than one isotropic σ per GCP, over many draws."""
