@@ -193,6 +193,9 @@ def test_findings_name_the_spacings_and_baselines_that_break_the_expected_order(
     assert f["method_beats_every_baseline_on_flip"] is False
     assert f["baselines_beating_the_method_on_flip"] == ["no_visibility"]
     assert findings(study[::2], {"method": {"flip_mean": 0.2}})["flip_rises_with_spacing"] is True
+    one = findings(study[:1], {"method": {"flip_mean": 0.2}})  # one spacing: no trend, and the report says so
+    assert one["flip_rises_with_spacing"] is False and one["spacings_compared"] == 1
+    assert not one["spacings_better_than_the_next_smaller"]
 
 
 # ------------------------------------------------------------------ the tiny demo, end to end

@@ -208,7 +208,7 @@ PRESETS: dict[Size, DemoSiteOptions] = {
     Size.SMALL: DemoSiteOptions(
         n_captures=24, width=1024, height=512, samples=8, area_m=160.0, grid_spacing_m=40.0,
         flight_margin_m=30.0, terrain_size_m=1000.0, terrain_cell_m=2.0, texture_size_m=440.0,
-        texture_px=2048, n_trees=450, palace_detail=1.0, view_face_size=256, bake_samples=16,
+        texture_px=2048, n_trees=450, palace_detail=1.0, view_face_size=256, bake_samples=32,
     ),
     Size.PAPER: DemoSiteOptions(
         n_captures=174, width=2048, height=1024, samples=16, area_m=400.0, grid_spacing_m=20.0,

@@ -137,6 +137,7 @@ def findings(study: list[dict[str, Any]], base: dict[str, Any]) -> dict[str, Any
     better = [b["spacing_m"] for a, b in itertools.pairwise(rows) if b["flip_mean"] < a["flip_mean"]]
     losers = [k for k, v in base.items() if k not in ("method", *ABLATIONS) and v.get("beats_method_on_flip")]
     return {"flip_rises_with_spacing": not better and len(rows) > 1,
+            "spacings_compared": len(rows),
             "spacings_better_than_the_next_smaller": better,
             "method_beats_every_baseline_on_flip": bool(base) and "method" in base and not losers,
             "baselines_beating_the_method_on_flip": losers}
@@ -242,6 +243,7 @@ def markdown(r: dict[str, Any], plots: list[str], strips: list[str]) -> str:
     f = r["findings"]
     verdict = [
         "- FLIP " + ("rises with every spacing step." if f["flip_rises_with_spacing"] else
+                     "against spacing is not measured: one spacing only." if f.get("spacings_compared", 2) < 2 else
                      "does not rise at every step: better than the next smaller spacing at "
                      + ", ".join(f"{s:g} m" for s in f["spacings_better_than_the_next_smaller"]) + "."),
         "- The method " + ("beats every baseline on FLIP." if f["method_beats_every_baseline_on_flip"] else
