@@ -11,6 +11,7 @@ from PIL import Image
 
 from mrgrid.cli import main
 from mrgrid.conventions import decode_srgb8, encode_srgb8, equirect_dirs
+from mrgrid.conventions.colour import LUMA
 from mrgrid.errors import InputError
 from mrgrid.exr import read_exr, read_exr_rgb
 from mrgrid.poses import PoseSet
@@ -19,7 +20,7 @@ from mrgrid.steps import run_step, step
 from operators.complete_sky.allsky import allsky_relative_luminance
 from operators.complete_sky.complete import UnifiedSky, complete_sky
 from operators.complete_sky.options import CompleteSkyOptions
-from operators.complete_sky.sky_grid import LUMA, ColourMode, SkyGrid
+from operators.complete_sky.sky_grid import ColourMode, SkyGrid
 from operators.complete_sky.step import complete_sky_status, run_complete_sky
 from tests.helpers.synth_sky import SKY_CHROMA, SynthSky, make_project, zenith_cap_mask
 

@@ -18,6 +18,9 @@ import numpy as np
 
 from ._arrays import as_float
 
+#: Rec. 709 / sRGB luminance weights of linear R, G, B.
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
     """Linear values from sRGB-encoded values ``c`` (float, nominally 0..1)."""

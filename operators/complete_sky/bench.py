@@ -31,10 +31,11 @@ import numpy as np
 from scipy import ndimage
 
 from mrgrid.conventions import decode_srgb8, encode_srgb8, sample_equirect
+from mrgrid.conventions.colour import LUMA
 from mrgrid.errors import InputError
 from operators.complete_sky.complete import UnifiedSky, complete_sky
 from operators.complete_sky.paste import extend_beyond_rim
-from operators.complete_sky.sky_grid import LUMA, ColourMode, FitObjective, SkyGrid
+from operators.complete_sky.sky_grid import ColourMode, FitObjective, SkyGrid
 
 #: The HDRIs shipped in bpy 5.0 (datafiles/studiolights/world).
 SKY_NAMES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")

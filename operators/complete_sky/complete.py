@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mrgrid.conventions import sample_equirect
+from mrgrid.conventions.colour import LUMA
 from operators.complete_sky.allsky import (
     allsky_coefficients,
     relative_luminance_from_geometry,
@@ -23,7 +24,6 @@ from operators.complete_sky.allsky import (
     sky_index_grid,
 )
 from operators.complete_sky.sky_grid import (
-    LUMA,
     ColourMode,
     FitObjective,
     SkyGrid,

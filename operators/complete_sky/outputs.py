@@ -12,6 +12,7 @@ import numpy as np
 
 from mrgrid.atomic import atomic_path
 from mrgrid.conventions import encode_srgb8
+from mrgrid.conventions.colour import LUMA
 from mrgrid.errors import InputError
 from mrgrid.exr import exr_header, read_exr, write_exr
 from mrgrid.progress import Progress
@@ -19,7 +20,7 @@ from operators.complete_sky.complete import CompletedSky, UnifiedSky
 from operators.complete_sky.inputs import SkyInputs, read_capture
 from operators.complete_sky.options import EXR_ATTR, CompleteSkyOptions
 from operators.complete_sky.paste import extend_beyond_rim, paste_sky, paste_weight
-from operators.complete_sky.sky_grid import LUMA, SkyGrid
+from operators.complete_sky.sky_grid import SkyGrid
 
 
 def capture_stats(path: Path, fp: str) -> dict[str, Any] | None:

@@ -11,9 +11,6 @@ from scipy import ndimage
 
 from mrgrid.conventions import skyimg_dirs
 
-#: Rec. 709 / sRGB luminance weights of linear R, G, B.
-LUMA = np.array([0.2126, 0.7152, 0.0722])
-
 
 class ColourMode(StrEnum):
     """How the model fill gets its colour (the All Sky Model is a luminance model)."""

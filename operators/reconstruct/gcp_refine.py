@@ -32,11 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mrgrid.conventions import dirs_from_equirect_px, equirect_px_from_dirs
-from mrgrid.conventions.colour import decode_srgb8
+from mrgrid.conventions import dirs_from_equirect_px, equirect_px_from_dirs, sample_equirect
+from mrgrid.conventions.colour import LUMA, decode_srgb8
 
-#: Disc radius in target half-widths, plus this many capture pixels of blur.
-DISC_HALF_WIDTHS, DISC_BLUR_PX = 1.45, 0.0
+#: Disc radius in target half-widths.
+DISC_HALF_WIDTHS = 1.45
 #: The background ring: from the disc's edge + RING_GAP_PX to + RING_WIDTH_PX capture pixels.
 RING_GAP_PX, RING_WIDTH_PX = 0.5, 2.0
 #: Contrast needed: the disc's mean |I − background| over the ring's.
@@ -45,8 +45,6 @@ MIN_CONTRAST = 1.5
 MAX_PASSES, SETTLED_PX = 8, 0.01
 #: Samples across the target's half-width.
 SAMPLES_PER_HALF = 10
-#: Linear luminance weights (Rec. 709).
-LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 
 @dataclass(frozen=True)
@@ -93,16 +91,6 @@ def luminance(rgb8: np.ndarray) -> np.ndarray:
     return decode_srgb8(rgb8)[..., :3] @ LUMA
 
 
-def sample_bilinear(img: np.ndarray, px: np.ndarray) -> np.ndarray:
-    """``img`` (H, W) at continuous equirect pixel coordinates ``px`` (..., 2), wrapping in x."""
-    from scipy.ndimage import map_coordinates
-
-    h, w = img.shape
-    padded = np.concatenate([img[:, -2:], img, img[:, :2]], axis=1)
-    x = np.mod(px[..., 0] - 0.5, w) + 2
-    return map_coordinates(padded, [px[..., 1] - 0.5, x], order=1, mode="nearest")
-
-
 def refine_click(lum: np.ndarray, mask: np.ndarray | None, click: tuple[float, float], half_width_rad: float,
                  max_shift_px: float) -> tuple[tuple[float, float], float, str]:
     """(centre (x, y), shift in capture pixels, why the click was kept or ""), for one target.
@@ -117,20 +105,17 @@ def refine_click(lum: np.ndarray, mask: np.ndarray | None, click: tuple[float, f
         side = np.cross(d0, [1.0, 0.0, 0.0])
     u = side / np.linalg.norm(side)
     v = np.cross(d0, u)
-    r_disc = DISC_HALF_WIDTHS * half_width_rad + DISC_BLUR_PX * native
+    r_disc = DISC_HALF_WIDTHS * half_width_rad
     r_ring0, r_ring1 = r_disc + RING_GAP_PX * native, r_disc + (RING_GAP_PX + RING_WIDTH_PX) * native
     step = half_width_rad / SAMPLES_PER_HALF
     n = int(math.ceil((r_ring1 + max_shift_px * native) / step))
     g = np.arange(-n, n + 1) * step
     a, b = np.meshgrid(g, g, indexing="xy")
 
-    def to_px(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
-        return equirect_px_from_dirs(d0 + pa[..., None] * u + pb[..., None] * v, w, h)
-
-    px = to_px(a, b)
-    values = sample_bilinear(lum, px)
+    dirs = d0 + a[..., None] * u + b[..., None] * v
+    values = sample_equirect(lum, dirs)
     if mask is not None:
-        hidden = sample_bilinear(mask.astype(float), px) > 0
+        hidden = sample_equirect(mask.astype(float), dirs) > 0
     limit = max_shift_px * native
     c = np.zeros(2)
     for _ in range(MAX_PASSES):
@@ -150,7 +135,7 @@ def refine_click(lum: np.ndarray, mask: np.ndarray | None, click: tuple[float, f
             return tuple(click), 0.0, f"the centre found is more than {limit / native:.2f} px from the click"
         if moved < SETTLED_PX * native:
             break
-    centre = to_px(np.array(c[0]), np.array(c[1]))
+    centre = equirect_px_from_dirs(d0 + c[0] * u + c[1] * v, w, h)
     return (float(centre[0]), float(centre[1])), float(np.hypot(*c) / native), ""
 
 
