@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from mrgrid.conventions import equirect_dirs, equirect_pixel_solid_angle
+from mrgrid.conventions.colour import LUMA
 from mrgrid.errors import InputError
 
 #: Horizontal irradiance that the sky is scaled to (a white Lambertian floor then reads E/π).
@@ -57,7 +58,7 @@ def read_rgb_exr(path: str | Path) -> np.ndarray:
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
     """Rec. 709 luminance of linear RGB."""
-    return np.asarray(rgb, float) @ np.array([0.2126, 0.7152, 0.0722])
+    return np.asarray(rgb, float) @ LUMA
 
 
 def sun_direction(sky: np.ndarray, threshold: float = 0.25) -> np.ndarray:
