@@ -250,3 +250,32 @@ def test_robust_blending_removes_cars_that_moved_between_captures(tmp_path, gl_o
     static = np.isfinite(depth) & ~near_car
     change = np.abs(display(got[0.35].faces.rgb) - display(got[0.0].faces.rgb))[static].mean()
     assert change < 0.004, change
+
+
+def test_supersample_resolves_from_the_captures_density():
+    o = ResampleOptions(face_size=64)
+    assert [o.supersample_for(w) for w in (128, 256, 512, 1024, 4096)] == [1, 1, 2, 4, 4]
+    assert ResampleOptions(face_size=64, supersample=3).supersample_for(128) == 3
+    with pytest.raises(InputError, match="supersample"):
+        ResampleOptions(face_size=4096, supersample=4).validate()
+
+
+def test_supersampling_captures_denser_than_the_faces_is_closer_to_the_truth(tmp_path, gl_ok):
+    """Captures 8 × the face size wide: auto = 2 samples a texel axis, the captures read at full width.
+    Depth and flags are the texel centre's either way; the colour is nearer the (box-filtered) truth."""
+    project, world = make_project(tmp_path / "dense", width=8 * S)
+    rendered = {}
+    for ss in (1, 0):
+        with Resampler(project, dataclasses.replace(SETTINGS, supersample=ss)) as rs:
+            rendered[ss] = (rs.supersample, rs.image_size, [rs.render(GRID.position(n)) for n in (0, 4, 8)])
+    assert rendered[1][:2] == (1, (4 * S, 2 * S)) and rendered[0][:2] == (2, (8 * S, 4 * S))
+    err = {ss: [] for ss in rendered}
+    for i, n in enumerate((0, 4, 8)):
+        rgb, depth = truth_view(world, GRID.position(n), S)
+        one, two = rendered[1][2][i].faces, rendered[0][2][i].faces
+        np.testing.assert_array_equal(one.depth, two.depth)
+        np.testing.assert_array_equal(one.unseen, two.unseen)
+        inside = _within_mesh(GRID.position(n), depth) | ~np.isfinite(depth)
+        for ss, f in ((1, one), (0, two)):
+            err[ss].append(np.abs(display(f.rgb) - display(rgb)).mean(axis=-1)[inside].mean())
+    assert np.mean(err[0]) < 0.9 * np.mean(err[1]), err

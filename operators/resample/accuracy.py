@@ -77,8 +77,10 @@ def evaluate(project: Project, settings: ResampleOptions, truth: Truth, points: 
     points = list(range(grid.n_points)) if points is None else points
     rows: list[dict[str, Any]] = []
     views: dict[str, dict[int, np.ndarray]] = {m: {} for m in METHODS}
+    supersample = 1
     for method, s in (("vdtm", settings), ("nearest", dataclasses.replace(settings, k_best=1))):
         with Resampler(project, s) as rs:
+            supersample = rs.supersample
             for n in points:
                 v = rs.render(grid.position(n))
                 views[method][n] = v.faces.rgb
@@ -95,7 +97,8 @@ def evaluate(project: Project, settings: ResampleOptions, truth: Truth, points: 
             progress(f"p{n:05d}: FLIP vdtm {row['vdtm']['flip']:.4f} nearest {row['nearest']['flip']:.4f}")
     means = {m: {k: float(np.mean([r[m][k] for r in rows])) for k in ("flip", "psnr")} for m in METHODS}
     better = sum(r["vdtm"]["flip"] < r["nearest"]["flip"] for r in rows)
-    return {"face_size": settings.face_size, "k_best": settings.k_best, "points": rows, "mean": means,
+    return {"face_size": settings.face_size, "k_best": settings.k_best, "supersample": supersample,
+            "points": rows, "mean": means,
             "vdtm_better_than_nearest_at": f"{better}/{len(rows)} points (FLIP)"}
 
 

@@ -43,6 +43,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timing-cell-m", type=float, default=4.0,
                    help="ground mesh cell of the timing site, metres (default: 4 → 80k triangles)")
     p.add_argument("--eval-face-size", type=int, default=128, help="face size for the quality (default: 128)")
+    p.add_argument("--supersample", type=int, default=0,
+                   help="samples per texel axis of the quality's views (default: 0 = automatic; 1 = off)")
     p.add_argument("--mesh-noise-m", type=float, default=0.5,
                    help="vertex noise of the synthetic site's mesh, metres (default: 0.5)")
     p.add_argument("--reference-samples", type=int, default=32, help="Cycles samples of the references (default: 32)")
@@ -97,7 +99,7 @@ def bench_quality(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
 
     size = 16 if args.quick else args.eval_face_size
     settings = ResampleOptions(face_size=size, k_best=args.k_best, blend_cameras=args.blend_cameras,
-                               depth_size=max(size, 128))
+                               depth_size=max(size, 128), supersample=args.supersample)
     if args.project is not None:
         project = Project(args.project)
         if not demo_reference_available(project.root):

@@ -13,6 +13,9 @@ from operators.resample.captures import CaptureSource
 STEP = "resample"
 
 
+#: The most samples per texel axis that ``supersample`` = 0 chooses.
+MAX_AUTO_SUPERSAMPLE = 4
+
 #: Options that change no output pixel (left out of the fingerprint).
 NOT_IN_FINGERPRINT = ("points", "cache_cameras", "depth_prepass")
 
@@ -47,8 +50,14 @@ class ResampleOptions:
     """Visibility tolerance for surfaces seen at a grazing angle, in depth-map texels of slope."""
     source: CaptureSource = CaptureSource.AUTO
     """Images blended: completed HDR captures of complete-sky if present, else the raw 8-bit captures (warned)."""
+    supersample: int = 0
+    """Samples per face texel along each axis, their colours averaged (anti-aliasing: each sample has its own
+    visibility, so no colour crosses an occlusion edge); depth and flags stay those of the texel's centre.
+    0 = automatic: the captures' angular density over the faces' (width / (4 × face_size)), rounded down,
+    1 … 4, so captures denser than the faces are read at their own resolution; 1 = off."""
     capture_max_width: int | None = None
-    """Captures are halved while wider than this, pixels; None = 4 × face_size (equirect pixels ≈ cube texels)."""
+    """Captures are halved while wider than this, pixels; None = 4 × face_size × supersample (equirect
+    pixels ≈ the samples' spacing)."""
     cache_cameras: int | None = None
     """Captures + depth maps kept on the GPU between grid points; None = 2 × k_best (bounds GPU memory)."""
     near_m: float = 0.2
@@ -68,6 +77,13 @@ class ResampleOptions:
     uncovered_margin_deg: float = 5.0
     """Rays less than this far below the horizon (degrees) are left out of that share (distant terrain)."""
 
+    def supersample_for(self, capture_width: int) -> int:
+        """The samples per texel axis used with captures ``capture_width`` pixels wide (``supersample``)."""
+        if self.supersample > 0:
+            return self.supersample
+        auto = int(capture_width) // (4 * self.face_size)
+        return max(1, min(MAX_AUTO_SUPERSAMPLE, auto, 8192 // self.face_size))
+
     def validate(self, grid: GridSpec | None = None) -> None:
         """Raise InputError naming the option when a value is out of range."""
         checks = [
@@ -81,6 +97,8 @@ class ResampleOptions:
             ("visibility_tolerance_m", self.visibility_tolerance_m >= 0, "expected ≥ 0"),
             ("visibility_tolerance_rel", 0 <= self.visibility_tolerance_rel < 1, "expected 0 … 1"),
             ("visibility_slope_texels", self.visibility_slope_texels >= 0, "expected ≥ 0"),
+            ("supersample", 0 <= self.supersample <= 8 and self.face_size * max(self.supersample, 1) <= 8192,
+             "expected 0 (automatic) … 8, and face_size × supersample ≤ 8192"),
             ("capture_max_width", self.capture_max_width is None or self.capture_max_width >= 16, "expected ≥ 16"),
             ("cache_cameras", self.cache_cameras is None or self.cache_cameras >= 1, "expected ≥ 1"),
             ("near_m", self.near_m > 0, "expected > 0"),

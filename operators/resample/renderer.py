@@ -5,7 +5,10 @@ with depth test ≤, shading each covered texel once: blend the k cameras' captu
 ``1 / (penalty + ε)``, each camera only where its own depth map says it sees the point,
 (3) a far-plane quad that shades the texels no triangle covered: the sky (infinite
 background sphere), blended by direction. Outputs: linear RGB, radial distance from
-``g`` (sky = +inf) and per-texel flags (cameras used, back-facing, unseen).
+``g`` (sky = +inf) and per-texel flags (cameras used, back-facing, unseen). With
+``supersample`` k > 1 each face is shaded again at k × k samples a texel and the samples'
+colours averaged (a box filter over the texel that keeps every sample's own visibility);
+depth and flags stay those of the render at the face size (the texel's centre).
 
 Captures and per-camera depth maps live in two texture arrays with ``cache_cameras``
 slots (least recently used slots are reused), so the GPU memory is fixed at start and a
@@ -96,7 +99,7 @@ class VdtmRenderer:
     """Holds the GL objects for one mesh; ``render_point`` renders one grid point."""
 
     def __init__(self, ctx: Any, vertices: np.ndarray, faces: np.ndarray, options: ResampleOptions, *,
-                 max_cameras: int, cache_cameras: int, image_size: tuple[int, int]):
+                 max_cameras: int, cache_cameras: int, image_size: tuple[int, int], supersample: int = 1):
         import moderngl
 
         if cache_cameras < max_cameras:
@@ -136,6 +139,12 @@ class VdtmRenderer:
         self.colour_tex = ctx.texture((s, s), 4, dtype="f4")
         self.aux_tex = ctx.texture((s, s), 4, dtype="f4")
         self.face_fbo = ctx.framebuffer([self.colour_tex, self.aux_tex], ctx.depth_renderbuffer((s, s)))
+        self.supersample = int(supersample)
+        self.fine_fbo = None
+        if self.supersample > 1:  # the same shading at k × k samples a texel; only its colour is kept
+            f = s * self.supersample
+            self.fine_fbo = ctx.framebuffer([ctx.texture((f, f), 4, dtype="f4"), ctx.texture((f, f), 4, dtype="f4")],
+                                            ctx.depth_renderbuffer((f, f)))
         self.cache = SlotCache(cache_cameras)
         self.uploads = 0
         self._set_constants()
@@ -233,18 +242,21 @@ class VdtmRenderer:
         colour = np.empty((6, s, s, 4), np.float32)
         aux = np.empty((6, s, s, 4), np.float32)
         for face in range(6):
-            self._render_face(face, point, far)
+            self._render_face(face, point, far, self.face_fbo)
             colour[face] = np.frombuffer(self.colour_tex.read(), np.float32).reshape(s, s, 4)
             aux[face] = np.frombuffer(self.aux_tex.read(), np.float32).reshape(s, s, 4)
+            if self.fine_fbo is not None:
+                self._render_face(face, point, far, self.fine_fbo)
+                colour[face, ..., :3] = box_average(self.fine_fbo.color_attachments[0], self.supersample)
         sky = aux[..., 0] < 0
         depth = np.where(sky, SKY_DEPTH, aux[..., 0]).astype(np.float32)
         return FaceSet(colour[..., :3].copy(), depth, colour[..., 3].copy(), aux[..., 1] > 0.5, aux[..., 2] > 0.5,
                        aux[..., 3].copy())
 
-    def _render_face(self, face: int, point: np.ndarray, far: float) -> None:
+    def _render_face(self, face: int, point: np.ndarray, far: float, fbo: Any) -> None:
         import moderngl
 
-        ctx, fbo = self.ctx, self.face_fbo
+        ctx = self.ctx
         m = face_clip_from_world(face, point, self.s.near_m, far).T.astype("f4").tobytes()
         fbo.use()
         fbo.depth_mask = True
@@ -278,3 +290,14 @@ class VdtmRenderer:
                     self.depth_fbo, self.depth_pbo, self.colour_tex, self.aux_tex, self.face_fbo,
                     self.depth_prog, self.pre_prog, self.surf_prog, self.sky_prog):
             obj.release()
+        if self.fine_fbo is not None:
+            for obj in (*self.fine_fbo.color_attachments, self.fine_fbo.depth_attachment, self.fine_fbo):
+                obj.release()
+
+
+def box_average(texture: Any, k: int) -> np.ndarray:
+    """(S, S, 3) float32: the mean RGB of each k × k block of ``texture`` (RGBA float32, kS × kS)."""
+    w = texture.width
+    s = w // k
+    rgba = np.frombuffer(texture.read(), np.float32).reshape(s, k, s, k, 4)
+    return rgba[..., :3].mean(axis=(1, 3), dtype=np.float64).astype(np.float32)

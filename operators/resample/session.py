@@ -85,7 +85,8 @@ class Resampler:
         self.mesh_seconds = time.monotonic() - t0
         self.n_triangles = len(faces)
         native_w = self.captures.size[0]
-        max_w = options.capture_max_width or 4 * options.face_size
+        self.supersample = options.supersample_for(native_w)
+        max_w = options.capture_max_width or 4 * options.face_size * self.supersample
         width = load_width(native_w, max_w)
         self.image_size = (width, width // 2)
         n_caps = len(self.captures.captures)
@@ -96,7 +97,8 @@ class Resampler:
         cache = max(self.k, min(cache, n_caps, layers // 6))
         try:
             self.renderer = VdtmRenderer(self.ctx, vertices, faces, options, max_cameras=self.k,
-                                         cache_cameras=cache, image_size=self.image_size)
+                                         cache_cameras=cache, image_size=self.image_size,
+                                         supersample=self.supersample)
         except Exception:
             self.ctx.release()
             raise

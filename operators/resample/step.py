@@ -113,6 +113,7 @@ def _render_all(project: Project, inputs: ResampleInputs, options: ResampleOptio
     with Resampler(project, options, inputs.captures, inputs.mesh_path, inputs.mesh) as rs:
         run["gl_renderer"], run["mesh_triangles"] = rs.gl_renderer, rs.n_triangles
         run["capture_size"], run["setup_s"] = list(rs.image_size), round(time.monotonic() - t0, 3)
+        run["supersample"] = rs.supersample
         idx.meta.update({"step": STEP, "fingerprint": fp, "options": options_to_dict(options),
                          "source": inputs.captures.source.value, "gl_renderer": rs.gl_renderer})
         for n in todo:
