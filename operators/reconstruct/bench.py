@@ -39,6 +39,8 @@ TARGETS = {"centre_rmse_median_m": 0.15, "centre_rmse_worst_m": 0.3, "rotation_m
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", default="0-9", help="demo-site seeds as ranges, e.g. 0-9 or 0,3,5 (default 0-9)")
     p.add_argument("--size", default="tiny", choices=["tiny", "small", "paper"], help="demo-site size (default tiny)")
+    p.add_argument("--width", type=int, default=None,
+                   help="capture width of the sites, pixels (height = width / 2; default: the preset's)")
     p.add_argument("--work", type=Path, default=None, help="keep the sites here (seedNN/), reused by later runs")
     p.add_argument("--json", action="store_true", help="print the JSON result")
 
@@ -49,12 +51,14 @@ def _seeds(spec: str) -> list[int]:
     return parse_points(spec, 1 << 20)
 
 
-def _site(root: Path, size: str, seed: int) -> tuple[Path, float]:
-    """The site's folder and its targets' width."""
+def _site(root: Path, size: str, seed: int, width: int | None = None) -> tuple[Path, float]:
+    """The site's folder and its targets' width (captures ``width`` pixels wide; None = the preset's)."""
     from mrgrid.quiet import quiet
     from operators.demo_site import PRESETS, Size, existing_site, run_demo_site
 
     options = dataclasses.replace(PRESETS[Size(size)], seed=seed)
+    if width:
+        options = dataclasses.replace(options, width=int(width), height=int(width) // 2)
     if not existing_site(root, options):
         with quiet():  # Blender's own prints (Cycles' start-up) would land in the --json output
             run_demo_site(root, options, overwrite=True)
@@ -98,22 +102,23 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def run_bench(seeds: list[int], size: str = "tiny", work: Path | None = None) -> dict[str, Any]:
+def run_bench(seeds: list[int], size: str = "tiny", work: Path | None = None,
+              width: int | None = None) -> dict[str, Any]:
     """The bench (module docstring); a JSON-ready dict."""
     with tempfile.TemporaryDirectory(prefix="mrgrid-bench-reconstruct-") as tmp:
         base = work or Path(tmp)
         rows: dict[str, list[dict[str, Any]]] = {name: [] for name in RUNS}
         for seed in seeds:
-            root, target_m = _site(base / f"seed{seed:02d}", size, seed)
+            root, target_m = _site(base / f"seed{seed:02d}", size, seed, width)
             for name, overrides in RUNS.items():
                 kw = {k: (target_m if v == "TARGET" else v) for k, v in overrides.items()}
                 rows[name].append({"seed": seed, **_reconstruct(root, **kw)})
-    return {"size": size, "seeds": seeds, "targets": TARGETS,
+    return {"size": size, "width": width, "seeds": seeds, "targets": TARGETS,
             "runs": {name: {"summary": _summary(r), "per_seed": r} for name, r in rows.items()}}
 
 
 def main(args: argparse.Namespace) -> int:
-    result = run_bench(_seeds(args.seeds), args.size, args.work)
+    result = run_bench(_seeds(args.seeds), args.size, args.work, args.width)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
