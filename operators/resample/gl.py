@@ -15,6 +15,8 @@ from __future__ import annotations
 from importlib import resources
 from typing import Any
 
+import numpy as np
+
 from mrgrid.conventions import glsl_source
 from mrgrid.errors import MrgridError
 
@@ -58,3 +60,10 @@ def program(ctx: Any, name: str, stages: tuple[str, ...], defines: dict[str, Any
 def renderer_name(ctx: Any) -> str:
     """'<GL_RENDERER> (OpenGL <version>)' for reports."""
     return f"{ctx.info.get('GL_RENDERER', '?')} (OpenGL {ctx.version_code / 100:.1f})"
+
+
+def read_box_average(texture: Any, k: int) -> np.ndarray:
+    """(S, S, 3) float32: the mean RGB of each k × k block of ``texture`` (RGBA float32, kS × kS)."""
+    s = texture.width // k
+    rgba = np.frombuffer(texture.read(), np.float32).reshape(s, k, s, k, 4)
+    return rgba[..., :3].mean(axis=(1, 3), dtype=np.float64).astype(np.float32)

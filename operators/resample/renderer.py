@@ -247,7 +247,7 @@ class VdtmRenderer:
             aux[face] = np.frombuffer(self.aux_tex.read(), np.float32).reshape(s, s, 4)
             if self.fine_fbo is not None:
                 self._render_face(face, point, far, self.fine_fbo)
-                colour[face, ..., :3] = box_average(self.fine_fbo.color_attachments[0], self.supersample)
+                colour[face, ..., :3] = gl.read_box_average(self.fine_fbo.color_attachments[0], self.supersample)
         sky = aux[..., 0] < 0
         depth = np.where(sky, SKY_DEPTH, aux[..., 0]).astype(np.float32)
         return FaceSet(colour[..., :3].copy(), depth, colour[..., 3].copy(), aux[..., 1] > 0.5, aux[..., 2] > 0.5,
@@ -294,10 +294,3 @@ class VdtmRenderer:
             for obj in (*self.fine_fbo.color_attachments, self.fine_fbo.depth_attachment, self.fine_fbo):
                 obj.release()
 
-
-def box_average(texture: Any, k: int) -> np.ndarray:
-    """(S, S, 3) float32: the mean RGB of each k × k block of ``texture`` (RGBA float32, kS × kS)."""
-    w = texture.width
-    s = w // k
-    rgba = np.frombuffer(texture.read(), np.float32).reshape(s, k, s, k, 4)
-    return rgba[..., :3].mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
