@@ -85,7 +85,7 @@ class Resampler:
         self.mesh_seconds = time.monotonic() - t0
         self.n_triangles = len(faces)
         native_w = self.captures.size[0]
-        self.supersample = options.supersample_for(native_w)
+        self.supersample = options.supersample_for(min(native_w, options.capture_max_width or native_w))
         max_w = options.capture_max_width or 4 * options.face_size * self.supersample
         width = load_width(native_w, max_w)
         self.image_size = (width, width // 2)
