@@ -15,6 +15,7 @@ import numpy as np
 from PIL import Image
 
 from mrgrid.conventions import encode_srgb8, equirect_dirs
+from mrgrid.conventions.colour import LUMA
 from mrgrid.grid import GridSpec
 from mrgrid.poses import PanoPose, PoseSet
 from mrgrid.project import Project, ProjectSettings, Site
@@ -25,7 +26,7 @@ from operators.resample.synthetic import rotation
 #: Nara, a morning in May (sun ≈ 58° high in the south-east).
 SITE = Site(34.69, 135.80, 60.0, "2026-05-01T01:30:00Z")
 #: Linear colour of the sky per unit luminance (bluish), normalised to luminance 1.
-SKY_CHROMA = np.array([0.80, 1.00, 1.35]) / (np.array([0.80, 1.00, 1.35]) @ [0.2126, 0.7152, 0.0722])
+SKY_CHROMA = np.array([0.80, 1.00, 1.35]) / (np.array([0.80, 1.00, 1.35]) @ LUMA)
 
 
 @dataclass
