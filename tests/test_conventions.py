@@ -84,6 +84,27 @@ def test_sample_equirect_nearest_returns_own_pixel_and_wraps():
     )
 
 
+def test_sample_equirect_catmull_rom_wraps_the_seam_and_its_clamp_never_rings():
+    w, h = 16, 8
+    img = np.random.default_rng(5).random((h, w, 3))
+    np.testing.assert_allclose(mc.sample_equirect(img, mc.equirect_dirs(w, h), "catmull-rom"), img, atol=1e-9)
+    # Halfway across the seam: the taps are columns w-2, w-1, 0, 1 of the same row.
+    seam = mc.dirs_from_equirect_px(np.array([0.0, 4.5]), w, h)
+    taps = dict(mc.filter_taps("catmull-rom", np.array(0.5)))
+    want = sum(taps[o] * img[4, c] for o, c in zip((-1, 0, 1, 2), (w - 2, w - 1, 0, 1), strict=True))
+    np.testing.assert_allclose(mc.sample_equirect(img, seam, "catmull-rom"), want, atol=1e-9)
+    # A bright pixel (the sun's disc) beside dark ones: the plain kernel rings below zero, the clamp keeps
+    # every value within the 2 x 2 pixels around it.
+    sun = np.full((h, w), 0.1)
+    sun[4, 8] = 1000.0
+    beside = mc.dirs_from_equirect_px(np.array([[10.2, 4.5], [7.0, 3.0], [8.7, 4.5]]), w, h)
+    plain = mc.sample_equirect(sun, beside, "catmull-rom")
+    assert plain[0] < 0 and plain[1] > 1.0
+    clamped = mc.sample_equirect(sun, beside, "catmull-rom", clamp=True)
+    np.testing.assert_allclose(clamped[:2], 0.1)
+    assert clamped[2] == plain[2] and 0.1 < clamped[2] < 1000.0
+
+
 def test_bad_shapes_raise():
     with pytest.raises(ValueError, match=r"dirs.shape=\(4, 2\) but expected \(...,3\)"):
         mc.equirect_px_from_dirs(np.zeros((4, 2)), 8, 4)

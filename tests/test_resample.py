@@ -279,3 +279,33 @@ def test_supersampling_captures_denser_than_the_faces_is_closer_to_the_truth(tmp
         for ss, f in ((1, one), (0, two)):
             err[ss].append(np.abs(display(f.rgb) - display(rgb)).mean(axis=-1)[inside].mean())
     assert np.mean(err[0]) < 0.9 * np.mean(err[1]), err
+
+
+@pytest.mark.parametrize("capture_filter", ["catmull-rom", "bilinear"])
+def test_each_texel_reads_its_capture_as_sample_equirect_does(site, capture_filter):
+    """One camera a texel (k = 1): the GLSL colour is numpy's ``sample_equirect`` of that capture along the
+    texel's hit point with the same filter (catmull-rom clamped to the inner 2 × 2), and not the other one's."""
+    from mrgrid.conventions import sample_equirect
+    from operators.resample.captures import load_capture
+    from operators.resample.geometry import select_cameras
+
+    project, _ = site
+    options = dataclasses.replace(SETTINGS, k_best=1, capture_filter=capture_filter, robust_tolerance=0.0)
+    other = {"catmull-rom": "bilinear", "bilinear": "catmull-rom"}[capture_filter]
+    diffs = {capture_filter: [], other: []}
+    with Resampler(project, options) as rs:
+        for n in (0, 4, 8):
+            point = GRID.position(n)
+            view = rs.render(point)
+            ref = rs.captures.captures[select_cameras(rs.captures.centres, point, 1)[0]]
+            img = load_capture(ref, rs.captures, rs.image_size[0]).astype(np.float32)
+            seen = np.isfinite(view.faces.depth) & ~view.faces.unseen
+            hit = point + cube_dirs(S)[seen] * view.faces.depth[seen][:, None]
+            dirs = (hit - ref.centre) @ ref.world_from_pano
+            valid = sample_equirect(img[..., 3], dirs, "bilinear") > 0.999
+            for mode in diffs:
+                want = sample_equirect(img[..., :3], dirs, mode, clamp=True)
+                diffs[mode].append(np.abs(view.faces.rgb[seen][valid] - want[valid]).max(axis=-1))
+    same, wrong = np.concatenate(diffs[capture_filter]), np.concatenate(diffs[other])
+    assert len(same) > 1000 and same.max() < 1e-3, np.percentile(same, [50, 99, 100])
+    assert np.median(wrong) > 100 * np.median(same), (np.median(wrong), np.median(same))

@@ -40,6 +40,7 @@ from .cube import (
 )
 from .depth import SKY_DEPTH, planar_from_radial, radial_from_planar
 from .equirect import (
+    EQUIRECT_SAMPLE_MODES,
     dirs_from_equirect_px,
     equirect_dirs,
     equirect_pixel_solid_angle,
@@ -88,6 +89,7 @@ __all__ = [
     "sample_cube",
     "filter_taps",
     "CUBE_SAMPLE_MODES",
+    "EQUIRECT_SAMPLE_MODES",
     "sample_equirect",
     "skyimg_dirs",
     "skyimg_pixel_solid_angle",

@@ -39,6 +39,7 @@ from ._arrays import (
     check_size,
     sample_dtype,
 )
+from .cube import filter_taps
 
 
 def equirect_px_from_dirs(dirs: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -81,14 +82,21 @@ def equirect_pixel_solid_angle(width: int, height: int) -> np.ndarray:
     return (2 * np.pi / width) * (np.pi / height) * np.cos(np.arcsin(np.clip(dirs[..., 2], -1, 1)))
 
 
-def sample_equirect(img: np.ndarray, dirs: np.ndarray, mode: str = "bilinear") -> np.ndarray:
+#: ``sample_equirect``'s modes.
+EQUIRECT_SAMPLE_MODES = ("bilinear", "nearest", "catmull-rom")
+
+
+def sample_equirect(img: np.ndarray, dirs: np.ndarray, mode: str = "bilinear", clamp: bool = False) -> np.ndarray:
     """Sample an equirect image (H, W[, C]) along ``dirs_in_world`` (..., 3) -> (...[, C]).
 
     Wraps in longitude (x), clamps to the first/last row in latitude.  ``nearest`` keeps
-    the image dtype; ``bilinear`` returns float.
+    the image dtype; ``bilinear`` and ``catmull-rom`` (``filter_taps``: the 4 × 4 texels
+    around) return float. ``clamp`` (catmull-rom only) limits each channel to the range of
+    the 2 × 2 texels around, so the kernel's negative lobes never ring (next to the sun's
+    disc, say): ``vdtm_capture`` in ``operators/resample/shaders/common.glsl`` does the same.
     """
     img = check_image(img)
-    mode = check_mode(mode)
+    mode = check_mode(mode, EQUIRECT_SAMPLE_MODES)
     height, width = img.shape[:2]
     px = equirect_px_from_dirs(dirs, width, height)
     if mode == "nearest":
@@ -99,13 +107,25 @@ def sample_equirect(img: np.ndarray, dirs: np.ndarray, mode: str = "bilinear") -
     y = px[..., 1] - 0.5
     x0, y0 = np.floor(x), np.floor(y)
     fx, fy = x - x0, y - y0
-    c0 = np.mod(x0.astype(np.int64), width)
-    c1 = np.mod(c0 + 1, width)
-    r0 = np.clip(y0.astype(np.int64), 0, height - 1)
-    r1 = np.clip(y0.astype(np.int64) + 1, 0, height - 1)
     if img.ndim == 3:
         fx, fy = fx[..., None], fy[..., None]
     dtype = sample_dtype(img, mode)
-    top = img[r0, c0].astype(dtype) * (1 - fx) + img[r0, c1].astype(dtype) * fx
-    bottom = img[r1, c0].astype(dtype) * (1 - fx) + img[r1, c1].astype(dtype) * fx
-    return (top * (1 - fy) + bottom * fy).astype(dtype)
+    if mode == "bilinear":
+        c0 = np.mod(x0.astype(np.int64), width)
+        c1 = np.mod(c0 + 1, width)
+        r0 = np.clip(y0.astype(np.int64), 0, height - 1)
+        r1 = np.clip(y0.astype(np.int64) + 1, 0, height - 1)
+        top = img[r0, c0].astype(dtype) * (1 - fx) + img[r0, c1].astype(dtype) * fx
+        bottom = img[r1, c0].astype(dtype) * (1 - fx) + img[r1, c1].astype(dtype) * fx
+        return (top * (1 - fy) + bottom * fy).astype(dtype)
+    cols = lambda d: np.mod(x0.astype(np.int64) + d, width)  # noqa: E731
+    rows = lambda d: np.clip(y0.astype(np.int64) + d, 0, height - 1)  # noqa: E731
+    out = 0
+    for dy, wy in filter_taps(mode, fy):
+        for dx, wx in filter_taps(mode, fx):
+            out = out + img[rows(dy), cols(dx)].astype(dtype) * (wx * wy)
+    out = np.asarray(out, dtype=dtype)
+    if clamp:
+        inner = [img[rows(dy), cols(dx)].astype(dtype) for dy in (0, 1) for dx in (0, 1)]
+        out = np.clip(out, np.minimum.reduce(inner), np.maximum.reduce(inner))
+    return out

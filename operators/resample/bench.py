@@ -38,7 +38,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--project", type=Path, help="a demo site (truth/site.blend): quality against Cycles references")
     p.add_argument("--face-size", type=int, default=512, help="face size for the timing (default: 512)")
     p.add_argument("--k-best", type=int, default=16, help="cameras per grid point (default: 16)")
-    p.add_argument("--blend-cameras", type=int, default=4, help="cameras blended per texel (default: 4; 0 = all k)")
+    from operators.resample.options import CAPTURE_FILTERS, ResampleOptions
+
+    defaults = ResampleOptions()
+    p.add_argument("--blend-cameras", type=int, default=defaults.blend_cameras,
+                   help=f"cameras blended per texel (default: {defaults.blend_cameras}; 0 = all k)")
+    p.add_argument("--capture-filter", choices=CAPTURE_FILTERS, default=defaults.capture_filter,
+                   help=f"how captures are read between pixels (default: {defaults.capture_filter})")
     p.add_argument("--timing-points", type=int, default=3, help="grid points timed (default: 3)")
     p.add_argument("--timing-cell-m", type=float, default=4.0,
                    help="ground mesh cell of the timing site, metres (default: 4 → 80k triangles)")
@@ -58,7 +64,7 @@ def _options(args: argparse.Namespace, face_size: int, points: tuple[int, ...] =
     from operators.resample.options import ResampleOptions
 
     return ResampleOptions(face_size=face_size, k_best=args.k_best, blend_cameras=args.blend_cameras,
-                           depth_size=face_size, points=points)
+                           capture_filter=args.capture_filter, depth_size=face_size, points=points)
 
 
 def bench_speed(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
@@ -81,7 +87,8 @@ def bench_speed(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
     per_point = [p["seconds"] for p in rep["points"]]
     return {"seconds_per_point": rep["seconds_per_point"], "min_seconds_per_point": min(per_point),
             "points": n, "face_size": size,
-            "k_best": args.k_best, "blend_cameras": args.blend_cameras, "captures": n_caps,
+            "k_best": args.k_best, "blend_cameras": args.blend_cameras, "capture_filter": args.capture_filter,
+            "captures": n_caps,
             "capture_size": rep["run"].get("capture_size"), "mesh_triangles": rep["run"]["mesh_triangles"],
             "setup_s": rep["run"]["setup_s"], "per_point_s": per_point,
             "gl_renderer": rep["run"]["gl_renderer"], "site_generation_s": round(made, 1)}
@@ -99,7 +106,8 @@ def bench_quality(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
 
     size = 16 if args.quick else args.eval_face_size
     settings = ResampleOptions(face_size=size, k_best=args.k_best, blend_cameras=args.blend_cameras,
-                               depth_size=max(size, 128), supersample=args.supersample)
+                               capture_filter=args.capture_filter, depth_size=max(size, 128),
+                               supersample=args.supersample)
     if args.project is not None:
         project = Project(args.project)
         if not demo_reference_available(project.root):

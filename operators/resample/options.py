@@ -16,6 +16,9 @@ STEP = "resample"
 #: The most samples per texel axis that ``supersample`` = 0 chooses.
 MAX_AUTO_SUPERSAMPLE = 4
 
+#: ``ResampleOptions.capture_filter``'s choices.
+CAPTURE_FILTERS = ("catmull-rom", "bilinear")
+
 #: Options that change no output pixel (left out of the fingerprint).
 NOT_IN_FINGERPRINT = ("points", "cache_cameras", "depth_prepass")
 
@@ -30,9 +33,11 @@ class ResampleOptions:
     """Cameras blended per grid point: the k nearest to it (Buehler et al. 2001); bounds the work."""
     epsilon: float = 1e-3
     """ε of Eq. 5 in metres: weight = 1 / (penalty + ε); tiny = the nearest ray dominates."""
-    blend_cameras: int = 4
+    blend_cameras: int = 6
     """Per texel, blend only this many visible cameras with the largest Eq. 5 weights, the last fading
-    out (weights minus the first excluded one, as Buehler et al.'s k-best); 0 = all k_best (pure Eq. 5)."""
+    out (weights minus the first excluded one, as Buehler et al.'s k-best); 0 = all k_best (pure Eq. 5).
+    More cameras average the captures' noise and 8-bit steps away, fewer keep far, coarse ones out:
+    6 measured best on the demo sites (docs/resample.md)."""
     robust_tolerance: float = 0.35
     """Robust blending against transient objects (cars, people that moved between captures): per texel the
     listed cameras vote, and one whose colour differs from the majority's by more than this share of the
@@ -55,6 +60,9 @@ class ResampleOptions:
     visibility, so no colour crosses an occlusion edge); depth and flags stay those of the texel's centre.
     0 = automatic: the captures' angular density over the faces' (width / (4 × face_size)), rounded down,
     1 … 4, so captures denser than the faces are read at their own resolution; 1 = off."""
+    capture_filter: str = "catmull-rom"
+    """How a capture's colour is read between its pixels: ``catmull-rom`` (bicubic from the 4 × 4 pixels
+    around, clamped to the inner 2 × 2's range: sharper, no ringing) or ``bilinear``."""
     capture_max_width: int | None = None
     """Captures are halved while wider than this, pixels; None = 4 × face_size × supersample (equirect
     pixels ≈ the samples' spacing)."""
@@ -99,6 +107,7 @@ class ResampleOptions:
             ("visibility_slope_texels", self.visibility_slope_texels >= 0, "expected ≥ 0"),
             ("supersample", 0 <= self.supersample <= 8 and self.face_size * max(self.supersample, 1) <= 8192,
              "expected 0 (automatic) … 8, and face_size × supersample ≤ 8192"),
+            ("capture_filter", self.capture_filter in CAPTURE_FILTERS, f"expected one of {', '.join(CAPTURE_FILTERS)}"),
             ("capture_max_width", self.capture_max_width is None or self.capture_max_width >= 16, "expected ≥ 16"),
             ("cache_cameras", self.cache_cameras is None or self.cache_cameras >= 1, "expected ≥ 1"),
             ("near_m", self.near_m > 0, "expected > 0"),

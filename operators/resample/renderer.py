@@ -112,6 +112,8 @@ class VdtmRenderer:
         extra = options.robust_voters if options.robust_tolerance > 0 else 0
         self.voters = min(self.blend + 1 + extra, max_cameras)
         defines = {"VDTM_MAX_K": max_cameras, "VDTM_MAX_BLEND": self.blend, "VDTM_VOTERS": extra}
+        if options.capture_filter == "catmull-rom":
+            defines["VDTM_CUBIC_CAPTURES"] = 1
         mesh_stages = ("vertex_shader", "geometry_shader", "fragment_shader")
         self.depth_prog = gl.program(ctx, "depth_map", ("vertex_shader", "fragment_shader"), defines)
         self.pre_prog = gl.program(ctx, "surface", mesh_stages, {**defines, "VDTM_DEPTH_ONLY": 1})

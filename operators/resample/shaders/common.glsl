@@ -52,11 +52,53 @@ float vdtm_camera_depth(int i, vec3 v)
     return texelFetch(u_depth_maps, ivec3(t.x, t.y, 6 * u_slot[i] + t.z), 0).r;
 }
 
+#if defined VDTM_CUBIC_CAPTURES
+// Texel (col, row) of capture slot `layer`, the column wrapped (longitude), the row clamped.
+vec3 vdtm_capture_texel(int col, int row, int layer, ivec2 size)
+{
+    col = col < 0 ? col + size.x : (col >= size.x ? col - size.x : col);
+    return texelFetch(u_images, ivec3(col, clamp(row, 0, size.y - 1), layer), 0).rgb;
+}
+#endif
+
 // Camera i's capture along world direction v (from its centre): rgb linear, a = validity code.
+// VDTM_CUBIC_CAPTURES: the colour is Catmull-Rom from the 4 x 4 texels around
+// (mrgrid.conventions.filter_taps), clamped to the range of the inner 2 x 2 so that the
+// kernel never rings next to the sun's disc (sample_equirect(..., "catmull-rom", clamp=True));
+// the validity code stays bilinear.
 vec4 vdtm_capture(int i, vec3 v)
 {
     vec2 uv = mrgrid_equirect_uv(u_pano_from_world[i] * v);
-    return textureLod(u_images, vec3(uv, float(u_slot[i])), 0.0);
+    vec4 bilinear = textureLod(u_images, vec3(uv, float(u_slot[i])), 0.0);
+#if defined VDTM_CUBIC_CAPTURES
+    ivec2 size = textureSize(u_images, 0).xy;
+    vec2 p = uv * vec2(size) - 0.5;
+    vec2 p0 = floor(p);
+    vec2 f = p - p0;
+    vec4 wx = vec4(f.x * (-0.5 + f.x * (1.0 - 0.5 * f.x)), 1.0 + f.x * f.x * (-2.5 + 1.5 * f.x),
+                   f.x * (0.5 + f.x * (2.0 - 1.5 * f.x)), f.x * f.x * (-0.5 + 0.5 * f.x));
+    vec4 wy = vec4(f.y * (-0.5 + f.y * (1.0 - 0.5 * f.y)), 1.0 + f.y * f.y * (-2.5 + 1.5 * f.y),
+                   f.y * (0.5 + f.y * (2.0 - 1.5 * f.y)), f.y * f.y * (-0.5 + 0.5 * f.y));
+    ivec2 base = ivec2(p0) - 1;
+    vec3 rgb = vec3(0.0);
+    vec3 lo = vec3(1.0e30);
+    vec3 hi = vec3(-1.0e30);
+    for (int j = 0; j < 4; ++j) {
+        vec3 row = vec3(0.0);
+        for (int k = 0; k < 4; ++k) {
+            vec3 t = vdtm_capture_texel(base.x + k, base.y + j, u_slot[i], size);
+            row += wx[k] * t;
+            if ((j == 1 || j == 2) && (k == 1 || k == 2)) {
+                lo = min(lo, t);
+                hi = max(hi, t);
+            }
+        }
+        rgb += wy[j] * row;
+    }
+    return vec4(clamp(rgb, lo, hi), bilinear.a);
+#else
+    return bilinear;
+#endif
 }
 
 // Eq. 5: 1 / (distance from camera i's centre to the half-line from the grid point along r + eps).
