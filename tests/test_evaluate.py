@@ -332,8 +332,14 @@ def test_the_error_budget_on_the_tiny_demo_site(tiny_run_project):
     assert at["T0"] == pytest.approx(at["T1"], abs=1e-6)  # at a grid point the proxy does not matter
     assert flip["inside"]["R0"] < flip["inside"]["T0"] and at["R0"] < at["T0"]
     assert flip["inside"]["T0"] < flip["inside"]["T7"]
+    views = sp["views"]  # the rows' own grid-point views against the truth's
+    assert all(views[n] == {"real": None, "mr": None} for n in ("T0", "T1", "T2"))
+    assert views["T3"]["real"] is None and views["T3"]["mr"] > 0
+    for n in ("T4", "T5", "T6", "T7"):
+        assert 0 < views[n]["real"] < 1 and 0 < views[n]["mr"] < 1, (n, views[n])
+    assert views["T4"]["real"] != pytest.approx(views["T7"]["real"], abs=1e-6)
     md = (out / "report.md").read_text()
-    assert "Error budget" in md and "+ reconstructed poses (today)" in md
+    assert "Error budget" in md and "+ reconstructed poses (today)" in md and "grid-point views themselves" in md
     for name in ("budget_waterfall.png", "budget_40m_v00-downward.png", "budget_40m_v00_at40m-downward.png"):
         assert (out / name).stat().st_size > 100, name
     for row in ("T0", "T3", "T7"):

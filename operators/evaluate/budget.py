@@ -36,9 +36,11 @@ import numpy as np
 
 from mrgrid.grid import GridSpec
 from mrgrid.meshes import real_mesh_path
+from mrgrid.metrics import display_srgb, flip_mean
 from mrgrid.progress import Progress
 from mrgrid.project import Project
 from mrgrid.steps import step
+from mrgrid.views import read_view, view_filename
 
 from .budget_truth import truth_views, write_truth_mesh, write_truth_sky_captures, write_truth_sun
 from .evaluation import Evaluation, view_metrics
@@ -186,16 +188,37 @@ def run_budget(ev: Evaluation, ctx, progress: Progress) -> dict[str, Any]:
         strips = {v.name: {"reference": ev.references[v.name].srgb8, "R0": twins[v.name]}
                   for v in (ev.views[0], at_points[0])}
         made: dict[str, Path] = {}
+        stages: dict[str, dict[str, float | None]] = {}
         for row in ROWS:
             online = _row_dataset(ev, row, g, pts, shared, made, progress)
+            stages[row.name] = stage_views(shared, row, pts)
             images = render_views(ctx, online, ev.views + at_points, o.width, o.height, o.fov_y_deg,
                                   ["method"], o.view_filter)["method"]
             per_view[row.name] = view_metrics(ev, images, ev.views + at_points)
             for name, tiles in strips.items():
                 tiles[row.name] = images[name]
             progress.advance(1, f"budget {spacing:g} m {row.name}")
-        out["spacings"].append(_table(spacing, per_view, views, summarise, pts))
+        out["spacings"].append(_table(spacing, per_view, views, summarise, pts) | {"views": stages})
         ev.budget_images.update({f"{spacing:g}m_{name.replace('@', '_at')}": t for name, t in strips.items()})
+    return out
+
+
+def stage_views(shared: Path, row: Row, pts: list[int]) -> dict[str, float | None]:
+    """Mean FLIP of the row's own grid-point views against the truth's, face by face, before the viewer:
+    ``real`` (its resampled real views vs ``truth_real``) and ``mr`` (its baked MR views vs ``truth_mr``);
+    None where the row takes that kind from the truth."""
+    out: dict[str, float | None] = {"real": None, "mr": None}
+    if row.mr != "bake":
+        return out
+    kinds = ("mr", "real") if row.real == "resample" else ("mr",)
+    for kind in kinds:
+        errs = []
+        for n in pts:
+            name = view_filename(n)
+            test = read_view(shared / row.name / f"{kind}_views" / name)[0]
+            truth = read_view(shared / f"truth_{kind}" / name)[0]
+            errs += [flip_mean(display_srgb(truth[f]), display_srgb(test[f])) for f in range(6)]
+        out[kind] = float(np.mean(errs))
     return out
 
 

@@ -38,8 +38,28 @@ def budget_markdown(budget: dict[str, Any], plots: list[str], strips: list[str])
                              f"{_f(d.get('flip_virtual'), sign=True)} | {_f(s['real']['flip'])} | "
                              f"{_f(d.get('flip_real'), sign=True)} | {_f(s['psnr_db'], 2)} | {_f(s['ssim'], 3)} |")
             lines.append("")
+        lines += _views_table(sp, texts)
     lines += [*[f"![{p}]({p})" for p in plots], "", *[f"![{s}]({s})" for s in strips], ""]
     return lines
+
+
+def _views_table(sp: dict[str, Any], texts: dict[str, str]) -> list[str]:
+    """The grid-point views themselves against the truth's (``budget.stage_views``), row by row."""
+    views = sp.get("views")
+    if not views:
+        return []
+    lines = [f"### {sp['spacing_m']:g} m grid, the grid-point views themselves (cube faces vs the truth's, "
+             "before the viewer)", "",
+             "Mean FLIP over the faces of the rows' own views; — where the row takes them from the truth. "
+             "The real views' error is resample's alone (the bake does not change them).", "",
+             "| row | configuration | real views | Δ | MR views | Δ |", "|---|---|---|---|---|---|"]
+    prev: dict[str, Any] = {}
+    for name, v in views.items():
+        d = {k: None if v[k] is None or prev.get(k) is None else v[k] - prev[k] for k in ("real", "mr")}
+        lines.append(f"| {name} | {texts[name]} | {_f(v['real'])} | {_f(d['real'], sign=True)} | "
+                     f"{_f(v['mr'])} | {_f(d['mr'], sign=True)} |")
+        prev = v
+    return [*lines, ""]
 
 
 def budget_plot(out: Path, budget: dict[str, Any]) -> list[str]:
