@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from mrgrid.atomic import atomic_path, sha256_file
-from mrgrid.conventions.colour import LUMA
+from mrgrid.conventions.colour import LUMA, decode_srgb8
 from mrgrid.errors import InputError
 from mrgrid.metrics import region_metrics
 from mrgrid.progress import Progress
@@ -144,7 +144,7 @@ def _render(ctx, dataset: Path, cam: Camera, options, t: float, **settings) -> n
 
 def _halves(img: np.ndarray, mask: np.ndarray, cam: Camera, sun: np.ndarray) -> float | None:
     """Mean luminance of the object's sunward image half over its other half."""
-    lum = (np.asarray(img, np.float64) / 255.0) ** 2.2 @ LUMA
+    lum = decode_srgb8(np.asarray(img, np.uint8)) @ LUMA
     cols = np.nonzero(mask.any(axis=0))[0]
     if len(cols) < 4:
         return None
