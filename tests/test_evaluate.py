@@ -368,3 +368,27 @@ def test_the_budget_splits_the_true_sun_from_its_sky_without_counting_it_twice(t
     assert np.degrees(np.arccos(direction @ sun)) < 1.0
     j = true_sun(tmp_path)
     assert j["strength"] == pytest.approx(expected.max()) and max(j["colour"]) == pytest.approx(1.0)
+
+
+def test_a_live_objects_camera_moves_round_it_when_the_truth_hides_it():
+    """The first camera place square to the sun from which the object is not hidden; the least hidden
+    one when every place is; the first place when nothing is checked."""
+    from operators.evaluate.live import CAMERA_PLACES, _camera
+
+    v = {"centre": np.array([10.0, 5.0, 1.0]), "size": 2.0}
+    sun = np.array([0.0, -0.6, 0.8])
+    opts = EvaluateOptions()
+    seen = []
+
+    def hidden(eye, obj):
+        seen.append(eye)
+        return 1.0 if eye[0] > obj["centre"][0] else 0.0  # a wall east of the object
+
+    cam, place = _camera(v, sun, opts, hidden)
+    assert place == {"side": -1.0, "elevation_deg": 20.0, "hidden_share": 0.0} and len(seen) == 2
+    assert cam.position[0] < v["centre"][0] and cam.position[2] > v["centre"][2]
+    np.testing.assert_allclose(np.linalg.norm(cam.position - v["centre"]), opts.live_distance * v["size"])
+    _, worst = _camera(v, sun, opts, lambda eye, obj: 0.9 - 0.1 * (eye[2] > 5))
+    assert worst["hidden_share"] == pytest.approx(0.8) and worst["elevation_deg"] == CAMERA_PLACES[2][1]
+    _, first = _camera(v, sun, opts)
+    assert first == {"side": 1.0, "elevation_deg": 20.0, "hidden_share": 0.0}

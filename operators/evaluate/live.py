@@ -2,7 +2,9 @@
 
 For up to ``live_views`` objects of the dataset's ``live.json`` (one per model first), at scene
 time ``live_time_s``: a camera looks at the object from the side square to the sun (so its sunny
-and its shaded side both show), ``live_distance`` × its size away and 20° above. Cycles renders
+and its shaded side both show), ``live_distance`` × its size away and 20° above; where the truth's
+meshes hide it from there, from the other side, then higher (``CAMERA_PLACES``; the report's
+``camera``). Cycles renders
 the same model, imported by Blender's glTF importer at the same placement and animation time,
 into the truth scene, standing on the truth's ground (``operators.demo_site.blender.live_reference``;
 the dataset stands it on its proxy, and the lift between the two is reported). The viewer draws
@@ -58,20 +60,60 @@ def _views(scene, options) -> list[dict[str, Any]]:
         world, at = o.placement(options.live_time_s)
         model = load_model(scene.model_path(o.model))
         w = world_box(pose(model, model.animation(o.animation), at), world)[:, :3]
-        out.append({"object": o, "world": world, "time": at, "centre": w.mean(0),
+        out.append({"object": o, "world": world, "time": at, "centre": w.mean(0), "box": (w.min(0), w.max(0)),
                     "size": float(np.linalg.norm(w.max(0) - w.min(0)))})
     return out
 
 
-def _camera(v: dict[str, Any], sun: np.ndarray, options) -> Camera:
+#: The camera's candidate places round an object: (side of the sun's vertical plane, elevation °), in order.
+CAMERA_PLACES = ((1.0, 20.0), (-1.0, 20.0), (1.0, 40.0), (-1.0, 40.0), (1.0, 65.0), (-1.0, 65.0))
+
+
+def _camera(v: dict[str, Any], sun: np.ndarray, options, hidden: Any = None) -> tuple[Camera, dict[str, float]]:
+    """The camera square to the sun, 20° above: the first of ``CAMERA_PLACES`` from which ``hidden(eye, v)``
+    (the share of the object's sight lines the truth blocks) is below ½, else the least blocked one; and
+    where it is (side, elevation, hidden share) for the report."""
     side = np.cross([0.0, 0.0, 1.0], sun)
     side = side / max(np.linalg.norm(side), 1e-9) if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0, 0])
     d = options.live_distance * v["size"]
-    el = math.radians(20.0)
-    eye = v["centre"] + d * (math.cos(el) * side + math.sin(el) * np.array([0.0, 0.0, 1.0]))
+    best = None
+    for sign, el_deg in CAMERA_PLACES if hidden is not None else CAMERA_PLACES[:1]:
+        el = math.radians(el_deg)
+        eye = v["centre"] + d * (math.cos(el) * sign * side + math.sin(el) * np.array([0.0, 0.0, 1.0]))
+        blocked = hidden(eye, v) if hidden is not None else 0.0
+        if best is None or blocked < best[0]:
+            best = (blocked, eye, {"side": sign, "elevation_deg": el_deg, "hidden_share": round(blocked, 3)})
+        if blocked < 0.5:
+            break
+    eye = best[1]
     f = v["centre"] - eye
     heading, pitch = math.atan2(f[0], f[1]), math.asin(f[2] / np.linalg.norm(f))
-    return Camera(eye, world_from_cam_hpr(heading, pitch), options.fov_y_deg)
+    return Camera(eye, world_from_cam_hpr(heading, pitch), options.fov_y_deg), best[2]
+
+
+def truth_sight(root: Path) -> Any:
+    """``hidden(eye, v)``: the share of 9 points of object ``v`` (its centre and its upper box shrunk
+    halfway, clear of its own ground) that the truth's real or virtual mesh hides from ``eye``."""
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    from mrgrid import meshes
+
+    rays = RayMeshIntersector(meshes.merge([meshes.load_mesh(root / "truth" / n)
+                                            for n in ("real_mesh.ply", "virtual_mesh.ply")]))
+
+    def hidden(eye: np.ndarray, v: dict[str, Any]) -> float:
+        lo, hi = v["box"]
+        c = 0.5 * (lo + hi)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (c[2], hi[2])])
+        pts = np.vstack([c, c + 0.5 * (corners - c)])
+        to = pts - eye
+        dist = np.linalg.norm(to, axis=1)
+        loc, idx, _ = rays.intersects_location(np.tile(eye, (len(pts), 1)), to / dist[:, None], multiple_hits=False)
+        near = np.full(len(pts), np.inf)
+        near[idx] = np.linalg.norm(loc - eye, axis=1)
+        return float(np.mean(near < dist - 0.1 * v["size"]))
+
+    return hidden
 
 
 def _link(src: Path, dst: Path) -> None:
@@ -169,16 +211,17 @@ def run_live(ev, ctx, progress: Progress) -> dict[str, Any]:
     sun = np.asarray(lighting.sun.direction, float)
     scene_dict = json.loads((online / "live.json").read_text(encoding="utf-8"))
     rows = []
+    hidden = truth_sight(ev.project.root)
     for k, v in enumerate(_views(scene, ev.options)):
         o = v["object"]
         folder = ev.out / "live" / f"view{k:02d}"
-        cam = _camera(v, sun, ev.options)
+        cam, place = _camera(v, sun, ev.options, hidden)
         ref, mask, lift = _reference(ev, v, cam, scene.model_path(o.model), folder)
         if mask.sum() < 20:
             raise InputError(folder, f"the reference of {o.name} shows only {int(mask.sum())} of its pixels")
         ref8 = srgb8(ref)
         strip = [ref8]
-        row = {"object": o.name, "model": o.model, "pixels": int(mask.sum()), "proxy_height_error_m": -lift,
+        row = {"object": o.name, "model": o.model, "camera": place, "pixels": int(mask.sum()), "proxy_height_error_m": -lift,
                "reference_halves": _halves(ref8, mask, cam, sun)}
         for label, on_truth, flat in CONFIGS:
             ds = _view_dataset(online, folder / ("ground" if on_truth else "proxy"), scene_dict, o, lift if on_truth else 0.0)
