@@ -34,17 +34,17 @@ from mrgrid.project import Project
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The flags of ``mrgrid bench resample``."""
+    from operators.resample.options import CaptureFilter, ResampleOptions
+
+    defaults = ResampleOptions()
     p.add_argument("--json", action="store_true", help="print the whole result as JSON on stdout")
     p.add_argument("--project", type=Path, help="a demo site (truth/site.blend): quality against Cycles references")
     p.add_argument("--face-size", type=int, default=512, help="face size for the timing (default: 512)")
     p.add_argument("--k-best", type=int, default=16, help="cameras per grid point (default: 16)")
-    from operators.resample.options import CAPTURE_FILTERS, ResampleOptions
-
-    defaults = ResampleOptions()
     p.add_argument("--blend-cameras", type=int, default=defaults.blend_cameras,
                    help=f"cameras blended per texel (default: {defaults.blend_cameras}; 0 = all k)")
-    p.add_argument("--capture-filter", choices=CAPTURE_FILTERS, default=defaults.capture_filter,
-                   help=f"how captures are read between pixels (default: {defaults.capture_filter})")
+    p.add_argument("--capture-filter", choices=[f.value for f in CaptureFilter], default=defaults.capture_filter.value,
+                   help=f"how captures are read between pixels (default: {defaults.capture_filter.value})")
     p.add_argument("--timing-points", type=int, default=3, help="grid points timed (default: 3)")
     p.add_argument("--timing-cell-m", type=float, default=4.0,
                    help="ground mesh cell of the timing site, metres (default: 4 → 80k triangles)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -16,8 +17,14 @@ STEP = "resample"
 #: The most samples per texel axis that ``supersample`` = 0 chooses.
 MAX_AUTO_SUPERSAMPLE = 4
 
-#: ``ResampleOptions.capture_filter``'s choices.
-CAPTURE_FILTERS = ("catmull-rom", "bilinear")
+class CaptureFilter(StrEnum):
+    """How a capture's colour is read between its pixels (``ResampleOptions.capture_filter``)."""
+
+    CATMULL_ROM = "catmull-rom"
+    """Bicubic from the 4 × 4 pixels around (``mrgrid.conventions.filter_taps``), each channel clamped to
+    the inner 2 × 2's range: sharper than bilinear, and no ringing beside the sun's disc."""
+    BILINEAR = "bilinear"
+    """The GL sampler's bilinear mix of the 2 × 2 pixels around."""
 
 #: Options that change no output pixel (left out of the fingerprint).
 NOT_IN_FINGERPRINT = ("points", "cache_cameras", "depth_prepass")
@@ -60,7 +67,7 @@ class ResampleOptions:
     visibility, so no colour crosses an occlusion edge); depth and flags stay those of the texel's centre.
     0 = automatic: the captures' angular density over the faces' (width / (4 × face_size)), rounded down,
     1 … 4, so captures denser than the faces are read at their own resolution; 1 = off."""
-    capture_filter: str = "catmull-rom"
+    capture_filter: CaptureFilter = CaptureFilter.CATMULL_ROM
     """How a capture's colour is read between its pixels: ``catmull-rom`` (bicubic from the 4 × 4 pixels
     around, clamped to the inner 2 × 2's range: sharper, no ringing) or ``bilinear``."""
     capture_max_width: int | None = None
@@ -107,7 +114,8 @@ class ResampleOptions:
             ("visibility_slope_texels", self.visibility_slope_texels >= 0, "expected ≥ 0"),
             ("supersample", 0 <= self.supersample <= 8 and self.face_size * max(self.supersample, 1) <= 8192,
              "expected 0 (automatic) … 8, and face_size × supersample ≤ 8192"),
-            ("capture_filter", self.capture_filter in CAPTURE_FILTERS, f"expected one of {', '.join(CAPTURE_FILTERS)}"),
+            ("capture_filter", self.capture_filter in {f.value for f in CaptureFilter},
+             f"expected one of {', '.join(f.value for f in CaptureFilter)}"),
             ("capture_max_width", self.capture_max_width is None or self.capture_max_width >= 16, "expected ≥ 16"),
             ("cache_cameras", self.cache_cameras is None or self.cache_cameras >= 1, "expected ≥ 1"),
             ("near_m", self.near_m > 0, "expected > 0"),
