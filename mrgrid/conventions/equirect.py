@@ -118,14 +118,16 @@ def sample_equirect(img: np.ndarray, dirs: np.ndarray, mode: str = "bilinear", c
         top = img[r0, c0].astype(dtype) * (1 - fx) + img[r0, c1].astype(dtype) * fx
         bottom = img[r1, c0].astype(dtype) * (1 - fx) + img[r1, c1].astype(dtype) * fx
         return (top * (1 - fy) + bottom * fy).astype(dtype)
-    cols = lambda d: np.mod(x0.astype(np.int64) + d, width)  # noqa: E731
-    rows = lambda d: np.clip(y0.astype(np.int64) + d, 0, height - 1)  # noqa: E731
-    out = 0
+    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+    out, inner = 0, []
     for dy, wy in filter_taps(mode, fy):
+        rows = np.clip(y0 + dy, 0, height - 1)
         for dx, wx in filter_taps(mode, fx):
-            out = out + img[rows(dy), cols(dx)].astype(dtype) * (wx * wy)
+            tap = img[rows, np.mod(x0 + dx, width)].astype(dtype)
+            out = out + tap * (wx * wy)
+            if dx in (0, 1) and dy in (0, 1):
+                inner.append(tap)
     out = np.asarray(out, dtype=dtype)
     if clamp:
-        inner = [img[rows(dy), cols(dx)].astype(dtype) for dy in (0, 1) for dx in (0, 1)]
         out = np.clip(out, np.minimum.reduce(inner), np.maximum.reduce(inner))
     return out

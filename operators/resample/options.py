@@ -17,6 +17,7 @@ STEP = "resample"
 #: The most samples per texel axis that ``supersample`` = 0 chooses.
 MAX_AUTO_SUPERSAMPLE = 4
 
+
 class CaptureFilter(StrEnum):
     """How a capture's colour is read between its pixels (``ResampleOptions.capture_filter``)."""
 
@@ -25,6 +26,7 @@ class CaptureFilter(StrEnum):
     the inner 2 × 2's range: sharper than bilinear, and no ringing beside the sun's disc."""
     BILINEAR = "bilinear"
     """The GL sampler's bilinear mix of the 2 × 2 pixels around."""
+
 
 #: Options that change no output pixel (left out of the fingerprint).
 NOT_IN_FINGERPRINT = ("points", "cache_cameras", "depth_prepass")

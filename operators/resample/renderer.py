@@ -27,7 +27,7 @@ import numpy as np
 from mrgrid.conventions import SKY_DEPTH, cube_face_axes
 from operators.resample import gl
 from operators.resample.geometry import face_clip_from_world
-from operators.resample.options import ResampleOptions
+from operators.resample.options import CaptureFilter, ResampleOptions
 
 #: Depth-map value where a camera sees no mesh (``VDTM_NO_HIT`` in shaders/common.glsl).
 NO_HIT = 1.0e30
@@ -112,7 +112,7 @@ class VdtmRenderer:
         extra = options.robust_voters if options.robust_tolerance > 0 else 0
         self.voters = min(self.blend + 1 + extra, max_cameras)
         defines = {"VDTM_MAX_K": max_cameras, "VDTM_MAX_BLEND": self.blend, "VDTM_VOTERS": extra}
-        if options.capture_filter == "catmull-rom":
+        if options.capture_filter == CaptureFilter.CATMULL_ROM:
             defines["VDTM_CUBIC_CAPTURES"] = 1
         mesh_stages = ("vertex_shader", "geometry_shader", "fragment_shader")
         self.depth_prog = gl.program(ctx, "depth_map", ("vertex_shader", "fragment_shader"), defines)

@@ -59,6 +59,14 @@ vec3 vdtm_capture_texel(int col, int row, int layer, ivec2 size)
     col = col < 0 ? col + size.x : (col >= size.x ? col - size.x : col);
     return texelFetch(u_images, ivec3(col, clamp(row, 0, size.y - 1), layer), 0).rgb;
 }
+
+// Catmull-Rom weights of the taps at offsets -1, 0, 1, 2 from the texel below, f in [0, 1)
+// (mrgrid.conventions.filter_taps("catmull-rom", f)).
+vec4 vdtm_cubic_weights(float f)
+{
+    return vec4(f * (-0.5 + f * (1.0 - 0.5 * f)), 1.0 + f * f * (-2.5 + 1.5 * f),
+                f * (0.5 + f * (2.0 - 1.5 * f)), f * f * (-0.5 + 0.5 * f));
+}
 #endif
 
 // Camera i's capture along world direction v (from its centre): rgb linear, a = validity code.
@@ -75,10 +83,8 @@ vec4 vdtm_capture(int i, vec3 v)
     vec2 p = uv * vec2(size) - 0.5;
     vec2 p0 = floor(p);
     vec2 f = p - p0;
-    vec4 wx = vec4(f.x * (-0.5 + f.x * (1.0 - 0.5 * f.x)), 1.0 + f.x * f.x * (-2.5 + 1.5 * f.x),
-                   f.x * (0.5 + f.x * (2.0 - 1.5 * f.x)), f.x * f.x * (-0.5 + 0.5 * f.x));
-    vec4 wy = vec4(f.y * (-0.5 + f.y * (1.0 - 0.5 * f.y)), 1.0 + f.y * f.y * (-2.5 + 1.5 * f.y),
-                   f.y * (0.5 + f.y * (2.0 - 1.5 * f.y)), f.y * f.y * (-0.5 + 0.5 * f.y));
+    vec4 wx = vdtm_cubic_weights(f.x);
+    vec4 wy = vdtm_cubic_weights(f.y);
     ivec2 base = ivec2(p0) - 1;
     vec3 rgb = vec3(0.0);
     vec3 lo = vec3(1.0e30);
