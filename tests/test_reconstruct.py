@@ -219,6 +219,9 @@ def test_mesh_import_site_frame_and_millimetres(project):
     assert m["frame_in_file"] == "site" and m["sparse_to_mesh_median_m"]["site"] < 1e-3
     assert p.path("reconstruction", "real_mesh.ply").is_file()
     assert res.report["centre_rmse_m"] < 0.05  # the refinement keeps an already exact alignment
+    photo = res.report["photo_align"]  # random-noise captures do not show the mesh: nothing kept, and why
+    assert not photo["accepted"] and ("do not match the mesh" in photo["why"] or "no better" in photo["why"])
+    assert "photometric refinement not kept" in p.path("reports", "reconstruct.txt").read_text()
     _ground_mesh(1000.0).export(p.path("inputs", "real_mesh.ply"))
     with pytest.raises(InputError, match="real_mesh.ply: implausible extent.*millimetres"):
         _run(p, model)

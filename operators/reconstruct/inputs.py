@@ -12,6 +12,7 @@ import numpy as np
 
 from mrgrid.atomic import sha256_file
 from mrgrid.errors import InputError
+from mrgrid.images import EXPOSURE_FILE
 from mrgrid.options import options_to_dict
 from mrgrid.project import Project
 from operators.reconstruct.colmap import (
@@ -85,6 +86,8 @@ def load_inputs(project: Project, options: ReconstructOptions, verify: bool = Tr
     files = [project.settings_file, gps.path, mask, *(project.root / c for c in captures)]
     if mesh is not None:
         files.append(mesh)
+        if options.photo_align and (exposure := project.path("inputs", EXPOSURE_FILE)).is_file():
+            files.append(exposure)  # the photometric refinement compares the captures over their exposure
     if gcps is not None:
         files += [gcps.path, gcps.obs_path]
     if model is not None:

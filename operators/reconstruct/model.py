@@ -55,6 +55,8 @@ class Aligned:
     """The clicks' refinement (``gcp_refine.RefineReport``), when the targets' width was given."""
     gps_sigma_m: float = 2.5
     """σ of a GPS fix in the weighted fits with GCPs (ReconstructOptions.gps_sigma_m)."""
+    photo: Any = None
+    """The photometric refinement (``photo.PhotoAlignResult``), when it ran."""
 
     @property
     def gcp_used(self) -> int:
@@ -73,3 +75,9 @@ class Aligned:
 
         r = orthonormalize(self.sim3.rotation @ world_from_pano(pose.rotation))
         return r, self.sim3.apply(pose.centre)
+
+    def final_pose(self, image: str, pose: PanoPoseSfm) -> tuple[np.ndarray, np.ndarray]:
+        """``world_pose``, then the photometric refinement where it was kept: what poses.json holds."""
+        if self.photo is not None and self.photo.accepted and image in self.photo.rotations:
+            return self.photo.rotations[image], self.photo.centres[image]
+        return self.world_pose(pose)

@@ -87,6 +87,12 @@ class ReconstructOptions:
     """Frame of the mesh file: site (ENU), reconstruction (the SfM model's frame) or auto (where the sparse points lie on it)."""
     mesh_align: MeshAlign = MeshAlign.VERTICAL
     """With a site-frame mesh, register the sparse points to it after the GPS alignment (point-to-plane ICP) so the cameras agree with the mesh later steps render with: off (GPS only, as the paper), vertical (tilt and height from the mesh; scale, heading and horizontal position from GPS) or full; kept only if every GPS inlier stays within max_gps_error_m."""
+    photo_align: bool = True
+    """With a mesh, refine every panorama's rotation until the captures agree on the mesh (photometric, every
+    textured pixel votes), and turn the centres with the rotation they all share (the frame's tilt) about the
+    ground below them; kept only when the captures agree better (docs/reconstruct.md, "Photometric refinement")."""
+    photo_max_points: int = 40000
+    """At most this many textured mesh points in the photometric refinement (the most textured are kept)."""
     max_extent_ratio: float = 50.0
     """Refuse a mesh whose robust extent differs from the cameras' by more than this factor (wrong units)."""
     max_mesh_fit_share: float = 0.25
@@ -112,6 +118,7 @@ class ReconstructOptions:
              "expected a positive distance in metres"),
             ("min_registered", self.min_registered >= 1, "expected at least 1"),
             ("max_extent_ratio", self.max_extent_ratio > 1, "expected more than 1"),
+            ("photo_max_points", self.photo_max_points >= 200, "expected at least 200"),
             ("max_mesh_fit_share", self.max_mesh_fit_share > 0, "expected a positive share"),
             ("gcp_sigma_m", math.isfinite(self.gcp_sigma_m) and self.gcp_sigma_m > 0, "expected a positive σ in metres"),
             ("gps_sigma_m", math.isfinite(self.gps_sigma_m) and self.gps_sigma_m > 0, "expected a positive σ in metres"),

@@ -48,6 +48,7 @@ def build_report(project: Project, inputs: Inputs, options: ReconstructOptions, 
         "gps": gps_section(inputs, aligned, options),
         "gcp": gcp_section(inputs, aligned, options),
         "mesh": mesh.report if mesh is not None else None,
+        "photo_align": aligned.photo.report() if aligned.photo is not None else None,
         "truth": truth,
         "options": options_to_dict(options),
         "machine": _machine(),
@@ -145,7 +146,7 @@ def compare_with_truth(project: Project, inputs: Inputs, model: Model, aligned: 
     images = [c for c in inputs.captures if c in model.poses and c in truth and truth[c].registered]
     if not images:
         return {"error": "no registered panorama appears in truth/poses.json"}
-    est = [aligned.world_pose(model.poses[c]) for c in images]
+    est = [aligned.final_pose(c, model.poses[c]) for c in images]
     centres = np.array([c for _, c in est])
     true_c = np.array([truth[c].centre for c in images])
     rot_err = [rotation_angle_deg(r, truth[c].rotation) for (r, _), c in zip(est, images, strict=True)]
@@ -211,6 +212,14 @@ def render_text(r: dict[str, Any]) -> str:
     lines += _gcp_lines(r.get("gcp"), f)
     if r["gps"].get("mesh_refinement") and not r["gps"]["mesh_refinement"].get("kept"):
         lines.append(f"  mesh refinement not kept: {r['gps']['mesh_refinement'].get('why')}")
+    if p := r.get("photo_align"):
+        if p["accepted"]:
+            lines.append(f"  photometric refinement ({p['points']} mesh points, {p['observations']} views of them): "
+                         f"rotations turned {p['rotation_deg_median']:.3f}° median ({p['rotation_deg_max']:.3f}° max), "
+                         f"{p['common_rotation_deg']:.3f}° of it shared (the centres turned with it); cost "
+                         f"{p['cost_before']:.3g} → {p['cost_after']:.3g}")
+        else:
+            lines.append(f"  photometric refinement not kept: {p['why']}")
     if r["unregistered"]:
         lines.append(f"  not registered: {', '.join(Path(x).name for x in r['unregistered'])}")
     if r["truth"] and "centre_rmse_m" in r["truth"]:

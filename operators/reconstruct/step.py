@@ -51,7 +51,7 @@ def run_reconstruct(project: Project, options: ReconstructOptions, progress: Pro
     inputs = load_inputs(project, options)
     fp_sfm, fp_full = fingerprints(inputs, options)
     rec_dir = project.path("reconstruction")
-    progress.set_total(7)
+    progress.set_total(8)
     timings: dict[str, float] = {}
     model = _get_model(project, inputs, options, fp_sfm, progress, timings)
     _check_registered(inputs, model, options)
@@ -61,6 +61,11 @@ def run_reconstruct(project: Project, options: ReconstructOptions, progress: Pro
     mesh = _import_mesh(inputs, options, model, aligned)
     timings["align_s"] = time.monotonic() - t0
     progress.advance(note="mesh")
+    if options.photo_align and mesh is not None:
+        t0 = time.monotonic()
+        aligned.photo = _photo_align(inputs, options, model, aligned, mesh.mesh, progress)
+        timings["photo_s"] = time.monotonic() - t0
+    progress.advance(note="photometric refinement")
     t0 = time.monotonic()
     outputs = _write_outputs(project, inputs, model, aligned, mesh)
     timings["write_s"] = time.monotonic() - t0
@@ -172,6 +177,29 @@ def _import_mesh(inputs: Inputs, options: ReconstructOptions, model: Model, alig
     return imp
 
 
+def _photo_align(inputs: Inputs, options: ReconstructOptions, model: Model, aligned: Aligned, mesh: Any,
+                 progress: Progress) -> Any:
+    """Every registered panorama's rotation refined on the mesh (``photo.refine_photometric``)."""
+    from mrgrid.images import EXPOSURE_FILE, read_exposures
+    from operators.complete_sky.inputs import read_capture
+    from operators.reconstruct.photo import PhotoAlignSettings, luminance, refine_photometric
+    from operators.reconstruct.rig import vehicle_mask
+
+    names = [c for c in inputs.captures if c in model.poses]
+    stops = read_exposures(inputs.root / "inputs" / EXPOSURE_FILE)
+    lum, valid, mask = [], [], None
+    for c in names:
+        progress.check()
+        img, saturated = read_capture(inputs.root / c, 255, stops.get(c, 0.0))
+        if mask is None:
+            mask = vehicle_mask(inputs.mask_path, (img.shape[1], img.shape[0]), options.mask_dilate_px)
+        lum.append(luminance(img))
+        valid.append(~mask & ~saturated)
+    poses = [aligned.world_pose(model.poses[c]) for c in names]
+    return refine_photometric(names, [r for r, _ in poses], [c for _, c in poses], lum, valid, mesh,
+                              PhotoAlignSettings(max_points=options.photo_max_points), check=progress.check)
+
+
 def _sparse_points(model: Any) -> np.ndarray:
     pts = [p.xyz for p in model.points3D.values() if p.track.length() >= 2]
     return np.asarray(pts, float).reshape(-1, 3)
@@ -195,7 +223,7 @@ def _write_poses(path: Path, inputs: Inputs, model: Model, aligned: Aligned) -> 
     for image in inputs.captures:
         time_utc = inputs.gps.times.get(image)
         if image in model.poses:
-            r, c = aligned.world_pose(model.poses[image])
+            r, c = aligned.final_pose(image, model.poses[image])
             panos.append(PanoPose(image, r, c, time_utc))
         else:
             panos.append(PanoPose(image, None, None, time_utc))

@@ -1,0 +1,139 @@
+"""The photometric pose refinement (``operators.reconstruct.photo``) on a ray-traced synthetic site.
+
+A textured terrain with relief and a few blocks, seen by six 360° captures from 40–50 m up, rendered
+here by embree (2 × 2 rays a pixel). The poses are then disturbed as the GCP and mesh fits leave
+them: a tilt shared by every capture (each centre h·δ off sideways with it, h its height) and each
+capture's own small turn. The refinement must bring them back; on a texture-less site it must
+leave them as they are and say why.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+trimesh = pytest.importorskip("trimesh")
+pytest.importorskip("embreex")
+
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from mrgrid.conventions import dirs_from_equirect_px  # noqa: E402
+from operators.reconstruct.photo import PhotoAlignSettings, refine_photometric  # noqa: E402
+
+W, H = 512, 256
+
+
+def _site() -> trimesh.Trimesh:
+    n, half = 121, 240.0
+    xs = np.linspace(-half, half, n)
+    gx, gy = np.meshgrid(xs, xs)
+    gz = 2.0 * np.sin(gx / 15.0) * np.cos(gy / 21.0)
+    v = np.stack([gx, gy, gz], -1).reshape(-1, 3)
+    i = np.arange(n * n).reshape(n, n)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    ground = trimesh.Trimesh(v, np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)]), process=False)
+    blocks = [trimesh.creation.box((12, 18, h), trimesh.transformations.translation_matrix((x, y, h / 2)))
+              for x, y, h in ((-30, 10, 8.0), (25, -20, 12.0), (5, 40, 6.0), (-15, -35, 10.0))]
+    return trimesh.util.concatenate([ground, *blocks])
+
+
+def _texture(p: np.ndarray, flat: bool) -> np.ndarray:
+    if flat:
+        return np.full(len(p), 0.05)
+    rng = np.random.default_rng(7)
+    out = np.zeros(len(p))
+    for _ in range(24):
+        k = rng.normal(size=3)
+        k *= 2 * np.pi / rng.uniform(2.0, 9.0) / np.linalg.norm(k)
+        out += np.sin(p @ k + rng.uniform(0, 2 * np.pi))
+    return 0.05 * np.exp(0.25 * out)  # positive, lognormal like ground radiance
+
+
+def _render(mesh: trimesh.Trimesh, rays, r: np.ndarray, c: np.ndarray, flat: bool) -> np.ndarray:
+    acc = np.zeros(H * W)
+    ys, xs = np.mgrid[0:H, 0:W]
+    for dy in (0.25, 0.75):
+        for dx in (0.25, 0.75):
+            d = dirs_from_equirect_px(np.stack([xs.ravel() + dx, ys.ravel() + dy], -1), W, H) @ r.T
+            loc, ray, _ = rays.intersects_location(np.tile(c, (len(d), 1)), d, multiple_hits=False)
+            val = np.full(len(d), 0.05 if flat else 2.0)  # the sky
+            val[ray] = _texture(loc, flat)
+            acc += val
+    return (acc / 4).reshape(H, W).astype(np.float32)
+
+
+def _captures(flat: bool = False):
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    mesh = _site()
+    rays = RayMeshIntersector(mesh)
+    rng = np.random.default_rng(3)
+    centres = [np.array([x, y, rng.uniform(40, 50)]) for x, y in
+               ((-30, -20), (0, -25), (30, -20), (30, 20), (0, 25), (-30, 20))]
+    rotations = [Rotation.from_euler("zyx", [rng.uniform(0, 360), rng.normal(0, 2), rng.normal(0, 2)],
+                                     degrees=True).as_matrix() for _ in centres]
+    lum = [_render(mesh, rays, r, c, flat) for r, c in zip(rotations, centres, strict=True)]
+    valid = [np.ones((H, W), bool) for _ in lum]
+    return mesh, rotations, centres, lum, valid
+
+
+def _disturbed(rotations, centres, seed: int = 5):
+    rng = np.random.default_rng(seed)
+    tilt = Rotation.from_rotvec(np.radians([0.25, -0.2, 0.05])).as_matrix()  # shared by every capture
+    rs = [Rotation.from_rotvec(np.radians(rng.normal(0, 0.15, 3))).as_matrix() @ tilt @ r for r in rotations]
+    ground = [np.array([c[0], c[1], 0.0]) for c in centres]  # the valley: each camera h·δ off sideways
+    cs = [g + tilt @ (c - g) for c, g in zip(centres, ground, strict=True)]
+    return rs, cs
+
+
+def _rot_err_deg(a, b) -> float:
+    return float(np.mean([np.degrees(np.linalg.norm(Rotation.from_matrix(x @ y.T).as_rotvec()))
+                          for x, y in zip(a, b, strict=True)]))
+
+
+def _centre_err_m(a, b) -> float:
+    return float(np.sqrt(np.mean([np.sum((x - y) ** 2) for x, y in zip(a, b, strict=True)])))
+
+
+def _refined(rs, cs, mesh, lum, valid):
+    names = [f"c{i}" for i in range(len(rs))]
+    res = refine_photometric(names, rs, cs, lum, valid, mesh, PhotoAlignSettings(max_points=20000))
+    assert res.accepted, res.why
+    assert res.cost_after < res.cost_before
+    assert set(res.report()["corrections"]) == set(names)
+    return res, [res.rotations[n] for n in names], [res.centres[n] for n in names]
+
+
+def test_each_captures_own_turn_is_brought_back():
+    mesh, rotations, centres, lum, valid = _captures()
+    rng = np.random.default_rng(5)
+    rs = [Rotation.from_rotvec(np.radians(rng.normal(0, 0.15, 3))).as_matrix() @ r for r in rotations]
+    res, after_r, after_c = _refined(rs, centres, mesh, lum, valid)
+    before = _rot_err_deg(rs, rotations)
+    assert before > 0.2
+    assert _rot_err_deg(after_r, rotations) < 0.35 * before, (before, _rot_err_deg(after_r, rotations))
+    assert _centre_err_m(after_c, centres) < 0.05  # a centre moves only with the shared turn, and little
+
+
+def test_a_shared_tilt_and_its_sideways_shift_are_brought_back():
+    """The tilt-shift valley: every camera turned by δ and h·δ off sideways (h: its height above the ground)."""
+    mesh, rotations, centres, lum, valid = _captures()
+    rs, cs = _disturbed(rotations, centres)
+    res, after_r, after_c = _refined(rs, cs, mesh, lum, valid)
+    before_r, before_c = _rot_err_deg(rs, rotations), _centre_err_m(cs, centres)
+    assert before_r > 0.25 and before_c > 0.2  # the disturbance is there to be removed
+    assert _rot_err_deg(after_r, rotations) < 0.45 * before_r, (before_r, _rot_err_deg(after_r, rotations))
+    assert _centre_err_m(after_c, centres) < 0.6 * before_c, (before_c, _centre_err_m(after_c, centres))
+    assert res.common_rotation_deg > 0.05
+
+
+def test_a_texture_less_site_leaves_the_poses_as_they_were_and_says_why():
+    mesh, rotations, centres, lum, valid = _captures(flat=True)
+    rs, cs = _disturbed(rotations, centres)
+    names = [f"c{i}" for i in range(len(rs))]
+    res = refine_photometric(names, rs, cs, lum, valid, mesh, PhotoAlignSettings(max_points=5000))
+    assert not res.accepted
+    assert res.why.startswith("only 0 textured surface points"), res.why
+    for n, r, c in zip(names, rs, cs, strict=True):
+        np.testing.assert_array_equal(res.rotations[n], r)
+        np.testing.assert_array_equal(res.centres[n], c)
