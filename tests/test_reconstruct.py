@@ -227,6 +227,26 @@ def test_mesh_import_site_frame_and_millimetres(project):
         _run(p, model)
 
 
+def test_captures_wider_than_the_photometric_limit_are_reduced_with_their_mask(project, monkeypatch):
+    import operators.reconstruct.photo as photo
+    import operators.reconstruct.step as step
+
+    p, _, model = project
+    _ground_mesh().export(p.path("inputs", "real_mesh.ply"))
+    seen = {}
+    real = photo.refine_photometric
+
+    def spy(names, rotations, centres, lum, valid, *a, **kw):
+        seen["lum"], seen["valid"] = {x.shape for x in lum}, {(v.shape, v.dtype) for v in valid}
+        return real(names, rotations, centres, lum, valid, *a, **kw)
+
+    monkeypatch.setattr(step, "PHOTO_MAX_WIDTH", W // 2)
+    monkeypatch.setattr(photo, "refine_photometric", spy)
+    res, _ = _run(p, model)
+    assert seen["lum"] == {(H // 2, W // 2)} and seen["valid"] == {((H // 2, W // 2), np.dtype(bool))}
+    assert res.report["photo_align"] is not None
+
+
 def test_cameras_json_describes_the_panorama_camera(project):
     p, _, model = project
     _run(p, model)

@@ -177,6 +177,10 @@ def _import_mesh(inputs: Inputs, options: ReconstructOptions, model: Model, alig
     return imp
 
 
+#: Captures wider than this are reduced (area average) for the photometric refinement.
+PHOTO_MAX_WIDTH = 2048
+
+
 def _photo_align(inputs: Inputs, options: ReconstructOptions, model: Model, aligned: Aligned, mesh: Any,
                  progress: Progress) -> Any:
     """Every registered panorama's rotation refined on the mesh (``photo.refine_photometric``)."""
@@ -193,8 +197,15 @@ def _photo_align(inputs: Inputs, options: ReconstructOptions, model: Model, alig
         img, saturated = read_capture(inputs.root / c, 255, stops.get(c, 0.0))
         if mask is None:
             mask = vehicle_mask(inputs.mask_path, (img.shape[1], img.shape[0]), options.mask_dilate_px)
-        lum.append(luminance(img))
-        valid.append(~mask & ~saturated)
+        y, ok = luminance(img), ~mask & ~saturated
+        if y.shape[1] > PHOTO_MAX_WIDTH:  # 0.18° a pixel is enough, and 3 copies of each stay in memory
+            import cv2
+
+            size = (PHOTO_MAX_WIDTH, PHOTO_MAX_WIDTH // 2)
+            y = cv2.resize(y, size, interpolation=cv2.INTER_AREA)
+            ok = cv2.resize((~ok).astype(np.float32), size, interpolation=cv2.INTER_AREA) == 0
+        lum.append(y)
+        valid.append(ok)
     poses = [aligned.world_pose(model.poses[c]) for c in names]
     return refine_photometric(names, [r for r, _ in poses], [c for _, c in poses], lum, valid, mesh,
                               PhotoAlignSettings(max_points=options.photo_max_points), check=progress.check)
