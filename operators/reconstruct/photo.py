@@ -2,7 +2,7 @@
 
 The later steps texture the mesh from the captures, so what matters is that every capture,
 projected onto the mesh, shows the same colour at the same surface point. Sparse SIFT points
-(a few hundred on the tiny sites) and five targets leave each panorama a few tenths of a pixel
+(a few hundred on the tiny sites) and five targets leave each panorama a few tenths of a degree
 off; the mesh's own relief and the 360° captures' oblique rays pin every pose far better when
 *every* textured pixel votes (direct alignment, as in Zhou & Koltun's colour-map optimisation,
 here with the geometry held fixed and the poses free).
@@ -12,12 +12,12 @@ Method:
 1. **Surface points**: from each capture, rays through a regular subset of its pixels below the
    horizon (outside the vehicle mask) meet the mesh; the hits are kept where the capture shows
    texture (the gradient of its blurred, perceptually encoded luminance in the top share
-   ``texture_share``), nearer than ``max_range_m`` and not grazing (< ``max_incidence_deg``
-   from the surface normal).
+   ``texture_share`` and above ``min_gradient``), nearer than ``max_range_m`` and not grazing
+   (< ``max_incidence_deg`` from the surface normal).
 2. **Visibility**: each point is seen by every capture whose sight line to it reaches it first
    (embree), outside that capture's mask and not grazing; points seen by fewer than 2 are dropped.
 3. **Colour**: captures over their exposure (``exposure.csv``) are linear radiance; each is
-   compared as ``linear_to_srgb(k · radiance)`` luminance (``k`` maps the points' median to
+   compared as ``linear_to_srgb(k · luminance)`` (``k`` maps the median below the horizon to
    0.18), so 8-bit noise weighs about evenly from shadow to sunlit ground.
 4. **Alternation** (coarse to fine, Gaussian blur σ = ``blur_px``): each point's colour is the
    median of what its captures show; each panorama's rotation (a rotation vector in the site
@@ -33,7 +33,9 @@ Method:
    height above the ground). Each centre is turned with δ about the mesh point straight below
    it, which shifts it sideways by h·δ and keeps its height.
 6. **Accepted only when it helps**: the robust photometric cost over all points at full
-   resolution must fall; otherwise the poses stay as they were and the report says why.
+   resolution must fall, and no capture may turn by more than ``max_turn_deg`` (one that does
+   matched something else than the mesh: it is named); otherwise the poses stay as they were
+   and the report says why.
 
 Nothing here reads ``truth/``.
 """
@@ -46,6 +48,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from mrgrid.conventions import dirs_from_equirect_px, equirect_px_from_dirs, linear_to_srgb
 
@@ -101,27 +104,23 @@ class PhotoAlignResult:
     corrections: dict[str, dict[str, float]] = field(default_factory=dict)
     """Per panorama: ``rotation_deg`` and ``shift_m`` applied."""
     common_rotation_deg: float = 0.0
-    """The rotation all captures shared (the frame's tilt), which also turned the centres."""
+    """The rotation all captures shared (δ, the tilt-shift valley's), which also moved the centres."""
 
     def report(self) -> dict[str, Any]:
         rot = [c["rotation_deg"] for c in self.corrections.values()]
         return {"accepted": self.accepted, "why": self.why, "points": self.points,
                 "observations": self.observations, "cost_before": self.cost_before,
                 "cost_after": self.cost_after, "common_rotation_deg": self.common_rotation_deg,
-"rotation_deg_median": float(np.median(rot)) if rot else 0.0,
+                "rotation_deg_median": float(np.median(rot)) if rot else 0.0,
                 "rotation_deg_max": float(np.max(rot)) if rot else 0.0, "corrections": self.corrections}
 
 
 # ------------------------------------------------------------------ helpers
 def _rotvec_matrix(w: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_rotvec(w).as_matrix()
 
 
 def _rotvec(m: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_matrix(m).as_rotvec()
 
 
@@ -255,8 +254,6 @@ def _fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.nda
 
 
 def _common_rotation(corrections: list[np.ndarray]) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_matrix(np.array(corrections)).mean().as_matrix()
 
 
@@ -334,4 +331,4 @@ def _ground_below(centres: list[np.ndarray], rays: Any) -> list[np.ndarray]:
     return out
 
 
-__all__ = ["PhotoAlignResult", "PhotoAlignSettings", "refine_photometric"]
+__all__ = ["PhotoAlignResult", "PhotoAlignSettings", "luminance", "refine_photometric"]
