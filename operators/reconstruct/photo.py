@@ -50,7 +50,16 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mrgrid.conventions import dirs_from_equirect_px, equirect_px_from_dirs, linear_to_srgb
+from mrgrid.conventions import linear_to_srgb
+from operators.reconstruct.photo_sampling import (
+    blur,
+    ground_below,
+    luminance,
+    project,
+    sample,
+    surface_points,
+    visibility,
+)
 
 
 @dataclass(frozen=True)
@@ -76,6 +85,8 @@ class PhotoAlignSettings:
     """Alternations of (point colours, rotation fits) per level."""
     cycles: int = 2
     """Times the rotations are fitted and the centres turned with their shared part (later ones at full resolution)."""
+    max_iterations: int = 10
+    """Gauss-Newton iterations of each rotation fit."""
     loss_scale: float = 0.02
     """Soft-L1 scale of a colour residual (encoded luminance, 0–1)."""
     prior_rotation_deg: float = 0.5
@@ -124,95 +135,6 @@ def _rotvec(m: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(m).as_rotvec()
 
 
-def _blur(img: np.ndarray, sigma: float) -> np.ndarray:
-    if sigma <= 0:
-        return img
-    import cv2
-
-    pad = int(math.ceil(3 * sigma)) + 1
-    wrapped = np.pad(img, ((0, 0), (pad, pad)), mode="wrap")  # the seam is not an edge
-    return cv2.GaussianBlur(wrapped, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)[:, pad:-pad]
-
-
-def _sample(img: np.ndarray, px: np.ndarray) -> np.ndarray:
-    """Bilinear lookup of (H, W) ``img`` at continuous pixel coordinates (N, 2), wrapping in x."""
-    h, w = img.shape
-    x = px[:, 0] - 0.5
-    y = np.clip(px[:, 1] - 0.5, 0.0, h - 1.0)
-    x0 = np.floor(x).astype(np.int64)
-    y0 = np.minimum(np.floor(y).astype(np.int64), h - 2)
-    fx, fy = x - x0, y - y0
-    x0 %= w
-    x1 = (x0 + 1) % w
-    top = img[y0, x0] * (1 - fx) + img[y0, x1] * fx
-    bot = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x1] * fx
-    return top * (1 - fy) + bot * fy
-
-
-def _project(points: np.ndarray, rotation: np.ndarray, centre: np.ndarray, w: int, h: int) -> np.ndarray:
-    return equirect_px_from_dirs((points - centre) @ rotation, w, h)  # rows · R = Rᵀ · (X − C)
-
-
-def luminance(linear_rgb: np.ndarray) -> np.ndarray:
-    """(H, W) float32 Rec.709 luminance of linear RGB (what the refinement compares)."""
-    return np.asarray(linear_rgb, np.float32) @ np.array([0.2126, 0.7152, 0.0722], np.float32)
-
-
-# ------------------------------------------------------------------ points
-def _surface_points(images: list[np.ndarray], valid: list[np.ndarray], rotations: list[np.ndarray],
-                    centres: list[np.ndarray], mesh: Any, rays: Any, s: PhotoAlignSettings) -> np.ndarray:
-    """(N, 3) textured mesh points found from every capture's pixels (module docstring, step 1)."""
-    h, w = images[0].shape
-    step = s.pixel_stride or max(2, w // 512)
-    ys, xs = np.mgrid[h // 2:h:step, 0:w:step]
-    px = np.stack([xs.ravel() + 0.5, ys.ravel() + 0.5], -1).astype(float)
-    cam_dirs = dirs_from_equirect_px(px, w, h)
-    pts, score = [], []
-    cos_max = math.cos(math.radians(s.max_incidence_deg))
-    for img, ok, r, c in zip(images, valid, rotations, centres, strict=True):
-        d = cam_dirs @ r.T
-        loc, ray, tri = rays.intersects_location(np.tile(c, (len(d), 1)), d, multiple_hits=False)
-        if not len(loc):
-            continue
-        dist = np.linalg.norm(loc - c, axis=1)
-        facing = np.abs(np.einsum("ij,ij->i", mesh.face_normals[tri], d[ray])) >= cos_max
-        keep = ok[px[:, 1].astype(int), px[:, 0].astype(int)]
-        near = (dist <= s.max_range_m) & facing & keep[ray]
-        gy, gx = np.gradient(_blur(img, 1.0))
-        g = np.hypot(gx, gy)
-        sel_px = px[ray[near]]
-        pts.append(loc[near])
-        score.append(g[sel_px[:, 1].astype(int), sel_px[:, 0].astype(int)])
-    if not pts:
-        return np.zeros((0, 3))
-    pts_a, score_a = np.concatenate(pts), np.concatenate(score)
-    n = min(s.max_points, int(len(pts_a) * s.texture_share))
-    order = np.argsort(-score_a)[:n]
-    return pts_a[order[score_a[order] > s.min_gradient]]
-
-
-def _visibility(points: np.ndarray, valid: list[np.ndarray], rotations: list[np.ndarray], centres: list[np.ndarray],
-                mesh: Any, rays: Any, s: PhotoAlignSettings) -> np.ndarray:
-    """(cameras, N) bool: capture i sees point k (module docstring, step 2)."""
-    h, w = valid[0].shape
-    vis = np.zeros((len(centres), len(points)), bool)
-    cos_max = math.cos(math.radians(s.max_incidence_deg))
-    for i, (ok, r, c) in enumerate(zip(valid, rotations, centres, strict=True)):
-        to = points - c
-        dist = np.linalg.norm(to, axis=1)
-        d = to / dist[:, None]
-        loc, ray, tri = rays.intersects_location(np.tile(c, (len(d), 1)), d, multiple_hits=False)
-        hit = np.full(len(points), np.inf)
-        hit[ray] = np.linalg.norm(loc - c, axis=1)
-        facing = np.zeros(len(points), bool)
-        facing[ray] = np.abs(np.einsum("ij,ij->i", mesh.face_normals[tri], d[ray])) >= cos_max
-        reach = np.abs(hit - dist) <= 0.05 + 0.002 * dist
-        px = _project(points, r, c, w, h)
-        inside = ok[np.clip(px[:, 1].astype(int), 0, h - 1), np.clip(px[:, 0].astype(int), 0, w - 1)]
-        vis[i] = reach & facing & inside & (dist <= s.max_range_m)
-    return vis
-
-
 # ------------------------------------------------------------------ solve
 def _robust(r: np.ndarray, scale: float) -> np.ndarray:
     z = (r / scale) ** 2
@@ -226,7 +148,7 @@ def _colours(levels: list[np.ndarray], points: np.ndarray, vis: np.ndarray, rota
     vals = np.full(vis.shape, np.nan)
     for i, (img, r, c) in enumerate(zip(levels, rotations, centres, strict=True)):
         k = vis[i]
-        vals[i, k] = _sample(img, _project(points[k], r, c, w, h))
+        vals[i, k] = sample(img, project(points[k], r, c, w, h))
     return vals, np.nanmedian(vals, axis=0)
 
 
@@ -239,22 +161,70 @@ def _cost(levels: list[np.ndarray], points: np.ndarray, vis: np.ndarray, rotatio
 
 def _fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndarray, c0: np.ndarray,
              x0: np.ndarray, s: PhotoAlignSettings) -> np.ndarray:
-    """The rotation vector (site frame) that best brings one capture's view of ``points`` to ``target``."""
-    from scipy.optimize import least_squares
+    """The rotation vector (site frame) that best brings one capture's view of ``points`` to ``target``.
 
+    Gauss-Newton on the soft-L1 cost (iteratively reweighted), with central differences and every sum
+    taken by numpy in a fixed order: scipy's ``least_squares`` gave answers that differed in the last
+    digits from call to call, which the later rounds grew to 1e-5 and made the poses irreproducible."""
     h, w = img.shape
-    sr = math.radians(s.prior_rotation_deg)
+    prior = (s.loss_scale / math.radians(s.prior_rotation_deg)) ** 2
+    eps = 1e-5
 
-    def fun(x: np.ndarray) -> np.ndarray:
-        val = _sample(img, _project(points, _rotvec_matrix(x) @ r0, c0, w, h))
-        return np.concatenate([val - target, x / sr * s.loss_scale])
+    def residual(x: np.ndarray) -> np.ndarray:
+        return sample(img, project(points, _rotvec_matrix(x) @ r0, c0, w, h)) - target
 
-    return least_squares(fun, x0, loss="soft_l1", f_scale=s.loss_scale, x_scale=np.full(3, sr),
-                         diff_step=1e-4, max_nfev=30).x
+    def cost(r: np.ndarray, x: np.ndarray) -> float:
+        return float(_robust(r, s.loss_scale).sum() + prior * (x * x).sum())
+
+    x = np.asarray(x0, float).copy()
+    r = residual(x)
+    best = cost(r, x)
+    for _ in range(s.max_iterations):
+        jac = np.stack([(residual(x + e) - residual(x - e)) / (2 * eps) for e in np.eye(3) * eps], axis=1)
+        wgt = 1.0 / np.sqrt(1.0 + (r / s.loss_scale) ** 2)  # soft-L1's IRLS weight
+        a = (wgt[:, None, None] * jac[:, :, None] * jac[:, None, :]).sum(0) + prior * np.eye(3)
+        b = (wgt[:, None] * jac * r[:, None]).sum(0) + prior * x
+        step = -np.linalg.solve(a, b)
+        for _ in range(5):  # halve the step until the cost falls
+            r_new = residual(x + step)
+            c_new = cost(r_new, x + step)
+            if c_new < best:
+                break
+            step = step / 2
+        else:
+            break
+        x, r, best = x + step, r_new, c_new
+        if np.abs(step).max() < 1e-7:  # 6e-6°
+            break
+    return x
 
 
 def _common_rotation(corrections: list[np.ndarray]) -> np.ndarray:
     return Rotation.from_matrix(np.array(corrections)).mean().as_matrix()
+
+
+def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list[np.ndarray], c0: list[np.ndarray],
+            pivot: list[np.ndarray], s: PhotoAlignSettings,
+            check: Callable[[], None] | None) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+    """(rotations, centres, the shared turn) after ``s.cycles`` of the alternation (module docstring, 4–5)."""
+    rs, cs, turned = r0, c0, np.eye(3)
+    for cycle in range(s.cycles):
+        x = [np.zeros(3) for _ in rs]
+        for sigma in s.blur_px if cycle == 0 else s.blur_px[-1:]:
+            levels = [blur(e, sigma) for e in enc]
+            for _ in range(s.rounds):
+                now = [_rotvec_matrix(xi) @ r for xi, r in zip(x, rs, strict=True)]
+                _, target = _colours(levels, points, vis, now, cs)
+                for i in range(len(rs)):
+                    if check is not None:
+                        check()
+                    if vis[i].sum() >= s.min_points // 10:
+                        x[i] = _fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s)
+        new = [_rotvec_matrix(xi) @ r for xi, r in zip(x, rs, strict=True)]
+        # the rotation every capture shares: turn each centre with it about the ground below it (docstring, 5)
+        common = _common_rotation([a @ b.T for a, b in zip(new, rs, strict=True)])
+        rs, cs, turned = new, [g + common @ (c - g) for c, g in zip(cs, pivot, strict=True)], common @ turned
+    return rs, cs, turned
 
 
 def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: list[np.ndarray],
@@ -276,8 +246,8 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
     enc = [linear_to_srgb(np.clip(x * k, 0.0, 1.0)).astype(np.float32) for x in lum]
     r0 = [np.asarray(r, float) for r in rotations]
     c0 = [np.asarray(c, float) for c in centres]
-    points = _surface_points(enc, valid, r0, c0, mesh, rays, s)
-    vis = _visibility(points, valid, r0, c0, mesh, rays, s) if len(points) else np.zeros((len(r0), 0), bool)
+    points = surface_points(enc, valid, r0, c0, mesh, rays, s)
+    vis = visibility(points, valid, r0, c0, mesh, rays, s) if len(points) else np.zeros((len(r0), 0), bool)
     seen = vis.sum(0) >= 2
     points, vis = points[seen], vis[:, seen]
     before = _cost(enc, points, vis, r0, c0, s.loss_scale)
@@ -289,24 +259,8 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
 
     if len(points) < s.min_points:
         return kept(f"only {len(points)} textured surface points are seen by 2 captures (< {s.min_points})", before)
-    pivot = _ground_below(c0, rays)
-    rs, cs, turned = r0, c0, np.eye(3)
-    for cycle in range(s.cycles):
-        x = [np.zeros(3) for _ in names]
-        for sigma in s.blur_px if cycle == 0 else s.blur_px[-1:]:
-            levels = [_blur(e, sigma) for e in enc]
-            for _ in range(s.rounds):
-                now = [_rotvec_matrix(xi) @ r for xi, r in zip(x, rs, strict=True)]
-                _, target = _colours(levels, points, vis, now, cs)
-                for i in range(len(names)):
-                    if check is not None:
-                        check()
-                    if vis[i].sum() >= s.min_points // 10:
-                        x[i] = _fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s)
-        new = [_rotvec_matrix(xi) @ r for xi, r in zip(x, rs, strict=True)]
-        # the rotation every capture shares: turn each centre with it about the ground below it (docstring, 5)
-        common = _common_rotation([a @ b.T for a, b in zip(new, rs, strict=True)])
-        rs, cs, turned = new, [g + common @ (c - g) for c, g in zip(cs, pivot, strict=True)], common @ turned
+    rs, cs, turned = _cycles(enc, points, vis, r0, c0, ground_below(c0, rays), s, check)
+    rs, cs = _quantised(rs, cs, r0, c0)
     after = _cost(enc, points, vis, rs, cs, s.loss_scale)
     if not after < before:
         return kept(f"the captures agreed no better ({after:.3g} against {before:.3g})", after)
@@ -321,14 +275,13 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
                             float(np.degrees(np.linalg.norm(_rotvec(turned)))))
 
 
-def _ground_below(centres: list[np.ndarray], rays: Any) -> list[np.ndarray]:
-    """The mesh point straight below each camera (the camera itself where the mesh is not below it)."""
-    c = np.array(centres)
-    loc, ray, _ = rays.intersects_location(c, np.tile([0.0, 0.0, -1.0], (len(c), 1)), multiple_hits=False)
-    out = [np.array(x) for x in c]
-    for i, p in zip(ray, loc, strict=True):
-        out[i] = p
-    return out
+def _quantised(rs: list[np.ndarray], cs: list[np.ndarray], r0: list[np.ndarray],
+               c0: list[np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Each correction rounded (1e-10 rad, 1e-8 m): runs in two processes differ by about 1e-15 in the last
+    digits (library code whose sums follow memory alignment), and poses.json must come out byte-identical."""
+    turns = [np.round(_rotvec(a @ b.T), 10) for a, b in zip(rs, r0, strict=True)]
+    return ([_rotvec_matrix(t) @ b for t, b in zip(turns, r0, strict=True)],
+            [b + np.round(a - b, 8) for a, b in zip(cs, c0, strict=True)])
 
 
 __all__ = ["PhotoAlignResult", "PhotoAlignSettings", "luminance", "refine_photometric"]

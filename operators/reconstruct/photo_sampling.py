@@ -1,0 +1,120 @@
+"""What the photometric refinement (``photo.py``) samples: the captures' pixels, the mesh points they
+see and which captures see each (embree), in the ``mrgrid.conventions`` equirect mapping."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from mrgrid.conventions import dirs_from_equirect_px, equirect_px_from_dirs
+
+if TYPE_CHECKING:
+    from operators.reconstruct.photo import PhotoAlignSettings
+
+
+def blur(img: np.ndarray, sigma: float) -> np.ndarray:
+    if sigma <= 0:
+        return img
+    import cv2
+
+    pad = int(math.ceil(3 * sigma)) + 1
+    wrapped = np.pad(img, ((0, 0), (pad, pad)), mode="wrap")  # the seam is not an edge
+    return cv2.GaussianBlur(wrapped, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)[:, pad:-pad]
+
+
+def sample(img: np.ndarray, px: np.ndarray) -> np.ndarray:
+    """Bilinear lookup of (H, W) ``img`` at continuous pixel coordinates (N, 2), wrapping in x."""
+    h, w = img.shape
+    x = px[:, 0] - 0.5
+    y = np.clip(px[:, 1] - 0.5, 0.0, h - 1.0)
+    x0 = np.floor(x).astype(np.int64)
+    y0 = np.minimum(np.floor(y).astype(np.int64), h - 2)
+    fx, fy = x - x0, y - y0
+    x0 %= w
+    x1 = (x0 + 1) % w
+    top = img[y0, x0] * (1 - fx) + img[y0, x1] * fx
+    bot = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x1] * fx
+    return top * (1 - fy) + bot * fy
+
+
+def cast(rays: Any, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(locations, ray indices, triangles) of the first hits, in ray order: embree returns them in the
+    order its threads finish, and a different order would pick different points at ties (not reproducible)."""
+    loc, ray, tri = rays.intersects_location(origins, dirs, multiple_hits=False)
+    order = np.argsort(ray, kind="stable")
+    return loc[order], ray[order], tri[order]
+
+
+def project(points: np.ndarray, rotation: np.ndarray, centre: np.ndarray, w: int, h: int) -> np.ndarray:
+    return equirect_px_from_dirs((points - centre) @ rotation, w, h)  # rows · R = Rᵀ · (X − C)
+
+
+def luminance(linear_rgb: np.ndarray) -> np.ndarray:
+    """(H, W) float32 Rec.709 luminance of linear RGB (what the refinement compares)."""
+    return np.asarray(linear_rgb, np.float32) @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+
+
+def surface_points(images: list[np.ndarray], valid: list[np.ndarray], rotations: list[np.ndarray],
+                    centres: list[np.ndarray], mesh: Any, rays: Any, s: PhotoAlignSettings) -> np.ndarray:
+    """(N, 3) textured mesh points found from every capture's pixels (module docstring, step 1)."""
+    h, w = images[0].shape
+    step = s.pixel_stride or max(2, w // 512)
+    ys, xs = np.mgrid[h // 2:h:step, 0:w:step]
+    px = np.stack([xs.ravel() + 0.5, ys.ravel() + 0.5], -1).astype(float)
+    cam_dirs = dirs_from_equirect_px(px, w, h)
+    pts, score = [], []
+    cos_max = math.cos(math.radians(s.max_incidence_deg))
+    for img, ok, r, c in zip(images, valid, rotations, centres, strict=True):
+        d = cam_dirs @ r.T
+        loc, ray, tri = cast(rays, np.tile(c, (len(d), 1)), d)
+        if not len(loc):
+            continue
+        dist = np.linalg.norm(loc - c, axis=1)
+        facing = np.abs(np.einsum("ij,ij->i", mesh.face_normals[tri], d[ray])) >= cos_max
+        keep = ok[px[:, 1].astype(int), px[:, 0].astype(int)]
+        near = (dist <= s.max_range_m) & facing & keep[ray]
+        gy, gx = np.gradient(blur(img, 1.0))
+        g = np.hypot(gx, gy)
+        sel_px = px[ray[near]]
+        pts.append(loc[near])
+        score.append(g[sel_px[:, 1].astype(int), sel_px[:, 0].astype(int)])
+    if not pts:
+        return np.zeros((0, 3))
+    pts_a, score_a = np.concatenate(pts), np.concatenate(score)
+    n = min(s.max_points, int(len(pts_a) * s.texture_share))
+    order = np.argsort(-score_a, kind="stable")[:n]
+    return pts_a[order[score_a[order] > s.min_gradient]]
+
+
+def visibility(points: np.ndarray, valid: list[np.ndarray], rotations: list[np.ndarray], centres: list[np.ndarray],
+                mesh: Any, rays: Any, s: PhotoAlignSettings) -> np.ndarray:
+    """(cameras, N) bool: capture i sees point k (module docstring, step 2)."""
+    h, w = valid[0].shape
+    vis = np.zeros((len(centres), len(points)), bool)
+    cos_max = math.cos(math.radians(s.max_incidence_deg))
+    for i, (ok, r, c) in enumerate(zip(valid, rotations, centres, strict=True)):
+        to = points - c
+        dist = np.linalg.norm(to, axis=1)
+        d = to / dist[:, None]
+        loc, ray, tri = cast(rays, np.tile(c, (len(d), 1)), d)
+        hit = np.full(len(points), np.inf)
+        hit[ray] = np.linalg.norm(loc - c, axis=1)
+        facing = np.zeros(len(points), bool)
+        facing[ray] = np.abs(np.einsum("ij,ij->i", mesh.face_normals[tri], d[ray])) >= cos_max
+        reach = np.abs(hit - dist) <= 0.05 + 0.002 * dist
+        px = project(points, r, c, w, h)
+        inside = ok[np.clip(px[:, 1].astype(int), 0, h - 1), np.clip(px[:, 0].astype(int), 0, w - 1)]
+        vis[i] = reach & facing & inside & (dist <= s.max_range_m)
+    return vis
+
+
+def ground_below(centres: list[np.ndarray], rays: Any) -> list[np.ndarray]:
+    """The mesh point straight below each camera (the camera itself where the mesh is not below it)."""
+    c = np.array(centres)
+    loc, ray, _ = cast(rays, c, np.tile([0.0, 0.0, -1.0], (len(c), 1)))
+    out = [np.array(x) for x in c]
+    for i, p in zip(ray, loc, strict=True):
+        out[i] = p
+    return out
