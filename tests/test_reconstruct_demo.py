@@ -55,7 +55,8 @@ def test_reconstruct_the_tiny_demo_site(tiny_site, capsys):
     # a re-run finds everything up to date; one with another GPS threshold reuses the SfM model
     assert main(["reconstruct", str(tiny_site), "--progress", "none", "--max-gps-error-m", "8"]) == 0
     r2 = json.loads((tiny_site / "reports" / "reconstruct.json").read_text())
-    assert r2["model"]["source"] == "sfm" and r2["model"]["reused"] and r2["seconds"] < 30
+    assert r2["model"]["source"] == "sfm" and r2["model"]["reused"]
+    assert r2["seconds"] - r2["timings_s"].get("photo_s", 0.0) < 30  # no SfM stage ran again
     assert r["model"]["reused"] is False
     # GPS alone (GCPs ignored) is what 8 fixes allow
     assert main(["reconstruct", str(tiny_site), "--progress", "none", "--no-use-gcp"]) == 0
