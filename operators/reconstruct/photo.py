@@ -85,7 +85,7 @@ class PhotoAlignSettings:
     """Alternations of (point colours, rotation fits) per level."""
     cycles: int = 2
     """Times the rotations are fitted and the centres turned with their shared part (later ones at full resolution)."""
-    max_iterations: int = 10
+    max_iterations: int = 6
     """Gauss-Newton iterations of each rotation fit."""
     loss_scale: float = 0.02
     """Soft-L1 scale of a colour residual (encoded luminance, 0–1)."""
@@ -163,7 +163,7 @@ def _fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.nda
              x0: np.ndarray, s: PhotoAlignSettings) -> np.ndarray:
     """The rotation vector (site frame) that best brings one capture's view of ``points`` to ``target``.
 
-    Gauss-Newton on the soft-L1 cost (iteratively reweighted), with central differences and every sum
+    Gauss-Newton on the soft-L1 cost (iteratively reweighted), with forward differences and every sum
     taken by numpy in a fixed order: scipy's ``least_squares`` gave answers that differed in the last
     digits from call to call, which the later rounds grew to 1e-5 and made the poses irreproducible."""
     h, w = img.shape
@@ -180,7 +180,7 @@ def _fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.nda
     r = residual(x)
     best = cost(r, x)
     for _ in range(s.max_iterations):
-        jac = np.stack([(residual(x + e) - residual(x - e)) / (2 * eps) for e in np.eye(3) * eps], axis=1)
+        jac = np.stack([(residual(x + e) - r) / eps for e in np.eye(3) * eps], axis=1)
         wgt = 1.0 / np.sqrt(1.0 + (r / s.loss_scale) ** 2)  # soft-L1's IRLS weight
         a = (wgt[:, None, None] * jac[:, :, None] * jac[:, None, :]).sum(0) + prior * np.eye(3)
         b = (wgt[:, None] * jac * r[:, None]).sum(0) + prior * x
