@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mrgrid.conventions import dirs_from_equirect_px, equirect_px_from_dirs
+from mrgrid.conventions.colour import LUMA
 
 if TYPE_CHECKING:
     from operators.reconstruct.photo import PhotoAlignSettings
@@ -53,7 +54,7 @@ def project(points: np.ndarray, rotation: np.ndarray, centre: np.ndarray, w: int
 
 def luminance(linear_rgb: np.ndarray) -> np.ndarray:
     """(H, W) float32 Rec.709 luminance of linear RGB (what the refinement compares)."""
-    return np.asarray(linear_rgb, np.float32) @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    return np.asarray(linear_rgb, np.float32) @ LUMA.astype(np.float32)
 
 
 def surface_points(images: list[np.ndarray], valid: list[np.ndarray], rotations: list[np.ndarray],
