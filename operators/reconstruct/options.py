@@ -91,6 +91,9 @@ class ReconstructOptions:
     """With a mesh, refine every panorama's rotation until the captures agree on the mesh (photometric, every
     textured pixel votes), and turn the centres with the rotation they all share (the frame's tilt) about the
     ground below them; kept only when the captures agree better (docs/reconstruct.md, "Photometric refinement")."""
+    photo_fit_height: bool = True
+    """In the photometric refinement, fit each panorama's height above the mesh with its rotation (the ground's
+    perspective pins it to centimetres; its horizontal position it does not: docs/reconstruct.md)."""
     photo_max_points: int = 40000
     """At most this many textured mesh points in the photometric refinement (the most textured are kept)."""
     max_extent_ratio: float = 50.0

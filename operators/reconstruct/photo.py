@@ -10,7 +10,9 @@ here with the geometry held fixed and the poses free).
 Method:
 
 1. **Surface points**: from each capture, rays through a regular subset of its pixels below the
-   horizon (outside the vehicle mask) meet the mesh; the hits are kept where the capture shows
+   horizon (outside the vehicle mask), each through a random point of its pixel (a fixed seed: a point
+   at a pixel centre reads that pixel exactly in its own capture, and any correction that moves it off
+   averages neighbours, so the start would be a cusp of the cost), meet the mesh; the hits are kept where the capture shows
    texture (the gradient of its blurred, perceptually encoded luminance in the top share
    ``texture_share`` and above ``min_gradient``), nearer than ``max_range_m`` and not grazing
    (< ``max_incidence_deg`` from the surface normal).
@@ -21,13 +23,16 @@ Method:
    0.18), so 8-bit noise weighs about evenly from shadow to sunlit ground.
 4. **Alternation** (coarse to fine, Gaussian blur σ = ``blur_px``): each point's colour is the
    median of what its captures show; each panorama's rotation (a rotation vector in the site
-   frame) is then fitted to those colours by robust least squares (soft-L1 at ``loss_scale``),
-   with a weak prior of ``prior_rotation_deg`` around the rotation it started from. Points at
+   frame) and height are then fitted to those colours by robust least squares (soft-L1 at
+   ``loss_scale``), with weak priors of ``prior_rotation_deg`` and ``prior_height_m`` around the pose it
+   started from. Points at
    silhouettes (a crown against the ground) stay in: they carry the relief's parallax, and
    leaving them out made the rotations worse (docs/reconstruct.md).
-5. **The centres**: fitted photometrically too, the centres drift (from the true poses, by
-   0.3 m on the tiny site) while the rotations improve: with the ground 50–100 m away a shift
-   and a turn look alike. So each centre keeps its place in the SfM shape, but the rotation all
+5. **The centres**: each capture's *height* is fitted with its rotation (``fit_height``): the ground's
+   perspective pins it (from the true poses of the tiny demo site it moves 4 cm). Their horizontal
+   positions are not: fitted photometrically too, they drift (from the true poses, by 0.2–0.3 m on the
+   tiny site) while the rotations improve: with the ground 50–100 m away a sideways shift and a turn
+   look alike. So each centre keeps its horizontal place in the SfM shape, but the rotation all
    captures share moves it: a common turn δ of cameras whose points already lie on the mesh is
    the bundle adjustment's tilt-shift valley, where each camera sits h·δ off sideways (h: its
    height above the ground). Each centre is turned with δ about the mesh point straight below
@@ -69,6 +74,10 @@ class PhotoAlignSettings:
     pixel_stride: int | None = None
     """Every how many capture pixels (both axes) a ray is cast to find surface points; None = width / 512,
     at least 2."""
+    subpixel_jitter: bool = True
+    """Cast each ray through a random point of its pixel (a fixed seed) rather than its centre: a point found at
+    a pixel centre reads that pixel exactly in the capture that found it, and anything that moves it off the
+    centre averages neighbours and lowers the cost, so the start is a cusp the fit is pushed away from."""
     max_points: int = 40000
     """At most this many surface points (the most textured are kept)."""
     texture_share: float = 0.4
@@ -82,15 +91,20 @@ class PhotoAlignSettings:
     blur_px: tuple[float, ...] = (1.5, 0.75, 0.0)
     """The coarse-to-fine levels: Gaussian blur σ of the captures in pixels."""
     rounds: int = 3
-    """Alternations of (point colours, rotation fits) per level."""
-    cycles: int = 2
-    """Times the rotations are fitted and the centres turned with their shared part (later ones at full resolution)."""
+    """Alternations of (point colours, pose fits) per level."""
+    cycles: int = 3
+    """Times the poses are fitted and the centres turned with the rotations' shared part (later ones at full resolution only;
+    the third adds about 4 s on tiny and lowers the worst rotation of ten seeds from 0.175° to 0.154°)."""
     max_iterations: int = 6
-    """Gauss-Newton iterations of each rotation fit."""
+    """Gauss-Newton iterations of each pose fit."""
     loss_scale: float = 0.02
     """Soft-L1 scale of a colour residual (encoded luminance, 0–1)."""
     prior_rotation_deg: float = 0.5
     """σ of the prior that holds each rotation near its start."""
+    fit_height: bool = True
+    """Fit each capture's height with its rotation (step 5 of the module docstring)."""
+    prior_height_m: float = 1.0
+    """σ of the prior that holds each height near its start."""
     max_turn_deg: float = 1.0
     """A capture turned further than this means the refinement matched something wrongly (the GCP and mesh fits
     leave tenths of a degree): nothing is kept, and the report names the capture."""
@@ -113,7 +127,7 @@ class PhotoAlignResult:
     """Mean robust cost per observation at full resolution, before."""
     cost_after: float
     corrections: dict[str, dict[str, float]] = field(default_factory=dict)
-    """Per panorama: ``rotation_deg`` and ``shift_m`` applied."""
+    """Per panorama: ``rotation_deg``, ``shift_m`` (the centre's whole move) and ``height_m`` (signed) applied."""
     common_rotation_deg: float = 0.0
     """The rotation all captures shared (δ, the tilt-shift valley's), which also moved the centres."""
 
@@ -123,7 +137,9 @@ class PhotoAlignResult:
                 "observations": self.observations, "cost_before": self.cost_before,
                 "cost_after": self.cost_after, "common_rotation_deg": self.common_rotation_deg,
                 "rotation_deg_median": float(np.median(rot)) if rot else 0.0,
-                "rotation_deg_max": float(np.max(rot)) if rot else 0.0, "corrections": self.corrections}
+                "rotation_deg_max": float(np.max(rot)) if rot else 0.0,
+                "height_m_median_abs": float(np.median([abs(c["height_m"]) for c in self.corrections.values()]))
+                if self.corrections else 0.0, "corrections": self.corrections}
 
 
 # ------------------------------------------------------------------ helpers
@@ -159,30 +175,37 @@ def _cost(levels: list[np.ndarray], points: np.ndarray, vis: np.ndarray, rotatio
     return float(_robust(r, scale).mean()) if len(r) else 0.0
 
 
+def _moved(c0: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The centre after a fit's parameters ``x`` (rotation vector, then the height change when fitted)."""
+    return c0 if len(x) == 3 else c0 + np.array([0.0, 0.0, x[3]])
+
+
 def _fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndarray, c0: np.ndarray,
              x0: np.ndarray, s: PhotoAlignSettings) -> np.ndarray:
-    """The rotation vector (site frame) that best brings one capture's view of ``points`` to ``target``.
+    """The rotation vector (site frame), and with ``s.fit_height`` the height change, that best bring one
+    capture's view of ``points`` to ``target``.
 
     Gauss-Newton on the soft-L1 cost (iteratively reweighted), with forward differences and every sum
     taken by numpy in a fixed order: scipy's ``least_squares`` gave answers that differed in the last
     digits from call to call, which the later rounds grew to 1e-5 and made the poses irreproducible."""
     h, w = img.shape
-    prior = (s.loss_scale / math.radians(s.prior_rotation_deg)) ** 2
-    eps = 1e-5
+    n = len(x0)
+    prior = (s.loss_scale / np.array([math.radians(s.prior_rotation_deg)] * 3 + [s.prior_height_m] * (n - 3))) ** 2
+    eps = np.array([1e-5] * 3 + [1e-3] * (n - 3))  # 1e-3 m moves a point at 50 m about as far as 1e-5 rad
 
     def residual(x: np.ndarray) -> np.ndarray:
-        return sample(img, project(points, _rotvec_matrix(x) @ r0, c0, w, h)) - target
+        return sample(img, project(points, _rotvec_matrix(x[:3]) @ r0, _moved(c0, x), w, h)) - target
 
     def cost(r: np.ndarray, x: np.ndarray) -> float:
-        return float(_robust(r, s.loss_scale).sum() + prior * (x * x).sum())
+        return float(_robust(r, s.loss_scale).sum() + (prior * x * x).sum())
 
     x = np.asarray(x0, float).copy()
     r = residual(x)
     best = cost(r, x)
     for _ in range(s.max_iterations):
-        jac = np.stack([(residual(x + e) - r) / eps for e in np.eye(3) * eps], axis=1)
+        jac = np.stack([(residual(x + e) - r) / e[j] for j, e in enumerate(np.diag(eps))], axis=1)
         wgt = 1.0 / np.sqrt(1.0 + (r / s.loss_scale) ** 2)  # soft-L1's IRLS weight
-        a = (wgt[:, None, None] * jac[:, :, None] * jac[:, None, :]).sum(0) + prior * np.eye(3)
+        a = (wgt[:, None, None] * jac[:, :, None] * jac[:, None, :]).sum(0) + np.diag(prior)
         b = (wgt[:, None] * jac * r[:, None]).sum(0) + prior * x
         step = -np.linalg.solve(a, b)
         for _ in range(5):  # halve the step until the cost falls
@@ -194,7 +217,7 @@ def _fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.nda
         else:
             break
         x, r, best = x + step, r_new, c_new
-        if np.abs(step).max() < 1e-7:  # 6e-6°
+        if np.abs(step / eps).max() < 1e-2:  # 6e-6°, 1e-5 m
             break
     return x
 
@@ -209,20 +232,21 @@ def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list
     """(rotations, centres, the shared turn) after ``s.cycles`` of the alternation (module docstring, 4–5)."""
     rs, cs, turned = r0, c0, np.eye(3)
     for cycle in range(s.cycles):
-        x = [np.zeros(3) for _ in rs]
+        x = [np.zeros(4 if s.fit_height else 3) for _ in rs]
         for sigma in s.blur_px if cycle == 0 else s.blur_px[-1:]:
             levels = [blur(e, sigma) for e in enc]
             for _ in range(s.rounds):
-                now = [_rotvec_matrix(xi) @ r for xi, r in zip(x, rs, strict=True)]
-                _, target = _colours(levels, points, vis, now, cs)
+                now = [_rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
+                _, target = _colours(levels, points, vis, now, [_moved(c, xi) for xi, c in zip(x, cs, strict=True)])
                 for i in range(len(rs)):
                     if check is not None:
                         check()
                     if vis[i].sum() >= s.min_points // 10:
                         x[i] = _fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s)
-        new = [_rotvec_matrix(xi) @ r for xi, r in zip(x, rs, strict=True)]
+        new = [_rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
         # the rotation every capture shares: turn each centre with it about the ground below it (docstring, 5)
         common = _common_rotation([a @ b.T for a, b in zip(new, rs, strict=True)])
+        cs = [_moved(c, xi) for xi, c in zip(x, cs, strict=True)]
         rs, cs, turned = new, [g + common @ (c - g) for c, g in zip(cs, pivot, strict=True)], common @ turned
     return rs, cs, turned
 
@@ -231,7 +255,7 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
                        lum: list[np.ndarray], valid: list[np.ndarray], mesh: Any,
                        settings: PhotoAlignSettings | None = None,
                        check: Callable[[], None] | None = None) -> PhotoAlignResult:
-    """Refine every panorama's rotation so the captures agree on the mesh (module docstring).
+    """Refine every panorama's rotation and height so the captures agree on the mesh (module docstring).
 
     ``lum``: (H, W) linear luminance of each capture over its exposure (``luminance``); ``valid``: (H, W) bool,
     False under the vehicle mask; ``rotations`` world_from_pano, ``centres`` in the mesh's frame.
@@ -255,7 +279,7 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
     def kept(why: str, after: float) -> PhotoAlignResult:
         return PhotoAlignResult(dict(zip(names, r0, strict=True)), dict(zip(names, c0, strict=True)), False, why,
                                 len(points), int(vis.sum()), before, after,
-                                {n: {"rotation_deg": 0.0, "shift_m": 0.0} for n in names})
+                                {n: {"rotation_deg": 0.0, "shift_m": 0.0, "height_m": 0.0} for n in names})
 
     if len(points) < s.min_points:
         return kept(f"only {len(points)} textured surface points are seen by 2 captures (< {s.min_points})", before)
@@ -264,7 +288,8 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
     after = _cost(enc, points, vis, rs, cs, s.loss_scale)
     if not after < before:
         return kept(f"the captures agreed no better ({after:.3g} against {before:.3g})", after)
-    corr = {n: {"rotation_deg": float(np.degrees(np.linalg.norm(_rotvec(a @ b.T)))), "shift_m": float(np.linalg.norm(c - q))}
+    corr = {n: {"rotation_deg": float(np.degrees(np.linalg.norm(_rotvec(a @ b.T)))), "shift_m": float(np.linalg.norm(c - q)),
+                "height_m": float(c[2] - q[2])}
             for n, a, b, c, q in zip(names, rs, r0, cs, c0, strict=True)}
     far = [n for n, c in corr.items() if c["rotation_deg"] > s.max_turn_deg]
     if far:

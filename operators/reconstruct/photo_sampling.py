@@ -64,11 +64,11 @@ def surface_points(images: list[np.ndarray], valid: list[np.ndarray], rotations:
     step = s.pixel_stride or max(2, w // 512)
     ys, xs = np.mgrid[h // 2:h:step, 0:w:step]
     px = np.stack([xs.ravel() + 0.5, ys.ravel() + 0.5], -1).astype(float)
-    cam_dirs = dirs_from_equirect_px(px, w, h)
+    offsets = np.random.default_rng(0).uniform(-0.5, 0.5, (len(images), *px.shape)) if s.subpixel_jitter else None
     pts, score = [], []
     cos_max = math.cos(math.radians(s.max_incidence_deg))
-    for img, ok, r, c in zip(images, valid, rotations, centres, strict=True):
-        d = cam_dirs @ r.T
+    for i, (img, ok, r, c) in enumerate(zip(images, valid, rotations, centres, strict=True)):
+        d = dirs_from_equirect_px(px if offsets is None else px + offsets[i], w, h) @ r.T
         loc, ray, tri = cast(rays, np.tile(c, (len(d), 1)), d)
         if not len(loc):
             continue
