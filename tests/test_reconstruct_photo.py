@@ -118,7 +118,8 @@ def test_each_captures_own_turn_is_brought_back():
 def test_each_captures_height_is_brought_back():
     mesh, rotations, centres, lum, valid = _captures()
     rng = np.random.default_rng(11)
-    cs = [c + np.array([0.0, 0.0, rng.normal(0, 0.25)]) for c in centres]
+    dz = rng.normal(0, 0.25, len(centres))
+    cs = [c + np.array([0.0, 0.0, d]) for c, d in zip(centres, dz - dz.mean(), strict=True)]  # the mean is the mesh fit's
     rs = [Rotation.from_rotvec(np.radians(rng.normal(0, 0.1, 3))).as_matrix() @ r for r in rotations]
     res, after_r, after_c = _refined(rs, cs, mesh, lum, valid)
     before_r, before_c = _rot_err_deg(rs, rotations), _centre_err_m(cs, centres)
@@ -126,6 +127,7 @@ def test_each_captures_height_is_brought_back():
     assert _centre_err_m(after_c, centres) < 0.3 * before_c, (before_c, _centre_err_m(after_c, centres))  # 0.03 m
     assert _rot_err_deg(after_r, rotations) < 0.6 * before_r, (before_r, _rot_err_deg(after_r, rotations))
     assert max(abs(c["height_m"]) for c in res.corrections.values()) > 0.1
+    assert abs(np.mean([c["height_m"] for c in res.corrections.values()])) < 1e-4  # their common height is kept
     # with the heights held, the rotations take the height errors up instead (0.13° → 0.17°)
     _, held_r, held_c = _refined(rs, cs, mesh, lum, valid, fit_height=False)
     assert _rot_err_deg(held_r, rotations) > _rot_err_deg(after_r, rotations)

@@ -29,7 +29,10 @@ Method:
    silhouettes (a crown against the ground) stay in: they carry the relief's parallax, and
    leaving them out made the rotations worse (docs/reconstruct.md).
 5. **The centres**: each capture's *height* is fitted with its rotation (``fit_height``): the ground's
-   perspective pins it (from the true poses of the tiny demo site it moves 4 cm). Their horizontal
+   perspective pins it (from the true poses of the tiny demo site it moves 4 cm). Only the heights
+   relative to each other: their mean change is taken out after every round, so the common height stays
+   the mesh alignment's (from the true poses the photometric common height rose by 2–5 cm on three
+   tiny seeds, and by 10 cm on ``small`` from today's poses, which made the centres worse). Their horizontal
    positions are not: fitted photometrically too, they drift (from the true poses, by 0.2–0.3 m on the
    tiny site) while the rotations improve: with the ground 50–100 m away a sideways shift and a turn
    look alike. So each centre keeps its horizontal place in the SfM shape, but the rotation all
@@ -222,6 +225,12 @@ def _fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.nda
     return x
 
 
+def _relative_heights(x: list[np.ndarray]) -> list[np.ndarray]:
+    """The fitted height changes less their mean: the mesh alignment's common height stays (module docstring, 5)."""
+    mean = float(np.mean([xi[3] for xi in x]))
+    return [np.concatenate([xi[:3], [xi[3] - mean]]) for xi in x]
+
+
 def _common_rotation(corrections: list[np.ndarray]) -> np.ndarray:
     return Rotation.from_matrix(np.array(corrections)).mean().as_matrix()
 
@@ -243,6 +252,8 @@ def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list
                         check()
                     if vis[i].sum() >= s.min_points // 10:
                         x[i] = _fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s)
+                if s.fit_height:
+                    x = _relative_heights(x)
         new = [_rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
         # the rotation every capture shares: turn each centre with it about the ground below it (docstring, 5)
         common = _common_rotation([a @ b.T for a, b in zip(new, rs, strict=True)])
