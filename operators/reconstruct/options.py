@@ -88,12 +88,13 @@ class ReconstructOptions:
     mesh_align: MeshAlign = MeshAlign.VERTICAL
     """With a site-frame mesh, register the sparse points to it after the GPS alignment (point-to-plane ICP) so the cameras agree with the mesh later steps render with: off (GPS only, as the paper), vertical (tilt and height from the mesh; scale, heading and horizontal position from GPS) or full; kept only if every GPS inlier stays within max_gps_error_m."""
     photo_align: bool = True
-    """With a mesh, refine every panorama's rotation until the captures agree on the mesh (photometric, every
-    textured pixel votes), and turn the centres with the rotation they all share (the frame's tilt) about the
+    """With a mesh, refine every panorama's rotation (and height, ``photo_fit_height``) until the captures agree
+    on the mesh (photometric, every textured pixel votes), and turn the centres with the rotation they all share (the frame's tilt) about the
     ground below them; kept only when the captures agree better (docs/reconstruct.md, "Photometric refinement")."""
     photo_fit_height: bool = True
-    """In the photometric refinement, fit each panorama's height above the mesh with its rotation (the ground's
-    perspective pins it to centimetres; its horizontal position it does not: docs/reconstruct.md)."""
+    """In the photometric refinement, fit each panorama's height with its rotation, relative to the others (the
+    common height stays the mesh alignment's): the ground's perspective pins it to centimetres, the horizontal
+    position it does not (docs/reconstruct.md)."""
     photo_max_points: int = 40000
     """At most this many textured mesh points in the photometric refinement (the most textured are kept)."""
     max_extent_ratio: float = 50.0
