@@ -50,21 +50,27 @@ Nothing here reads ``truth/``.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from mrgrid.conventions import linear_to_srgb
+from operators.reconstruct.photo_fit import (
+    colours,
+    common_rotation,
+    cost,
+    fit_one,
+    moved,
+    relative_heights,
+    rotvec,
+    rotvec_matrix,
+)
 from operators.reconstruct.photo_sampling import (
     blur,
     ground_below,
     luminance,
-    project,
-    sample,
     surface_points,
     visibility,
 )
@@ -145,96 +151,6 @@ class PhotoAlignResult:
                 if self.corrections else 0.0, "corrections": self.corrections}
 
 
-# ------------------------------------------------------------------ helpers
-def _rotvec_matrix(w: np.ndarray) -> np.ndarray:
-    return Rotation.from_rotvec(w).as_matrix()
-
-
-def _rotvec(m: np.ndarray) -> np.ndarray:
-    return Rotation.from_matrix(m).as_rotvec()
-
-
-# ------------------------------------------------------------------ solve
-def _robust(r: np.ndarray, scale: float) -> np.ndarray:
-    z = (r / scale) ** 2
-    return 2 * scale**2 * (np.sqrt(1 + z) - 1)  # scipy's soft_l1 ρ, in residual units²
-
-
-def _colours(levels: list[np.ndarray], points: np.ndarray, vis: np.ndarray, rotations: list[np.ndarray],
-             centres: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """(cameras, N) sampled values (NaN where not seen) and (N,) their median per point."""
-    h, w = levels[0].shape
-    vals = np.full(vis.shape, np.nan)
-    for i, (img, r, c) in enumerate(zip(levels, rotations, centres, strict=True)):
-        k = vis[i]
-        vals[i, k] = sample(img, project(points[k], r, c, w, h))
-    return vals, np.nanmedian(vals, axis=0)
-
-
-def _cost(levels: list[np.ndarray], points: np.ndarray, vis: np.ndarray, rotations: list[np.ndarray],
-          centres: list[np.ndarray], scale: float) -> float:
-    vals, med = _colours(levels, points, vis, rotations, centres)
-    r = (vals - med[None])[vis]
-    return float(_robust(r, scale).mean()) if len(r) else 0.0
-
-
-def _moved(c0: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """The centre after a fit's parameters ``x`` (rotation vector, then the height change when fitted)."""
-    return c0 if len(x) == 3 else c0 + np.array([0.0, 0.0, x[3]])
-
-
-def _fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndarray, c0: np.ndarray,
-             x0: np.ndarray, s: PhotoAlignSettings) -> np.ndarray:
-    """The rotation vector (site frame), and with ``s.fit_height`` the height change, that best bring one
-    capture's view of ``points`` to ``target``.
-
-    Gauss-Newton on the soft-L1 cost (iteratively reweighted), with forward differences and every sum
-    taken by numpy in a fixed order: scipy's ``least_squares`` gave answers that differed in the last
-    digits from call to call, which the later rounds grew to 1e-5 and made the poses irreproducible."""
-    h, w = img.shape
-    n = len(x0)
-    prior = (s.loss_scale / np.array([math.radians(s.prior_rotation_deg)] * 3 + [s.prior_height_m] * (n - 3))) ** 2
-    eps = np.array([1e-5] * 3 + [1e-3] * (n - 3))  # 1e-3 m moves a point at 50 m about as far as 1e-5 rad
-
-    def residual(x: np.ndarray) -> np.ndarray:
-        return sample(img, project(points, _rotvec_matrix(x[:3]) @ r0, _moved(c0, x), w, h)) - target
-
-    def cost(r: np.ndarray, x: np.ndarray) -> float:
-        return float(_robust(r, s.loss_scale).sum() + (prior * x * x).sum())
-
-    x = np.asarray(x0, float).copy()
-    r = residual(x)
-    best = cost(r, x)
-    for _ in range(s.max_iterations):
-        jac = np.stack([(residual(x + e) - r) / e[j] for j, e in enumerate(np.diag(eps))], axis=1)
-        wgt = 1.0 / np.sqrt(1.0 + (r / s.loss_scale) ** 2)  # soft-L1's IRLS weight
-        a = (wgt[:, None, None] * jac[:, :, None] * jac[:, None, :]).sum(0) + np.diag(prior)
-        b = (wgt[:, None] * jac * r[:, None]).sum(0) + prior * x
-        step = -np.linalg.solve(a, b)
-        for _ in range(5):  # halve the step until the cost falls
-            r_new = residual(x + step)
-            c_new = cost(r_new, x + step)
-            if c_new < best:
-                break
-            step = step / 2
-        else:
-            break
-        x, r, best = x + step, r_new, c_new
-        if np.abs(step / eps).max() < 1e-2:  # 6e-6°, 1e-5 m
-            break
-    return x
-
-
-def _relative_heights(x: list[np.ndarray]) -> list[np.ndarray]:
-    """The fitted height changes less their mean: the mesh alignment's common height stays (module docstring, 5)."""
-    mean = float(np.mean([xi[3] for xi in x]))
-    return [np.concatenate([xi[:3], [xi[3] - mean]]) for xi in x]
-
-
-def _common_rotation(corrections: list[np.ndarray]) -> np.ndarray:
-    return Rotation.from_matrix(np.array(corrections)).mean().as_matrix()
-
-
 def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list[np.ndarray], c0: list[np.ndarray],
             pivot: list[np.ndarray], s: PhotoAlignSettings,
             check: Callable[[], None] | None) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
@@ -245,19 +161,19 @@ def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list
         for sigma in s.blur_px if cycle == 0 else s.blur_px[-1:]:
             levels = [blur(e, sigma) for e in enc]
             for _ in range(s.rounds):
-                now = [_rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
-                _, target = _colours(levels, points, vis, now, [_moved(c, xi) for xi, c in zip(x, cs, strict=True)])
+                now = [rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
+                _, target = colours(levels, points, vis, now, [moved(c, xi) for xi, c in zip(x, cs, strict=True)])
                 for i in range(len(rs)):
                     if check is not None:
                         check()
                     if vis[i].sum() >= s.min_points // 10:
-                        x[i] = _fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s)
+                        x[i] = fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s)
                 if s.fit_height:
-                    x = _relative_heights(x)
-        new = [_rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
+                    x = relative_heights(x)
+        new = [rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
         # the rotation every capture shares: turn each centre with it about the ground below it (docstring, 5)
-        common = _common_rotation([a @ b.T for a, b in zip(new, rs, strict=True)])
-        cs = [_moved(c, xi) for xi, c in zip(x, cs, strict=True)]
+        common = common_rotation([a @ b.T for a, b in zip(new, rs, strict=True)])
+        cs = [moved(c, xi) for xi, c in zip(x, cs, strict=True)]
         rs, cs, turned = new, [g + common @ (c - g) for c, g in zip(cs, pivot, strict=True)], common @ turned
     return rs, cs, turned
 
@@ -285,7 +201,7 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
     vis = visibility(points, valid, r0, c0, mesh, rays, s) if len(points) else np.zeros((len(r0), 0), bool)
     seen = vis.sum(0) >= 2
     points, vis = points[seen], vis[:, seen]
-    before = _cost(enc, points, vis, r0, c0, s.loss_scale)
+    before = cost(enc, points, vis, r0, c0, s.loss_scale)
 
     def kept(why: str, after: float) -> PhotoAlignResult:
         return PhotoAlignResult(dict(zip(names, r0, strict=True)), dict(zip(names, c0, strict=True)), False, why,
@@ -296,10 +212,10 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
         return kept(f"only {len(points)} textured surface points are seen by 2 captures (< {s.min_points})", before)
     rs, cs, turned = _cycles(enc, points, vis, r0, c0, ground_below(c0, rays), s, check)
     rs, cs = _quantised(rs, cs, r0, c0)
-    after = _cost(enc, points, vis, rs, cs, s.loss_scale)
+    after = cost(enc, points, vis, rs, cs, s.loss_scale)
     if not after < before:
         return kept(f"the captures agreed no better ({after:.3g} against {before:.3g})", after)
-    corr = {n: {"rotation_deg": float(np.degrees(np.linalg.norm(_rotvec(a @ b.T)))), "shift_m": float(np.linalg.norm(c - q)),
+    corr = {n: {"rotation_deg": float(np.degrees(np.linalg.norm(rotvec(a @ b.T)))), "shift_m": float(np.linalg.norm(c - q)),
                 "height_m": float(c[2] - q[2])}
             for n, a, b, c, q in zip(names, rs, r0, cs, c0, strict=True)}
     far = [n for n, c in corr.items() if c["rotation_deg"] > s.max_turn_deg]
@@ -308,15 +224,15 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
                     f"({max(corr[n]['rotation_deg'] for n in far):.2f}°): the captures do not match the mesh", after)
     return PhotoAlignResult(dict(zip(names, rs, strict=True)), dict(zip(names, cs, strict=True)), True,
                             "the captures agree better on the mesh", len(points), int(vis.sum()), before, after, corr,
-                            float(np.degrees(np.linalg.norm(_rotvec(turned)))))
+                            float(np.degrees(np.linalg.norm(rotvec(turned)))))
 
 
 def _quantised(rs: list[np.ndarray], cs: list[np.ndarray], r0: list[np.ndarray],
                c0: list[np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Each correction rounded (1e-10 rad, 1e-8 m): runs in two processes differ by about 1e-15 in the last
     digits (library code whose sums follow memory alignment), and poses.json must come out byte-identical."""
-    turns = [np.round(_rotvec(a @ b.T), 10) for a, b in zip(rs, r0, strict=True)]
-    return ([_rotvec_matrix(t) @ b for t, b in zip(turns, r0, strict=True)],
+    turns = [np.round(rotvec(a @ b.T), 10) for a, b in zip(rs, r0, strict=True)]
+    return ([rotvec_matrix(t) @ b for t, b in zip(turns, r0, strict=True)],
             [b + np.round(a - b, 8) for a, b in zip(cs, c0, strict=True)])
 
 

@@ -1,0 +1,105 @@
+"""The photometric refinement's solver (``photo.py``): the colours the captures show at the mesh points,
+the robust cost, and one capture's rotation and height fitted to the points' colours (Gauss-Newton)."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from operators.reconstruct.photo_sampling import project, sample
+
+if TYPE_CHECKING:
+    from operators.reconstruct.photo import PhotoAlignSettings
+
+
+# ------------------------------------------------------------------ helpers
+def rotvec_matrix(w: np.ndarray) -> np.ndarray:
+    return Rotation.from_rotvec(w).as_matrix()
+
+
+def rotvec(m: np.ndarray) -> np.ndarray:
+    return Rotation.from_matrix(m).as_rotvec()
+
+
+# ------------------------------------------------------------------ solve
+def robust(r: np.ndarray, scale: float) -> np.ndarray:
+    z = (r / scale) ** 2
+    return 2 * scale**2 * (np.sqrt(1 + z) - 1)  # scipy's soft_l1 ρ, in residual units²
+
+
+def colours(levels: list[np.ndarray], points: np.ndarray, vis: np.ndarray, rotations: list[np.ndarray],
+            centres: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(cameras, N) sampled values (NaN where not seen) and (N,) their median per point."""
+    h, w = levels[0].shape
+    vals = np.full(vis.shape, np.nan)
+    for i, (img, r, c) in enumerate(zip(levels, rotations, centres, strict=True)):
+        k = vis[i]
+        vals[i, k] = sample(img, project(points[k], r, c, w, h))
+    return vals, np.nanmedian(vals, axis=0)
+
+
+def cost(levels: list[np.ndarray], points: np.ndarray, vis: np.ndarray, rotations: list[np.ndarray],
+         centres: list[np.ndarray], scale: float) -> float:
+    vals, med = colours(levels, points, vis, rotations, centres)
+    r = (vals - med[None])[vis]
+    return float(robust(r, scale).mean()) if len(r) else 0.0
+
+
+def moved(c0: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The centre after a fit's parameters ``x`` (rotation vector, then the height change when fitted)."""
+    return c0 if len(x) == 3 else c0 + np.array([0.0, 0.0, x[3]])
+
+
+def fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndarray, c0: np.ndarray,
+            x0: np.ndarray, s: PhotoAlignSettings) -> np.ndarray:
+    """The rotation vector (site frame), and with ``s.fit_height`` the height change, that best bring one
+    capture's view of ``points`` to ``target``.
+
+    Gauss-Newton on the soft-L1 cost (iteratively reweighted), with forward differences and every sum
+    taken by numpy in a fixed order: scipy's ``least_squares`` gave answers that differed in the last
+    digits from call to call, which the later rounds grew to 1e-5 and made the poses irreproducible."""
+    h, w = img.shape
+    n = len(x0)
+    prior = (s.loss_scale / np.array([math.radians(s.prior_rotation_deg)] * 3 + [s.prior_height_m] * (n - 3))) ** 2
+    eps = np.array([1e-5] * 3 + [1e-3] * (n - 3))  # 1e-3 m moves a point at 50 m about as far as 1e-5 rad
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        return sample(img, project(points, rotvec_matrix(x[:3]) @ r0, moved(c0, x), w, h)) - target
+
+    def total(r: np.ndarray, x: np.ndarray) -> float:
+        return float(robust(r, s.loss_scale).sum() + (prior * x * x).sum())
+
+    x = np.asarray(x0, float).copy()
+    r = residual(x)
+    best = total(r, x)
+    for _ in range(s.max_iterations):
+        jac = np.stack([(residual(x + e) - r) / e[j] for j, e in enumerate(np.diag(eps))], axis=1)
+        wgt = 1.0 / np.sqrt(1.0 + (r / s.loss_scale) ** 2)  # soft-L1's IRLS weight
+        a = (wgt[:, None, None] * jac[:, :, None] * jac[:, None, :]).sum(0) + np.diag(prior)
+        b = (wgt[:, None] * jac * r[:, None]).sum(0) + prior * x
+        step = -np.linalg.solve(a, b)
+        for _ in range(5):  # halve the step until the cost falls
+            r_new = residual(x + step)
+            c_new = total(r_new, x + step)
+            if c_new < best:
+                break
+            step = step / 2
+        else:
+            break
+        x, r, best = x + step, r_new, c_new
+        if np.abs(step / eps).max() < 1e-2:  # 6e-6°, 1e-5 m
+            break
+    return x
+
+
+def relative_heights(x: list[np.ndarray]) -> list[np.ndarray]:
+    """The fitted height changes less their mean: the mesh alignment's common height stays (module docstring, 5)."""
+    mean = float(np.mean([xi[3] for xi in x]))
+    return [np.concatenate([xi[:3], [xi[3] - mean]]) for xi in x]
+
+
+def common_rotation(corrections: list[np.ndarray]) -> np.ndarray:
+    return Rotation.from_matrix(np.array(corrections)).mean().as_matrix()
