@@ -102,8 +102,8 @@ class PhotoAlignSettings:
     rounds: int = 3
     """Alternations of (point colours, pose fits) per level."""
     cycles: int = 3
-    """Times the poses are fitted and the centres turned with the rotations' shared part (later ones at full resolution only;
-    the third adds about 4 s on tiny and lowers the worst rotation of ten seeds from 0.175° to 0.154°)."""
+    """Times the poses are fitted and the centres turned with the rotations' shared part (later ones at full
+    resolution only; the third costs 4–5 s on tiny and lowered the ten seeds' worst rotation: docs/reconstruct.md)."""
     max_iterations: int = 6
     """Gauss-Newton iterations of each pose fit."""
     loss_scale: float = 0.02
