@@ -84,6 +84,20 @@ def test_sample_equirect_nearest_returns_own_pixel_and_wraps():
     )
 
 
+def test_sample_equirect_gives_the_result_dtype_asked_for():
+    rng = np.random.default_rng(2)
+    img = rng.uniform(0, 1, (8, 16)).astype(np.float32)
+    dirs = mc.dirs_from_equirect_px(rng.uniform([0, 0], [16, 8], (50, 2)), 16, 8)
+    default = mc.sample_equirect(img, dirs)
+    wide = mc.sample_equirect(img, dirs, dtype=np.float64)
+    assert default.dtype == np.float32 and wide.dtype == np.float64
+    np.testing.assert_allclose(wide, default, rtol=1e-6)
+    assert not np.array_equal(wide, default.astype(np.float64))  # the float32 rounding is not taken
+    # the weights are the same as a float64 copy of the image gives (the photometric fit's finite differences)
+    np.testing.assert_array_equal(wide, mc.sample_equirect(img.astype(np.float64), dirs))
+    assert mc.sample_equirect(img, dirs, "nearest", dtype=np.float64).dtype == np.float64
+
+
 def test_sample_equirect_catmull_rom_wraps_the_seam_and_its_clamp_never_rings():
     w, h = 16, 8
     img = np.random.default_rng(5).random((h, w, 3))

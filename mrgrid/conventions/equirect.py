@@ -30,6 +30,7 @@ near the poles.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import DTypeLike
 
 from ._arrays import (
     as_dirs,
@@ -86,12 +87,14 @@ def equirect_pixel_solid_angle(width: int, height: int) -> np.ndarray:
 EQUIRECT_SAMPLE_MODES = ("bilinear", "nearest", "catmull-rom")
 
 
-def sample_equirect(img: np.ndarray, dirs: np.ndarray, mode: str = "bilinear", clamp: bool = False) -> np.ndarray:
+def sample_equirect(img: np.ndarray, dirs: np.ndarray, mode: str = "bilinear", clamp: bool = False,
+                    dtype: DTypeLike | None = None) -> np.ndarray:
     """Sample an equirect image (H, W[, C]) along ``dirs_in_world`` (..., 3) -> (...[, C]).
 
     Wraps in longitude (x), clamps to the first/last row in latitude.  ``nearest`` keeps
     the image dtype; ``bilinear`` and ``catmull-rom`` (``filter_taps``: the 4 × 4 texels
-    around) return float. ``clamp`` (catmull-rom only) limits each channel to the range of
+    around) return float (at least float32; ``dtype`` asks for another, e.g. float64 where
+    finite differences of the result matter). ``clamp`` (catmull-rom only) limits each channel to the range of
     the 2 × 2 texels around, so the kernel's negative lobes never ring (next to the sun's
     disc, say): ``vdtm_capture`` in ``operators/resample/shaders/common.glsl`` does the same.
     """
@@ -102,14 +105,14 @@ def sample_equirect(img: np.ndarray, dirs: np.ndarray, mode: str = "bilinear", c
     if mode == "nearest":
         cols = np.mod(np.floor(px[..., 0]).astype(np.int64), width)
         rows = np.clip(np.floor(px[..., 1]).astype(np.int64), 0, height - 1)
-        return img[rows, cols]
+        return img[rows, cols] if dtype is None else img[rows, cols].astype(dtype)
     x = px[..., 0] - 0.5
     y = px[..., 1] - 0.5
     x0, y0 = np.floor(x), np.floor(y)
     fx, fy = x - x0, y - y0
     if img.ndim == 3:
         fx, fy = fx[..., None], fy[..., None]
-    dtype = sample_dtype(img, mode)
+    dtype = sample_dtype(img, mode) if dtype is None else np.dtype(dtype)
     if mode == "bilinear":
         c0 = np.mod(x0.astype(np.int64), width)
         c1 = np.mod(c0 + 1, width)

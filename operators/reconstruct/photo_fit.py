@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from operators.reconstruct.photo_sampling import project, sample
+from mrgrid.conventions import sample_equirect
 
 if TYPE_CHECKING:
     from operators.reconstruct.photo import PhotoAlignSettings
@@ -33,11 +33,10 @@ def robust(r: np.ndarray, scale: float) -> np.ndarray:
 def colours(levels: list[np.ndarray], points: np.ndarray, vis: np.ndarray, rotations: list[np.ndarray],
             centres: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """(cameras, N) sampled values (NaN where not seen) and (N,) their median per point."""
-    h, w = levels[0].shape
     vals = np.full(vis.shape, np.nan)
     for i, (img, r, c) in enumerate(zip(levels, rotations, centres, strict=True)):
         k = vis[i]
-        vals[i, k] = sample(img, project(points[k], r, c, w, h))
+        vals[i, k] = sample_equirect(img, (points[k] - c) @ r, dtype=np.float64)  # rows · R = Rᵀ · (X − C)
     return vals, np.nanmedian(vals, axis=0)
 
 
@@ -61,13 +60,12 @@ def fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndar
     Gauss-Newton on the soft-L1 cost (iteratively reweighted), with forward differences and every sum
     taken by numpy in a fixed order: scipy's ``least_squares`` gave answers that differed in the last
     digits from call to call, which the later rounds grew to 1e-5 and made the poses irreproducible."""
-    h, w = img.shape
     n = len(x0)
     prior = (s.loss_scale / np.array([math.radians(s.prior_rotation_deg)] * 3 + [s.prior_height_m] * (n - 3))) ** 2
     eps = np.array([1e-5] * 3 + [1e-3] * (n - 3))  # 1e-3 m moves a point at 50 m about as far as 1e-5 rad
 
     def residual(x: np.ndarray) -> np.ndarray:
-        return sample(img, project(points, rotvec_matrix(x[:3]) @ r0, moved(c0, x), w, h)) - target
+        return sample_equirect(img, (points - moved(c0, x)) @ (rotvec_matrix(x[:3]) @ r0), dtype=np.float64) - target
 
     def total(r: np.ndarray, x: np.ndarray) -> float:
         return float(robust(r, s.loss_scale).sum() + (prior * x * x).sum())

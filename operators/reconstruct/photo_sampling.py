@@ -25,21 +25,6 @@ def blur(img: np.ndarray, sigma: float) -> np.ndarray:
     return cv2.GaussianBlur(wrapped, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)[:, pad:-pad]
 
 
-def sample(img: np.ndarray, px: np.ndarray) -> np.ndarray:
-    """Bilinear lookup of (H, W) ``img`` at continuous pixel coordinates (N, 2), wrapping in x."""
-    h, w = img.shape
-    x = px[:, 0] - 0.5
-    y = np.clip(px[:, 1] - 0.5, 0.0, h - 1.0)
-    x0 = np.floor(x).astype(np.int64)
-    y0 = np.minimum(np.floor(y).astype(np.int64), h - 2)
-    fx, fy = x - x0, y - y0
-    x0 %= w
-    x1 = (x0 + 1) % w
-    top = img[y0, x0] * (1 - fx) + img[y0, x1] * fx
-    bot = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x1] * fx
-    return top * (1 - fy) + bot * fy
-
-
 def cast(rays: Any, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(locations, ray indices, triangles) of the first hits, in ray order: embree returns them in the
     order its threads finish, and a different order would pick different points at ties (not reproducible)."""
