@@ -33,10 +33,6 @@ def cast(rays: Any, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, 
     return loc[order], ray[order], tri[order]
 
 
-def project(points: np.ndarray, rotation: np.ndarray, centre: np.ndarray, w: int, h: int) -> np.ndarray:
-    return equirect_px_from_dirs((points - centre) @ rotation, w, h)  # rows · R = Rᵀ · (X − C)
-
-
 def luminance(linear_rgb: np.ndarray) -> np.ndarray:
     """(H, W) float32 Rec.709 luminance of linear RGB (what the refinement compares)."""
     return np.asarray(linear_rgb, np.float32) @ LUMA.astype(np.float32)
@@ -90,7 +86,7 @@ def visibility(points: np.ndarray, valid: list[np.ndarray], rotations: list[np.n
         facing = np.zeros(len(points), bool)
         facing[ray] = np.abs(np.einsum("ij,ij->i", mesh.face_normals[tri], d[ray])) >= cos_max
         reach = np.abs(hit - dist) <= 0.05 + 0.002 * dist
-        px = project(points, r, c, w, h)
+        px = equirect_px_from_dirs(to @ r, w, h)  # rows · R = Rᵀ · (X − C)
         inside = ok[np.clip(px[:, 1].astype(int), 0, h - 1), np.clip(px[:, 0].astype(int), 0, w - 1)]
         vis[i] = reach & facing & inside & (dist <= s.max_range_m)
     return vis
