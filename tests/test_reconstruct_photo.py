@@ -2,9 +2,10 @@
 
 A textured terrain with relief and a few blocks, seen by six 360° captures from 40–50 m up, rendered
 here by embree (2 × 2 rays a pixel). The poses are then disturbed as the GCP and mesh fits leave
-them: a tilt shared by every capture (each centre h·δ off sideways with it, h its height) and each
-capture's own small turn. The refinement must bring them back; on a texture-less site it must
-leave them as they are and say why.
+them: a tilt shared by every capture (each centre h·δ off sideways with it, h its height), each
+capture's own small turn, its height and its horizontal position. The refinement must bring them
+back, also where the captures differ smoothly in brightness (a glossy ground's sheen); on a
+texture-less site it must leave them as they are and say why.
 """
 
 from __future__ import annotations
@@ -128,24 +129,47 @@ def test_each_captures_height_is_brought_back():
     assert _rot_err_deg(after_r, rotations) < 0.6 * before_r, (before_r, _rot_err_deg(after_r, rotations))
     assert max(abs(c["height_m"]) for c in res.corrections.values()) > 0.1
     assert abs(np.mean([c["height_m"] for c in res.corrections.values()])) < 1e-4  # their common height is kept
-    # with the heights held, the rotations take the height errors up instead (0.13° → 0.17°)
-    _, held_r, held_c = _refined(rs, cs, mesh, lum, valid, fit_height=False)
-    assert _rot_err_deg(held_r, rotations) > _rot_err_deg(after_r, rotations)
+    # with the centres held, the rotations take the height errors up instead (0.13° → 0.16°)
+    _, held_r, held_c = _refined(rs, cs, mesh, lum, valid, fit_height=False, fit_position=False)
+    assert _rot_err_deg(held_r, rotations) > 2 * _rot_err_deg(after_r, rotations)
+
+
+def test_each_captures_horizontal_position_is_brought_back_through_a_sheen():
+    """Each centre 0.25 m off sideways (their mean kept: the GCP fit's); every capture's brightness also varies
+    smoothly across its view, differently in each (a glossy ground's sheen towards a low sun). Compared as
+    texture (the captures less their blur) the centres come back; compared as colours they come back less."""
+    mesh, rotations, centres, lum, valid = _captures()
+    rng = np.random.default_rng(13)
+    d = rng.normal(0, 0.25, (len(centres), 3))
+    d[:, 2] = 0
+    cs = [c + x for c, x in zip(centres, d - d.mean(0), strict=True)]
+    rs = [Rotation.from_rotvec(np.radians(rng.normal(0, 0.1, 3))).as_matrix() @ r for r in rotations]
+    ys, xs = np.mgrid[0:H, 0:W]
+    lum = [y * (1 + 0.3 * np.sin(2 * np.pi * xs / W + rng.uniform(0, 2 * np.pi)) * ys / H).astype(np.float32)
+           for y in lum]
+    res, after_r, after_c = _refined(rs, cs, mesh, lum, valid)
+    before_c = _centre_err_m(cs, centres)
+    assert before_c > 0.35  # 0.42 m
+    assert _centre_err_m(after_c, centres) < 0.25 * before_c, (before_c, _centre_err_m(after_c, centres))  # 0.07 m
+    assert _rot_err_deg(after_r, rotations) < 0.7 * _rot_err_deg(rs, rotations)  # 0.18° → 0.10°
+    # their common position is kept: only the shared turn moves it, h·δ (4 cm), not the 0.42 m the fit undid
+    assert np.linalg.norm(np.mean(after_c, 0) - np.mean(cs, 0)) < 0.06
+    _, _, colour_c = _refined(rs, cs, mesh, lum, valid, highpass_px=0.0)
+    assert _centre_err_m(colour_c, centres) > 1.25 * _centre_err_m(after_c, centres)  # 0.11 m against 0.07 m
 
 
 def test_a_shared_tilt_and_its_sideways_shift_are_brought_back():
     """The tilt-shift valley: every camera turned by δ and h·δ off sideways (h: its height above the ground).
 
-    With the heights held: on this site's gentle relief, heights free make the tilt of the whole layout
-    (the cameras and their positions turned together) nearly free as well, and the rotations come back
-    only halfway (0.34° → 0.16°); on the demo sites the heights help (docs/reconstruct.md)."""
+    0.34° / 0.24 m → 0.08° / 0.07 m. (With the heights free but the horizontal positions held, the tilt of the
+    whole layout is nearly free on this gentle relief and came back only halfway, 0.17°.)"""
     mesh, rotations, centres, lum, valid = _captures()
     rs, cs = _disturbed(rotations, centres)
-    res, after_r, after_c = _refined(rs, cs, mesh, lum, valid, fit_height=False)
+    res, after_r, after_c = _refined(rs, cs, mesh, lum, valid)
     before_r, before_c = _rot_err_deg(rs, rotations), _centre_err_m(cs, centres)
     assert before_r > 0.25 and before_c > 0.2  # the disturbance is there to be removed
-    assert _rot_err_deg(after_r, rotations) < 0.45 * before_r, (before_r, _rot_err_deg(after_r, rotations))
-    assert _centre_err_m(after_c, centres) < 0.6 * before_c, (before_c, _centre_err_m(after_c, centres))
+    assert _rot_err_deg(after_r, rotations) < 0.35 * before_r, (before_r, _rot_err_deg(after_r, rotations))
+    assert _centre_err_m(after_c, centres) < 0.4 * before_c, (before_c, _centre_err_m(after_c, centres))
     assert res.common_rotation_deg > 0.05
 
 

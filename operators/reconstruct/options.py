@@ -95,6 +95,13 @@ class ReconstructOptions:
     """In the photometric refinement, fit each panorama's height with its rotation, relative to the others (the
     common height stays the mesh alignment's): the ground's perspective pins it to centimetres, the horizontal
     position it does not (docs/reconstruct.md)."""
+    photo_fit_position: bool = True
+    """In the photometric refinement, fit each panorama's whole centre (its horizontal position too, relative to the
+    others: the common position stays the GCP fit's), comparing the captures' texture (``photo_highpass_px``)."""
+    photo_highpass_px: float = 2.0
+    """The photometric refinement compares each capture less its Gaussian blur of this σ (pixels; 0 = the colours
+    themselves): a glossy ground's sheen towards a low sun differs smoothly from capture to capture and pulled
+    the centres off (docs/reconstruct.md)."""
     photo_max_points: int = 40000
     """At most this many textured mesh points in the photometric refinement (the most textured are kept)."""
     max_extent_ratio: float = 50.0
@@ -123,6 +130,8 @@ class ReconstructOptions:
             ("min_registered", self.min_registered >= 1, "expected at least 1"),
             ("max_extent_ratio", self.max_extent_ratio > 1, "expected more than 1"),
             ("photo_max_points", self.photo_max_points >= 200, "expected at least 200"),
+            ("photo_highpass_px", math.isfinite(self.photo_highpass_px) and 0 <= self.photo_highpass_px <= 64,
+             "expected 0 … 64 pixels"),
             ("max_mesh_fit_share", self.max_mesh_fit_share > 0, "expected a positive share"),
             ("gcp_sigma_m", math.isfinite(self.gcp_sigma_m) and self.gcp_sigma_m > 0, "expected a positive σ in metres"),
             ("gps_sigma_m", math.isfinite(self.gps_sigma_m) and self.gps_sigma_m > 0, "expected a positive σ in metres"),

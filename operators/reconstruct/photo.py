@@ -63,13 +63,14 @@ from operators.reconstruct.photo_fit import (
     cost,
     fit_one,
     moved,
-    relative_heights,
+    relative_moves,
     rotvec,
     rotvec_matrix,
 )
 from operators.reconstruct.photo_sampling import (
     blur,
     ground_below,
+    highpass,
     luminance,
     surface_points,
     visibility,
@@ -112,13 +113,24 @@ class PhotoAlignSettings:
     """σ of the prior that holds each rotation near its start."""
     fit_height: bool = True
     """Fit each capture's height with its rotation (step 5 of the module docstring)."""
+    fit_position: bool = True
+    """Fit each capture's whole centre with its rotation (its height included, whatever ``fit_height``), relative to
+    the others (step 5 of the module docstring)."""
+    highpass_px: float = 2.0
+    """The fit compares the captures' texture: each encoded capture less its Gaussian blur of this σ in pixels (0 =
+    the colours themselves). What varies smoothly from capture to capture (a glossy ground's sheen towards a low
+    sun, exposure) then does not pull the poses; it is what lets the centres be fitted (docs/reconstruct.md)."""
     prior_height_m: float = 1.0
-    """σ of the prior that holds each height near its start."""
+    """σ of the prior that holds each height (and horizontal position) near its start."""
     max_turn_deg: float = 1.0
     """A capture turned further than this means the refinement matched something wrongly (the GCP and mesh fits
     leave tenths of a degree): nothing is kept, and the report names the capture."""
     min_points: int = 200
     """Fewer surface points seen by 2 captures than this: nothing is refined (a capture needs a tenth of it)."""
+
+    def parameters(self) -> int:
+        """Per capture: a rotation vector, then its height (4) or its centre's move (6) when fitted."""
+        return 6 if self.fit_position else 4 if self.fit_height else 3
 
 
 @dataclass
@@ -157,7 +169,7 @@ def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list
     """(rotations, centres, the shared turn) after ``s.cycles`` of the alternation (module docstring, 4–5)."""
     rs, cs, turned = r0, c0, np.eye(3)
     for cycle in range(s.cycles):
-        x = [np.zeros(4 if s.fit_height else 3) for _ in rs]
+        x = [np.zeros(s.parameters()) for _ in rs]
         for sigma in s.blur_px if cycle == 0 else s.blur_px[-1:]:
             levels = [blur(e, sigma) for e in enc]
             for _ in range(s.rounds):
@@ -168,8 +180,8 @@ def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list
                         check()
                     if vis[i].sum() >= s.min_points // 10:
                         x[i] = fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s)
-                if s.fit_height:
-                    x = relative_heights(x)
+                if len(x[0]) > 3:
+                    x = relative_moves(x)
         new = [rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
         # the rotation every capture shares: turn each centre with it about the ground below it (docstring, 5)
         common = common_rotation([a @ b.T for a, b in zip(new, rs, strict=True)])
@@ -201,7 +213,8 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
     vis = visibility(points, valid, r0, c0, mesh, rays, s) if len(points) else np.zeros((len(r0), 0), bool)
     seen = vis.sum(0) >= 2
     points, vis = points[seen], vis[:, seen]
-    before = cost(enc, points, vis, r0, c0, s.loss_scale)
+    texture = [highpass(e, s.highpass_px) for e in enc]
+    before = cost(texture, points, vis, r0, c0, s.loss_scale)
 
     def kept(why: str, after: float) -> PhotoAlignResult:
         return PhotoAlignResult(dict(zip(names, r0, strict=True)), dict(zip(names, c0, strict=True)), False, why,
@@ -210,9 +223,9 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
 
     if len(points) < s.min_points:
         return kept(f"only {len(points)} textured surface points are seen by 2 captures (< {s.min_points})", before)
-    rs, cs, turned = _cycles(enc, points, vis, r0, c0, ground_below(c0, rays), s, check)
+    rs, cs, turned = _cycles(texture, points, vis, r0, c0, ground_below(c0, rays), s, check)
     rs, cs = _quantised(rs, cs, r0, c0)
-    after = cost(enc, points, vis, rs, cs, s.loss_scale)
+    after = cost(texture, points, vis, rs, cs, s.loss_scale)
     if not after < before:
         return kept(f"the captures agreed no better ({after:.3g} against {before:.3g})", after)
     corr = {n: {"rotation_deg": float(np.degrees(np.linalg.norm(rotvec(a @ b.T)))), "shift_m": float(np.linalg.norm(c - q)),

@@ -48,20 +48,24 @@ def cost(levels: list[np.ndarray], points: np.ndarray, vis: np.ndarray, rotation
 
 
 def moved(c0: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """The centre after a fit's parameters ``x`` (rotation vector, then the height change when fitted)."""
-    return c0 if len(x) == 3 else c0 + np.array([0.0, 0.0, x[3]])
+    """The centre after a fit's parameters ``x``: a rotation vector, then nothing (3), the height change (4) or
+    the centre's whole move (6)."""
+    if len(x) == 3:
+        return c0
+    return c0 + (np.array([0.0, 0.0, x[3]]) if len(x) == 4 else x[3:6])
 
 
 def fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndarray, c0: np.ndarray,
             x0: np.ndarray, s: PhotoAlignSettings) -> np.ndarray:
-    """The rotation vector (site frame), and with ``s.fit_height`` the height change, that best bring one
-    capture's view of ``points`` to ``target``.
+    """The rotation vector (site frame), and with ``s.fit_height`` the height change (``s.fit_position``: the
+    centre's move), that best bring one capture's view of ``points`` to ``target``; ``len(x0)`` says which.
 
     Gauss-Newton on the soft-L1 cost (iteratively reweighted), with forward differences and every sum
     taken by numpy in a fixed order: scipy's ``least_squares`` gave answers that differed in the last
     digits from call to call, which the later rounds grew to 1e-5 and made the poses irreproducible."""
     n = len(x0)
     prior = (s.loss_scale / np.array([math.radians(s.prior_rotation_deg)] * 3 + [s.prior_height_m] * (n - 3))) ** 2
+    # (the height's σ holds the horizontal moves too: both are about a metre at most after the GCP fit)
     eps = np.array([1e-5] * 3 + [1e-3] * (n - 3))  # 1e-3 m moves a point at 50 m about as far as 1e-5 rad
 
     def residual(x: np.ndarray) -> np.ndarray:
@@ -93,10 +97,11 @@ def fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndar
     return x
 
 
-def relative_heights(x: list[np.ndarray]) -> list[np.ndarray]:
-    """The fitted height changes less their mean: the mesh alignment's common height stays (module docstring, 5)."""
-    mean = float(np.mean([xi[3] for xi in x]))
-    return [np.concatenate([xi[:3], [xi[3] - mean]]) for xi in x]
+def relative_moves(x: list[np.ndarray]) -> list[np.ndarray]:
+    """The fitted centre moves (heights, or whole moves) less their mean: the common height and position stay
+    the GCP and mesh alignments' (``photo`` module docstring, 5)."""
+    mean = np.mean([xi[3:] for xi in x], axis=0)
+    return [np.concatenate([xi[:3], xi[3:] - mean]) for xi in x]
 
 
 def common_rotation(corrections: list[np.ndarray]) -> np.ndarray:

@@ -25,6 +25,12 @@ def blur(img: np.ndarray, sigma: float) -> np.ndarray:
     return cv2.GaussianBlur(wrapped, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)[:, pad:-pad]
 
 
+def highpass(img: np.ndarray, sigma: float) -> np.ndarray:
+    """``img`` less its Gaussian blur of σ ``sigma`` px (``img`` itself when ``sigma`` ≤ 0): the texture, without
+    what varies smoothly between captures (exposure, a glossy ground's sheen towards a low sun)."""
+    return img - blur(img, sigma) if sigma > 0 else img
+
+
 def cast(rays: Any, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(locations, ray indices, triangles) of the first hits, in ray order: embree returns them in the
     order its threads finish, and a different order would pick different points at ties (not reproducible)."""

@@ -208,7 +208,9 @@ def _photo_align(inputs: Inputs, options: ReconstructOptions, model: Model, alig
         valid.append(ok)
     poses = [aligned.world_pose(model.poses[c]) for c in names]
     return refine_photometric(names, [r for r, _ in poses], [c for _, c in poses], lum, valid, mesh,
-                              PhotoAlignSettings(max_points=options.photo_max_points, fit_height=options.photo_fit_height),
+                              PhotoAlignSettings(max_points=options.photo_max_points, fit_height=options.photo_fit_height,
+                                                 fit_position=options.photo_fit_position,
+                                                 highpass_px=options.photo_highpass_px),
                               check=progress.check)
 
 
