@@ -98,7 +98,7 @@ class ReconstructOptions:
     photo_fit_position: bool = True
     """In the photometric refinement, fit each panorama's whole centre (its horizontal position too, relative to the
     others: the common position stays the GCP fit's), comparing the captures' texture (``photo_highpass_px``)."""
-    photo_highpass_px: float = 2.0
+    photo_highpass_px: float = 1.0
     """The photometric refinement compares each capture less its Gaussian blur of this σ (pixels; 0 = the colours
     themselves): a glossy ground's sheen towards a low sun differs smoothly from capture to capture and pulled
     the centres off (docs/reconstruct.md)."""

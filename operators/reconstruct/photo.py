@@ -116,7 +116,7 @@ class PhotoAlignSettings:
     fit_position: bool = True
     """Fit each capture's whole centre with its rotation (its height included, whatever ``fit_height``), relative to
     the others (step 5 of the module docstring)."""
-    highpass_px: float = 2.0
+    highpass_px: float = 1.0
     """The fit compares the captures' texture: each encoded capture less its Gaussian blur of this σ in pixels (0 =
     the colours themselves). What varies smoothly from capture to capture (a glossy ground's sheen towards a low
     sun, exposure) then does not pull the poses; it is what lets the centres be fitted (docs/reconstruct.md)."""
@@ -160,6 +160,8 @@ class PhotoAlignResult:
                 "rotation_deg_median": float(np.median(rot)) if rot else 0.0,
                 "rotation_deg_max": float(np.max(rot)) if rot else 0.0,
                 "height_m_median_abs": float(np.median([abs(c["height_m"]) for c in self.corrections.values()]))
+                if self.corrections else 0.0,
+                "shift_m_median": float(np.median([c["shift_m"] for c in self.corrections.values()]))
                 if self.corrections else 0.0, "corrections": self.corrections}
 
 
