@@ -236,15 +236,18 @@ def test_captures_wider_than_the_photometric_limit_are_reduced_with_their_mask(p
     seen = {}
     real = photo.refine_photometric
 
-    def spy(names, rotations, centres, lum, valid, *a, **kw):
+    def spy(names, rotations, centres, lum, valid, mesh, settings, **kw):
         seen["lum"], seen["valid"] = {x.shape for x in lum}, {(v.shape, v.dtype) for v in valid}
-        return real(names, rotations, centres, lum, valid, *a, **kw)
+        seen["settings"] = settings
+        return real(names, rotations, centres, lum, valid, mesh, settings, **kw)
 
     monkeypatch.setattr(step, "PHOTO_MAX_WIDTH", W // 2)
     monkeypatch.setattr(photo, "refine_photometric", spy)
-    res, _ = _run(p, model)
+    res, _ = _run(p, model, photo_fit_position=False, photo_highpass_px=0.5)
     assert seen["lum"] == {(H // 2, W // 2)} and seen["valid"] == {((H // 2, W // 2), np.dtype(bool))}
     assert res.report["photo_align"] is not None
+    # the options reach the refinement
+    assert (seen["settings"].fit_position, seen["settings"].highpass_px, seen["settings"].parameters()) == (False, 0.5, 4)
 
 
 def test_cameras_json_describes_the_panorama_camera(project):

@@ -18,28 +18,29 @@ Method:
    (< ``max_incidence_deg`` from the surface normal).
 2. **Visibility**: each point is seen by every capture whose sight line to it reaches it first
    (embree), outside that capture's mask and not grazing; points seen by fewer than 2 are dropped.
-3. **Colour**: captures over their exposure (``exposure.csv``) are linear radiance; each is
-   compared as ``linear_to_srgb(k · luminance)`` (``k`` maps the median below the horizon to
-   0.18), so 8-bit noise weighs about evenly from shadow to sunlit ground.
-4. **Alternation** (coarse to fine, Gaussian blur σ = ``blur_px``): each point's colour is the
+3. **Texture**: captures over their exposure (``exposure.csv``) are linear radiance; each is
+   encoded as ``linear_to_srgb(k · luminance)`` (``k`` maps the median below the horizon to
+   0.18), so 8-bit noise weighs about evenly from shadow to sunlit ground, and compared less its
+   Gaussian blur of ``highpass_px`` (1 px). What differs smoothly from capture to capture (a glossy
+   ground's sheen towards a low sun, 25–40 % brighter seen from one place than from another 40 m
+   away on the `small` demo site; exposure) then does not pull the poses, and the centres can be fitted.
+4. **Alternation** (coarse to fine, Gaussian blur σ = ``blur_px``): each point's value is the
    median of what its captures show; each panorama's rotation (a rotation vector in the site
-   frame) and height are then fitted to those colours by robust least squares (soft-L1 at
+   frame) and centre are then fitted to those values by robust least squares (soft-L1 at
    ``loss_scale``), with weak priors of ``prior_rotation_deg`` and ``prior_height_m`` around the pose it
    started from. Points at
    silhouettes (a crown against the ground) stay in: they carry the relief's parallax, and
    leaving them out made the rotations worse (docs/reconstruct.md).
-5. **The centres**: each capture's *height* is fitted with its rotation (``fit_height``): the ground's
-   perspective pins it (from the true poses of the tiny demo site it moves 4 cm). Only the heights
-   relative to each other: their mean change is taken out after every round, so the common height stays
-   the mesh alignment's (from the true poses the photometric common height rose by 2–5 cm on three
-   tiny seeds, and by 10 cm on ``small`` from today's poses, which made the centres worse). Their horizontal
-   positions are not: fitted photometrically too, they drift (from the true poses, by 0.2–0.3 m on the
-   tiny site) while the rotations improve: with the ground 50–100 m away a sideways shift and a turn
-   look alike. So each centre keeps its horizontal place in the SfM shape, but the rotation all
-   captures share moves it: a common turn δ of cameras whose points already lie on the mesh is
-   the bundle adjustment's tilt-shift valley, where each camera sits h·δ off sideways (h: its
-   height above the ground). Each centre is turned with δ about the mesh point straight below
-   it, which shifts it sideways by h·δ and keeps its height.
+5. **The centres**: each capture's whole centre is fitted with its rotation (``fit_position``; with
+   ``fit_height`` alone only its height), relative to the others: their mean move is taken out after
+   every round, so the common position stays the GCP fit's and the common height the mesh alignment's
+   (fitted too, the common height and position made the centres worse: docs/reconstruct.md). Started from
+   the true poses of tiny demo sites the centres drift by 0.08–0.09 m compared as texture, 0.10–0.12 m as
+   colours, 0.2–0.3 m with the common position fitted too; from the GCP fit's poses they come 25–35 %
+   closer to the truth. The rotation all captures share still moves them: a common turn δ of
+   cameras whose points already lie on the mesh is the bundle adjustment's tilt-shift valley, where each
+   camera sits h·δ off sideways (h: its height above the ground). Each centre is turned with δ about the
+   mesh point straight below it, which shifts it sideways by h·δ and keeps its height.
 6. **Accepted only when it helps**: the robust photometric cost over all points at full
    resolution must fall, and no capture may turn by more than ``max_turn_deg`` (one that does
    matched something else than the mesh: it is named); otherwise the poses stay as they were
