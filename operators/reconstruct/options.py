@@ -88,13 +88,13 @@ class ReconstructOptions:
     mesh_align: MeshAlign = MeshAlign.VERTICAL
     """With a site-frame mesh, register the sparse points to it after the GPS alignment (point-to-plane ICP) so the cameras agree with the mesh later steps render with: off (GPS only, as the paper), vertical (tilt and height from the mesh; scale, heading and horizontal position from GPS) or full; kept only if every GPS inlier stays within max_gps_error_m."""
     photo_align: bool = True
-    """With a mesh, refine every panorama's rotation (and height, ``photo_fit_height``) until the captures agree
+    """With a mesh, refine every panorama's rotation (and centre, ``photo_fit_position``) until the captures agree
     on the mesh (photometric, every textured pixel votes), and turn the centres with the rotation they all share (the frame's tilt) about the
     ground below them; kept only when the captures agree better (docs/reconstruct.md, "Photometric refinement")."""
     photo_fit_height: bool = True
     """In the photometric refinement, fit each panorama's height with its rotation, relative to the others (the
-    common height stays the mesh alignment's): the ground's perspective pins it to centimetres, the horizontal
-    position it does not (docs/reconstruct.md)."""
+    common height stays the mesh alignment's): the ground's perspective pins it to centimetres. With
+    ``photo_fit_position`` (the default) the whole centre is fitted, its height included, whatever this says."""
     photo_fit_position: bool = True
     """In the photometric refinement, fit each panorama's whole centre (its horizontal position too, relative to the
     others: the common position stays the GCP fit's), comparing the captures' texture (``photo_highpass_px``)."""
