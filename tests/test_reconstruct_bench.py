@@ -33,7 +33,7 @@ def test_one_seed_on_the_tiny_site_gps_only_and_with_gcps(tiny_run_project, tmp_
     assert runs["gcp"]["clicks_refined"] == runs["gcp_no_mesh"]["clicks_refined"] == runs["gcp_no_photo"]["clicks_refined"] == 0
     # the photometric refinement turns the captures closer to the truth (0.155° → 0.10° on this seed)
     assert runs["gcp"]["rotation_deg"] < 0.85 * runs["gcp_no_photo"]["rotation_deg"]
-    # fitting the whole centres on the captures' texture places them closer (0.187 → 0.127 m on this seed)
+    # fitting the whole centres on the captures' texture places them closer (0.187 → 0.145 m on the bench's seed 0)
     assert runs["gcp"]["centre_rmse_m"] < 0.85 * runs["gcp_photo_heights"]["centre_rmse_m"]
     assert runs["gcp_refined"]["clicks_refined"] >= 30 and runs["gcp_no_mesh_refined"]["clicks_refined"] >= 30
     # the refined clicks triangulate closer to the survey, and the GCPs alone then give a better frame
