@@ -151,7 +151,7 @@ def test_each_captures_horizontal_position_is_brought_back_through_a_sheen():
     before_c = _centre_err_m(cs, centres)
     assert before_c > 0.35  # 0.42 m
     assert _centre_err_m(after_c, centres) < 0.25 * before_c, (before_c, _centre_err_m(after_c, centres))  # 0.07 m
-    assert _rot_err_deg(after_r, rotations) < 0.7 * _rot_err_deg(rs, rotations)  # 0.18° → 0.10°
+    assert _rot_err_deg(after_r, rotations) < 0.7 * _rot_err_deg(rs, rotations)  # 0.18° → 0.09°
     # their common position is kept: only the shared turn moves it, h·δ (4 cm), not the 0.42 m the fit undid
     assert np.linalg.norm(np.mean(after_c, 0) - np.mean(cs, 0)) < 0.06
     _, _, colour_c = _refined(rs, cs, mesh, lum, valid, highpass_px=0.0)
