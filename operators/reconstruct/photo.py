@@ -36,8 +36,8 @@ Method:
    every round, so the common position stays the GCP fit's and the common height the mesh alignment's
    (fitted too, the common height and position made the centres worse: docs/reconstruct.md). Started from
    the true poses of tiny demo sites the centres drift by 0.08–0.09 m compared as texture, 0.10–0.12 m as
-   colours, 0.2–0.3 m with the common position fitted too; from the GCP fit's poses they come 25–35 %
-   closer to the truth. The rotation all captures share still moves them: a common turn δ of
+   colours, 0.2–0.3 m with the common position fitted too; over ten tiny seeds they end 27 % closer to
+   the truth (median) than with the heights alone. The rotation all captures share still moves them: a common turn δ of
    cameras whose points already lie on the mesh is the bundle adjustment's tilt-shift valley, where each
    camera sits h·δ off sideways (h: its height above the ground). Each centre is turned with δ about the
    mesh point straight below it, which shifts it sideways by h·δ and keeps its height.
