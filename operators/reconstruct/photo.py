@@ -166,7 +166,7 @@ class PhotoAlignResult:
                 if self.corrections else 0.0, "corrections": self.corrections}
 
 
-def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list[np.ndarray], c0: list[np.ndarray],
+def _cycles(texture: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list[np.ndarray], c0: list[np.ndarray],
             pivot: list[np.ndarray], s: PhotoAlignSettings,
             check: Callable[[], None] | None) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
     """(rotations, centres, the shared turn) after ``s.cycles`` of the alternation (module docstring, 4–5)."""
@@ -174,7 +174,7 @@ def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list
     for cycle in range(s.cycles):
         x = [np.zeros(s.parameters()) for _ in rs]
         for sigma in s.blur_px if cycle == 0 else s.blur_px[-1:]:
-            levels = [blur(e, sigma) for e in enc]
+            levels = [blur(e, sigma) for e in texture]
             for _ in range(s.rounds):
                 now = [rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
                 _, target = colours(levels, points, vis, now, [moved(c, xi) for xi, c in zip(x, cs, strict=True)])
@@ -183,7 +183,7 @@ def _cycles(enc: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list
                         check()
                     if vis[i].sum() >= s.min_points // 10:
                         x[i] = fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s)
-                if len(x[0]) > 3:
+                if s.parameters() > 3:
                     x = relative_moves(x)
         new = [rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
         # the rotation every capture shares: turn each centre with it about the ground below it (docstring, 5)

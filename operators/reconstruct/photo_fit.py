@@ -1,5 +1,5 @@
-"""The photometric refinement's solver (``photo.py``): the colours the captures show at the mesh points,
-the robust cost, and one capture's rotation and height fitted to the points' colours (Gauss-Newton)."""
+"""The photometric refinement's solver (``photo.py``): the values the captures show at the mesh points,
+the robust cost, and one capture's rotation and centre (or height) fitted to the points' values (Gauss-Newton)."""
 
 from __future__ import annotations
 
