@@ -287,6 +287,10 @@ def test_the_step_uses_gcps_and_reports_them(step_project):
     assert g["used"] == 4 and g["used_names"] == ["GCP1", "GCP2", "GCP3", "GCP4"] and g["rmse_m"] < 0.02
     assert set(g["residuals_m"]) == {"GCP1", "GCP2", "GCP3", "GCP4"}
     assert g["check_points"] == ["GCP5"] and g["check_rmse_m"] < 0.02
+    # every GCP triangulated again from the poses as delivered, the check point too
+    d = g["delivered"]
+    assert set(d["residuals_m"]) == {"GCP1", "GCP2", "GCP3", "GCP4", "GCP5"} and d["check_rmse_m"] < 0.02
+    assert d["rmse_m"] == pytest.approx(g["rmse_m"], abs=0.01)  # no refinement after the GCP fit here
     u = g["uncertainty"]  # the GCP fit's covariance, propagated (operators/reconstruct/uncertainty.py)
     assert u["centre_sigma_m"] and all(k.startswith("inputs/captures/c") for k in u["centre_sigma_m"])
     # the survey σ (gcp_sigma_m 0.05 m) over a 60 m spread bounds it: ≈ 0.15°, ≈ 0.2 m at the cameras 80 m off
@@ -296,6 +300,7 @@ def test_the_step_uses_gcps_and_reports_them(step_project):
         assert key in r
     text = p.path("reports", "reconstruct.txt").read_text()
     assert "GCP: 4 of 5 used (40 observations)" in text and "GCP check points" in text
+    assert "GCPs from the delivered poses: RMS" in text
 
 
 def test_missing_or_bad_gcp_files_name_the_file(step_project):

@@ -19,7 +19,7 @@ pytest.importorskip("embreex")
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from mrgrid.conventions import dirs_from_equirect_px  # noqa: E402
-from operators.reconstruct.photo import PhotoAlignSettings, refine_photometric  # noqa: E402
+from operators.reconstruct.photo import Anchor, PhotoAlignSettings, refine_photometric  # noqa: E402
 
 W, H = 512, 256
 
@@ -183,3 +183,42 @@ def test_a_texture_less_site_leaves_the_poses_as_they_were_and_says_why():
     for n, r, c in zip(names, rs, cs, strict=True):
         np.testing.assert_array_equal(res.rotations[n], r)
         np.testing.assert_array_equal(res.centres[n], c)
+
+
+def test_points_at_a_silhouette_are_told_from_the_others():
+    """``near_depth_edge``: a point on a block's roof 0.2 m from its edge, seen from 45 m up, lies at a silhouette
+    at 0.5°; the roof's middle and open ground do not."""
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    from operators.reconstruct.photo_sampling import near_depth_edge
+
+    mesh = _site()
+    c = np.array([-60.0, 10.0, 45.0])
+    pts = np.array([[-24.2, 10.0, 8.0], [-30.0, 10.0, 8.0], [-80.0, 60.0, 0.0]])  # the (-30, 10) block is 12 m wide
+    pts[2, 2] = 2.0 * np.sin(pts[2, 0] / 15.0) * np.cos(pts[2, 1] / 21.0)
+    d = (pts - c) / np.linalg.norm(pts - c, axis=1, keepdims=True)
+    edge = near_depth_edge(RayMeshIntersector(mesh), c, d, np.linalg.norm(pts - c, axis=1), np.radians(0.5))
+    assert edge.tolist() == [True, False, False]
+
+
+def test_gcp_rays_bring_a_capture_back_where_its_colours_cannot():
+    """On a texture-less view only the capture's rays to the GCPs say where it is: precise ones (0.005°; they weigh
+    against the colours' noise, here nil) bring a 0.3 m, 0.2° error back; with ``gcp_weight`` 0 the pose stays."""
+    from operators.reconstruct.photo_fit import fit_one, rotvec_matrix
+
+    rng = np.random.default_rng(2)
+    r_true = Rotation.from_euler("zyx", [40, 1, -2], degrees=True).as_matrix()
+    c_true = np.array([5.0, -3.0, 45.0])
+    gcps = np.c_[rng.uniform(-60, 60, (8, 2)), np.zeros(8)]
+    dirs = (gcps - c_true) @ r_true  # rows · R = Rᵀ · (X − C): the clicked rays in the pano frame
+    anchor = Anchor(gcps, dirs / np.linalg.norm(dirs, axis=1, keepdims=True), np.full(8, np.radians(0.005)))
+    r0 = rotvec_matrix(np.radians([0.1, -0.15, 0.05])) @ r_true
+    c0 = c_true + np.array([0.2, -0.2, 0.1])
+    flat = np.full((H, W), 0.5)
+    points = np.c_[rng.uniform(-40, 40, (500, 2)), np.zeros(500)]
+    s = PhotoAlignSettings(gcp_weight=100.0)
+    x = fit_one(flat, points, np.full(500, 0.5), r0, c0, np.zeros(6), s, anchor)
+    assert np.linalg.norm(c0 + x[3:] - c_true) < 0.03, x
+    assert _rot_err_deg([rotvec_matrix(x[:3]) @ r0], [r_true]) < 0.02
+    held = fit_one(flat, points, np.full(500, 0.5), r0, c0, np.zeros(6), PhotoAlignSettings(gcp_weight=0.0), anchor)
+    np.testing.assert_array_equal(held, np.zeros(6))

@@ -110,17 +110,22 @@ def fit_with_gcps(tri: list[Triangulated], surveyed: dict[str, np.ndarray], gps_
 MIN_CLICK_SIGMA_PX = 0.02
 
 
+def click_sigma_px(tri: list[Triangulated]) -> float:
+    """The clicked rays' angular σ in capture pixels: Σ |miss|² over Σ (2 n − 3) degrees of freedom (n rays fix a
+    point's 3 coordinates), at least ``MIN_CLICK_SIGMA_PX``."""
+    sq = float(sum(np.sum(t.ray_angles_px**2) for t in tri))
+    dof = sum(max(2 * len(t.ray_angles_px) - 3, 0) for t in tri)
+    return max(math.sqrt(sq / dof) if dof else 0.0, MIN_CLICK_SIGMA_PX)
+
+
 def _refined(sim3: Sim3, cand: list[Triangulated], surveyed: dict[str, np.ndarray], gps_src: np.ndarray,
              gps_dst: np.ndarray, sigma_gcp_m: float, sigma_gps_m: float,
              width_px: int) -> tuple[Sim3, np.ndarray, np.ndarray, float]:
     """``sim3`` refined with the GCPs' triangulation covariances; the rays' angular σ is estimated from
-    their misses: Σ |miss|² over Σ (2 n − 3) degrees of freedom (n rays fix a point's 3 coordinates),
-    at least ``MIN_CLICK_SIGMA_PX``."""
+    their misses (``click_sigma_px``)."""
     from operators.reconstruct.gcp_aniso import point_information, refine_anisotropic
 
-    sq = float(sum(np.sum(t.ray_angles_px**2) for t in cand))
-    dof = sum(max(2 * len(t.ray_angles_px) - 3, 0) for t in cand)
-    sigma_px = max(math.sqrt(sq / dof) if dof else 0.0, MIN_CLICK_SIGMA_PX)
+    sigma_px = click_sigma_px(cand)
     sigma_rad = sigma_px * 2.0 * math.pi / width_px
     infos = [point_information(t.centres, t.dirs, t.point, sigma_rad) for t in cand]
     sim, params, cov = refine_anisotropic(sim3, np.array([t.point for t in cand]),

@@ -76,6 +76,30 @@ class Aligned:
         r = orthonormalize(self.sim3.rotation @ world_from_pano(pose.rotation))
         return r, self.sim3.apply(pose.centre)
 
+    def pano_dirs(self, pose: PanoPoseSfm, dirs_sfm: np.ndarray) -> np.ndarray:
+        """(n, 3) unit rays in the panorama's own frame of (n, 3) rays from it in the SfM frame."""
+        d = np.asarray(dirs_sfm, float).reshape(-1, 3) @ (self.world_pose(pose)[0].T @ self.sim3.rotation).T
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def delivered_gcps(self, poses: dict[str, PanoPoseSfm], surveyed: dict[str, np.ndarray]) -> dict[str, float]:
+        """GCP → |triangulated − surveyed| (metres), each GCP triangulated from its kept rays at the delivered poses
+        (``final_pose``: after the mesh and photometric refinements), which the GCP fit's residuals predate."""
+        from operators.reconstruct.gcp import triangulate_rays
+
+        out = {}
+        for t in self.gcp_tri:
+            if t.point is None or len(t.images) < 2:
+                continue
+            final = [self.final_pose(i, poses[i]) for i in t.images]
+            dirs = np.array([r @ self.pano_dirs(poses[i], d)[0] for (r, _), i, d in zip(final, t.images, t.dirs,
+                                                                                       strict=True)])
+            try:
+                x, _ = triangulate_rays(np.array([c for _, c in final]), dirs)
+            except ValueError:
+                continue
+            out[t.name] = float(np.linalg.norm(x - surveyed[t.name]))
+        return out
+
     def final_pose(self, image: str, pose: PanoPoseSfm) -> tuple[np.ndarray, np.ndarray]:
         """``world_pose``, then the photometric refinement where it was kept: what poses.json holds."""
         if self.photo is not None and self.photo.accepted and image in self.photo.rotations:

@@ -102,6 +102,13 @@ class ReconstructOptions:
     """The photometric refinement compares each capture less its Gaussian blur of this σ (pixels; 0 = the colours
     themselves): a glossy ground's sheen towards a low sun differs smoothly from capture to capture and pulled
     the centres off (docs/reconstruct.md)."""
+    photo_silhouette_deg: float = 0.0
+    """In the photometric refinement, a panorama does not see a mesh point that lies at a silhouette in its view
+    (another depth this many degrees beside it; 0 = silhouettes kept)."""
+    photo_gcp_weight: float = 100.0
+    """In the photometric refinement, how much each panorama's rays to the GCPs used in the GCP fit weigh against
+    its colours (1 = a ray's miss over its σ counts as one colour residual of the capture's robust σ; 0 = not at
+    all): they hold back the centres' common scale, which the colours alone let drift (docs/reconstruct.md)."""
     photo_max_points: int = 40000
     """At most this many textured mesh points in the photometric refinement (the most textured are kept)."""
     max_extent_ratio: float = 50.0
@@ -130,6 +137,10 @@ class ReconstructOptions:
             ("min_registered", self.min_registered >= 1, "expected at least 1"),
             ("max_extent_ratio", self.max_extent_ratio > 1, "expected more than 1"),
             ("photo_max_points", self.photo_max_points >= 200, "expected at least 200"),
+            ("photo_silhouette_deg", math.isfinite(self.photo_silhouette_deg) and 0 <= self.photo_silhouette_deg <= 10,
+             "expected 0 to 10 degrees"),
+            ("photo_gcp_weight", math.isfinite(self.photo_gcp_weight) and self.photo_gcp_weight >= 0,
+             "expected a weight ≥ 0"),
             ("photo_highpass_px", math.isfinite(self.photo_highpass_px) and 0 <= self.photo_highpass_px <= 64,
              "expected 0 … 64 pixels"),
             ("max_mesh_fit_share", self.max_mesh_fit_share > 0, "expected a positive share"),

@@ -17,7 +17,8 @@ Method:
    ``texture_share`` and above ``min_gradient``), nearer than ``max_range_m`` and not grazing
    (< ``max_incidence_deg`` from the surface normal).
 2. **Visibility**: each point is seen by every capture whose sight line to it reaches it first
-   (embree), outside that capture's mask and not grazing; points seen by fewer than 2 are dropped.
+   (embree), outside that capture's mask and not grazing (and, with ``silhouette_deg``, not at a silhouette
+   in that capture's view); points seen by fewer than 2 are dropped.
 3. **Texture**: captures over their exposure (``exposure.csv``) are linear radiance; each is
    encoded as ``linear_to_srgb(k · luminance)`` (``k`` maps the median below the horizon to
    0.18), so 8-bit noise weighs about evenly from shadow to sunlit ground, and compared less its
@@ -37,7 +38,10 @@ Method:
    (fitted too, the common height and position made the centres worse: docs/reconstruct.md). Started from
    the true poses of tiny demo sites the centres drift by 0.08–0.09 m compared as texture, 0.10–0.12 m as
    colours, 0.2–0.3 m with the common position fitted too; over ten tiny seeds they end 27 % closer to
-   the truth (median) than with the heights alone. The rotation all captures share still moves them: a common turn δ of
+   the truth (median) than with the heights alone. Most of that drift is a common scale (the layout
+   shrinks by 0.1 %, from the true poses of `small` as of tiny seed 0), and nearly all of the shrinking
+   comes from points at silhouettes (a crown's edge: docs/reconstruct.md). Each capture's rays to the
+   GCPs of the GCP fit (``Anchor``, weighed by ``gcp_weight``) hold it back in part. The rotation all captures share still moves them: a common turn δ of
    cameras whose points already lie on the mesh is the bundle adjustment's tilt-shift valley, where each
    camera sits h·δ off sideways (h: its height above the ground). Each centre is turned with δ about the
    mesh point straight below it, which shifts it sideways by h·δ and keeps its height.
@@ -97,6 +101,9 @@ class PhotoAlignSettings:
     """A hit is textured only where the encoded luminance changes by more than this a pixel (one 8-bit step)."""
     max_range_m: float = 400.0
     """Points farther than this from the capture that found them are not used (grazing, coarse)."""
+    silhouette_deg: float = 0.0
+    """A capture does not see a point that lies at a silhouette in its view: where a ray this far beside it
+    meets the mesh at another depth (``photo_sampling.near_depth_edge``); 0 = silhouettes kept."""
     max_incidence_deg: float = 80.0
     """A capture sees a point only where its ray is within this of the surface normal."""
     blur_px: tuple[float, ...] = (1.5, 0.75, 0.0)
@@ -128,10 +135,28 @@ class PhotoAlignSettings:
     leave tenths of a degree): nothing is kept, and the report names the capture."""
     min_points: int = 200
     """Fewer surface points seen by 2 captures than this: nothing is refined (a capture needs a tenth of it)."""
+    gcp_weight: float = 100.0
+    """How much each capture's GCP rays (``Anchor``) weigh in its fit, against the colours: 1 = a ray's miss over
+    its σ counts as much as one colour residual of the capture's robust σ; 0 = the GCPs are not used. The colour
+    residuals are far from independent (blur, the high-pass, neighbouring points), so 100: on `small` the centres
+    0.164 → 0.142 m, on ten tiny seeds 0.135 → 0.132 m median; 1000 lets the clicks' noise in (0.27 m)."""
 
     def parameters(self) -> int:
         """Per capture: a rotation vector, then its height (4) or its centre's move (6) when fitted."""
         return 6 if self.fit_position else 4 if self.fit_height else 3
+
+
+@dataclass(frozen=True)
+class Anchor:
+    """One capture's rays to the surveyed GCPs it sees, which hold its pose in the fit (step 5 of the module
+    docstring): without them nothing fixes the centres' common scale, and the colours drift it."""
+
+    points: np.ndarray
+    """(k, 3) the GCPs' surveyed positions, in the mesh's frame."""
+    dirs: np.ndarray
+    """(k, 3) the clicked rays, unit vectors in the panorama's frame."""
+    sigma_rad: np.ndarray
+    """(k,) each ray's angular σ: the clicks' and the survey's at the GCP's range."""
 
 
 @dataclass
@@ -167,7 +192,7 @@ class PhotoAlignResult:
 
 
 def _cycles(texture: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: list[np.ndarray], c0: list[np.ndarray],
-            pivot: list[np.ndarray], s: PhotoAlignSettings,
+            pivot: list[np.ndarray], s: PhotoAlignSettings, anchors: list[Anchor | None],
             check: Callable[[], None] | None) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
     """(rotations, centres, the shared turn) after ``s.cycles`` of the alternation (module docstring, 4–5)."""
     rs, cs, turned = r0, c0, np.eye(3)
@@ -182,7 +207,7 @@ def _cycles(texture: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: 
                     if check is not None:
                         check()
                     if vis[i].sum() >= s.min_points // 10:
-                        x[i] = fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s)
+                        x[i] = fit_one(levels[i], points[vis[i]], target[vis[i]], rs[i], cs[i], x[i], s, anchors[i])
                 if s.parameters() > 3:
                     x = relative_moves(x)
         new = [rotvec_matrix(xi[:3]) @ r for xi, r in zip(x, rs, strict=True)]
@@ -196,12 +221,13 @@ def _cycles(texture: list[np.ndarray], points: np.ndarray, vis: np.ndarray, r0: 
 def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: list[np.ndarray],
                        lum: list[np.ndarray], valid: list[np.ndarray], mesh: Any,
                        settings: PhotoAlignSettings | None = None,
-                       check: Callable[[], None] | None = None) -> PhotoAlignResult:
+                       check: Callable[[], None] | None = None,
+                       anchors: list[Anchor | None] | None = None) -> PhotoAlignResult:
     """Refine every panorama's rotation and height so the captures agree on the mesh (module docstring).
 
     ``lum``: (H, W) linear luminance of each capture over its exposure (``luminance``); ``valid``: (H, W) bool,
     False under the vehicle mask; ``rotations`` world_from_pano, ``centres`` in the mesh's frame.
-    ``check`` is called between fits (cancellation).
+    ``check`` is called between fits (cancellation); ``anchors``: each capture's GCP rays, or None.
     """
     from trimesh.ray.ray_pyembree import RayMeshIntersector
 
@@ -226,7 +252,8 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
 
     if len(points) < s.min_points:
         return kept(f"only {len(points)} textured surface points are seen by 2 captures (< {s.min_points})", before)
-    rs, cs, turned = _cycles(texture, points, vis, r0, c0, ground_below(c0, rays), s, check)
+    rs, cs, turned = _cycles(texture, points, vis, r0, c0, ground_below(c0, rays), s,
+                              anchors or [None] * len(r0), check)
     rs, cs = _quantised(rs, cs, r0, c0)
     after = cost(texture, points, vis, rs, cs, s.loss_scale)
     if not after < before:
@@ -252,4 +279,4 @@ def _quantised(rs: list[np.ndarray], cs: list[np.ndarray], r0: list[np.ndarray],
             [b + np.round(a - b, 8) for a, b in zip(cs, c0, strict=True)])
 
 
-__all__ = ["PhotoAlignResult", "PhotoAlignSettings", "luminance", "refine_photometric"]
+__all__ = ["Anchor", "PhotoAlignResult", "PhotoAlignSettings", "luminance", "refine_photometric"]

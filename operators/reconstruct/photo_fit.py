@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from mrgrid.conventions import sample_equirect
 
 if TYPE_CHECKING:
-    from operators.reconstruct.photo import PhotoAlignSettings
+    from operators.reconstruct.photo import Anchor, PhotoAlignSettings
 
 
 # ------------------------------------------------------------------ helpers
@@ -56,7 +56,7 @@ def moved(c0: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndarray, c0: np.ndarray,
-            x0: np.ndarray, s: PhotoAlignSettings) -> np.ndarray:
+            x0: np.ndarray, s: PhotoAlignSettings, anchor: Anchor | None = None) -> np.ndarray:
     """The rotation vector (site frame), and with ``s.fit_height`` the height change (``s.fit_position``: the
     centre's move), that best bring one capture's view of ``points`` to ``target``; ``len(x0)`` says which.
 
@@ -68,11 +68,25 @@ def fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndar
     # (the height's σ holds the horizontal moves too: both are about a metre at most after the GCP fit)
     eps = np.array([1e-5] * 3 + [1e-3] * (n - 3))  # 1e-3 m moves a point at 50 m about as far as 1e-5 rad
 
-    def residual(x: np.ndarray) -> np.ndarray:
+    def photometric(x: np.ndarray) -> np.ndarray:
         return sample_equirect(img, (points - moved(c0, x)) @ (rotvec_matrix(x[:3]) @ r0), dtype=np.float64) - target
 
+    if anchor is not None and len(anchor.points) and s.gcp_weight > 0:
+        # each GCP ray's miss (radians) over its σ, in the colour residuals' units: their robust σ at the start
+        noise = max(1.4826 * float(np.median(np.abs(photometric(np.asarray(x0, float))))), 1e-4)
+        scale = math.sqrt(s.gcp_weight) * noise / anchor.sigma_rad
+
+        def residual(x: np.ndarray) -> np.ndarray:
+            v = (anchor.points - moved(c0, x)) @ (rotvec_matrix(x[:3]) @ r0)
+            miss = np.cross(anchor.dirs, v / np.linalg.norm(v, axis=1, keepdims=True))
+            return np.concatenate([photometric(x), (miss * scale[:, None]).reshape(-1)])
+
+        n_photo = len(points)
+    else:
+        residual, n_photo = photometric, len(points)
+
     def total(r: np.ndarray, x: np.ndarray) -> float:
-        return float(robust(r, s.loss_scale).sum() + (prior * x * x).sum())
+        return float(robust(r[:n_photo], s.loss_scale).sum() + (r[n_photo:] ** 2).sum() + (prior * x * x).sum())
 
     x = np.asarray(x0, float).copy()
     r = residual(x)
@@ -80,6 +94,7 @@ def fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndar
     for _ in range(s.max_iterations):
         jac = np.stack([(residual(x + e) - r) / e[j] for j, e in enumerate(np.diag(eps))], axis=1)
         wgt = 1.0 / np.sqrt(1.0 + (r / s.loss_scale) ** 2)  # soft-L1's IRLS weight
+        wgt[n_photo:] = 1.0  # the GCP rays: least squares (a bad GCP has left the GCP fit already)
         a = (wgt[:, None, None] * jac[:, :, None] * jac[:, None, :]).sum(0) + np.diag(prior)
         b = (wgt[:, None] * jac * r[:, None]).sum(0) + prior * x
         step = -np.linalg.solve(a, b)

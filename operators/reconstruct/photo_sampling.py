@@ -95,7 +95,30 @@ def visibility(points: np.ndarray, valid: list[np.ndarray], rotations: list[np.n
         px = equirect_px_from_dirs(to @ r, w, h)  # rows · R = Rᵀ · (X − C)
         inside = ok[np.clip(px[:, 1].astype(int), 0, h - 1), np.clip(px[:, 0].astype(int), 0, w - 1)]
         vis[i] = reach & facing & inside & (dist <= s.max_range_m)
+        if s.silhouette_deg > 0 and vis[i].any():
+            vis[i, vis[i]] = ~near_depth_edge(rays, c, d[vis[i]], dist[vis[i]], math.radians(s.silhouette_deg))
     return vis
+
+
+#: A neighbouring ray's depth differing by more than this share marks a depth edge (``near_depth_edge``).
+DEPTH_EDGE_SHARE = 0.03
+
+
+def near_depth_edge(rays: Any, centre: np.ndarray, dirs: np.ndarray, dist: np.ndarray, angle: float) -> np.ndarray:
+    """(n,) bool: a ray ``angle`` radians beside each of ``dirs`` (four ways) meets the mesh more than
+    ``DEPTH_EDGE_SHARE`` nearer or farther than ``dist`` (or misses it): the point lies at a silhouette there."""
+    side = np.cross(dirs, [0.0, 0.0, 1.0])
+    side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-12)
+    up = np.cross(dirs, side)
+    edge = np.zeros(len(dirs), bool)
+    for off in (side, -side, up, -up):
+        d = dirs + angle * off
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        loc, ray, _ = cast(rays, np.tile(centre, (len(d), 1)), d)
+        hit = np.full(len(d), np.inf)
+        hit[ray] = np.linalg.norm(loc - centre, axis=1)
+        edge |= np.abs(hit - dist) > DEPTH_EDGE_SHARE * dist
+    return edge
 
 
 def ground_below(centres: list[np.ndarray], rays: Any) -> list[np.ndarray]:

@@ -46,7 +46,7 @@ def build_report(project: Project, inputs: Inputs, options: ReconstructOptions, 
                     "paper_minutes": 118, "panoramas": len(inputs.captures), "paper_panoramas": 174},
         "model": {"source": model.source, "points3D": int(model.equirect.num_points3D()), **model.stats},
         "gps": gps_section(inputs, aligned, options),
-        "gcp": gcp_section(inputs, aligned, options),
+        "gcp": gcp_section(inputs, aligned, options, model),
         "mesh": mesh.report if mesh is not None else None,
         "photo_align": aligned.photo.report() if aligned.photo is not None else None,
         "truth": truth,
@@ -85,8 +85,10 @@ def gps_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -
     }
 
 
-def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -> dict[str, Any] | None:
-    """Ground control points: which took part, their residuals after the final fit, check points, skips."""
+def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions,
+                model: Model | None = None) -> dict[str, Any] | None:
+    """Ground control points: which took part, their residuals after the final fit, check points, skips, and
+    (with ``model``) every GCP re-triangulated from the delivered poses."""
     g = inputs.gcps
     if g is None:
         return None
@@ -106,8 +108,12 @@ def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -
                     "skipped": t.why or None}
            for t in aligned.gcp_tri}
 
-    def rms(names: list[str]) -> float | None:
-        return float(np.sqrt(np.mean([final[n] ** 2 for n in names]))) if names else None
+    def rms(names: list[str], res: dict[str, float] | None = None) -> float | None:
+        res = final if res is None else res
+        names = [n for n in names if n in res]
+        return float(np.sqrt(np.mean([res[n] ** 2 for n in names]))) if names else None
+
+    delivered = aligned.delivered_gcps(model.poses, g.enu) if model is not None else {}
 
     return {
         "file": str(g.path), "observations_file": str(g.obs_path),
@@ -118,6 +124,10 @@ def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions) -
         "check_points": checks,
         "check_residuals_m": {n: final[n] for n in checks},
         "check_rmse_m": rms(checks),
+        "delivered": {"residuals_m": delivered, "rmse_m": rms(used, delivered),
+                      "check_rmse_m": rms(checks, delivered),
+                      "what": "each GCP triangulated from its rays at the delivered poses (after the mesh and "
+                              "photometric refinements), against its survey"} if delivered else None,
         "rejected": fit.rejected if fit is not None else {},
         "skipped": {t.name: t.why for t in aligned.gcp_tri if t.why},
         "residuals_all_m": final,
@@ -252,6 +262,10 @@ def _gcp_lines(g: dict[str, Any] | None, f) -> list[str]:
     if g["check_points"]:
         lines.append(f"  GCP check points: RMS {f(g['check_rmse_m'], '.3f')} m (" + ", ".join(
             f"{k} {v:.2f}" for k, v in g["check_residuals_m"].items()) + " m)")
+    if d := g.get("delivered"):
+        lines.append(f"  GCPs from the delivered poses: RMS {f(d['rmse_m'], '.3f')} m"
+                     + (f", check points {f(d['check_rmse_m'], '.3f')} m" if d["check_rmse_m"] is not None else "")
+                     + " (" + ", ".join(f"{k} {v:.2f}" for k, v in d["residuals_m"].items()) + " m)")
     if r := g.get("refinement"):
         lines.append(f"  GCP clicks refined to the targets' centres ({r['target_m']:g} m targets): {r['refined']} of "
                      f"{r['refined'] + len(r['kept'])}, moved {f(r['shift_px_median'], '.2f')} px median, "

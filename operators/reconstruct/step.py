@@ -210,8 +210,36 @@ def _photo_align(inputs: Inputs, options: ReconstructOptions, model: Model, alig
     return refine_photometric(names, [r for r, _ in poses], [c for _, c in poses], lum, valid, mesh,
                               PhotoAlignSettings(max_points=options.photo_max_points, fit_height=options.photo_fit_height,
                                                  fit_position=options.photo_fit_position,
-                                                 highpass_px=options.photo_highpass_px),
-                              check=progress.check)
+                                                 highpass_px=options.photo_highpass_px,
+                                                 gcp_weight=options.photo_gcp_weight,
+                                                 silhouette_deg=options.photo_silhouette_deg),
+                              check=progress.check, anchors=_photo_anchors(inputs, options, model, aligned, names))
+
+
+def _photo_anchors(inputs: Inputs, options: ReconstructOptions, model: Model, aligned: Aligned,
+                   names: list[str]) -> list[Any] | None:
+    """Each panorama's rays to the GCPs of the GCP fit (``photo.Anchor``; not the check points nor the rejected),
+    in its pano frame at the pose the refinement starts from; None without a GCP fit."""
+    from operators.reconstruct.gcp_fit import click_sigma_px
+    from operators.reconstruct.photo import Anchor
+
+    fit = aligned.gcp_fit
+    if fit is None or fit.sim3 is None or inputs.gcps is None:
+        return None
+    width = inputs.gcps.size[0]
+    used = [t for t in aligned.gcp_tri if t.name in fit.used]
+    click_rad = (fit.sigma_ray_px or click_sigma_px(used)) * 2.0 * np.pi / width
+    rays: dict[str, list[tuple[np.ndarray, np.ndarray, float]]] = {n: [] for n in names}
+    for t in used:
+        x = inputs.gcps.enu[t.name]
+        for image, d in zip(t.images, t.dirs, strict=True):
+            if image not in rays:
+                continue
+            c = aligned.world_pose(model.poses[image])[1]
+            survey = options.gcp_sigma_m / max(float(np.linalg.norm(x - c)), 1e-3)
+            rays[image].append((x, aligned.pano_dirs(model.poses[image], d)[0], float(np.hypot(click_rad, survey))))
+    return [Anchor(np.array([p for p, _, _ in v]).reshape(-1, 3), np.array([d for _, d, _ in v]).reshape(-1, 3),
+                   np.array([e for _, _, e in v])) if v else None for v in (rays[n] for n in names)]
 
 
 def _sparse_points(model: Any) -> np.ndarray:
