@@ -1,5 +1,5 @@
 """``mrgrid bench reconstruct`` (operators/reconstruct/bench.py): its summary against #21's targets, and one
-seed end to end on the session's tiny site (its SfM model reused: the six runs are alignments only)."""
+seed end to end on the session's tiny site (its SfM model reused: the later runs are alignments only)."""
 
 from __future__ import annotations
 
@@ -28,13 +28,18 @@ def test_one_seed_on_the_tiny_site_gps_only_and_with_gcps(tiny_run_project, tmp_
     shutil.move(tiny_run_project, work / "seed00")  # the session's tiny site is seed 0: reused, not made again
     result = run_bench([0], "tiny", work)
     runs = {k: v["per_seed"][0] for k, v in result["runs"].items()}
-    assert list(runs) == ["gps_only", "gcp", "gcp_no_photo", "gcp_photo_heights", "gcp_refined", "gcp_no_mesh", "gcp_no_mesh_refined"]
+    assert list(runs) == ["gps_only", "gcp", "gcp_no_photo", "gcp_photo_unanchored", "gcp_photo_heights", "gcp_refined",
+                          "gcp_no_mesh", "gcp_no_mesh_refined"]
     assert runs["gps_only"]["gcp_used"] == 0 and all(runs[k]["gcp_used"] >= 3 for k in list(runs)[1:])
     assert runs["gcp"]["clicks_refined"] == runs["gcp_no_mesh"]["clicks_refined"] == runs["gcp_no_photo"]["clicks_refined"] == 0
     # the photometric refinement turns the captures closer to the truth (0.155° → 0.10° on this seed)
     assert runs["gcp"]["rotation_deg"] < 0.85 * runs["gcp_no_photo"]["rotation_deg"]
     # fitting the whole centres on the captures' texture places them closer (0.187 → 0.145 m on the bench's seed 0)
     assert runs["gcp"]["centre_rmse_m"] < 0.85 * runs["gcp_photo_heights"]["centre_rmse_m"]
+    # the GCP rays and the second pass on the centres are for larger captures (small: 0.164 → 0.098 m); on tiny
+    # they change little (0.145 → 0.138 m on this seed, the ten seeds' median 0.135 → 0.136 m)
+    assert runs["gcp"]["centre_rmse_m"] < 1.1 * runs["gcp_photo_unanchored"]["centre_rmse_m"]
+    assert runs["gcp"]["centre_rmse_m"] != runs["gcp_photo_unanchored"]["centre_rmse_m"]
     assert runs["gcp_refined"]["clicks_refined"] >= 30 and runs["gcp_no_mesh_refined"]["clicks_refined"] >= 30
     # the refined clicks triangulate closer to the survey, and the GCPs alone then give a better frame
     assert runs["gcp_no_mesh_refined"]["gcp_rmse_m"] < runs["gcp_no_mesh"]["gcp_rmse_m"]

@@ -222,3 +222,22 @@ def test_gcp_rays_bring_a_capture_back_where_its_colours_cannot():
     assert _rot_err_deg([rotvec_matrix(x[:3]) @ r0], [r_true]) < 0.02
     held = fit_one(flat, points, np.full(500, 0.5), r0, c0, np.zeros(6), PhotoAlignSettings(gcp_weight=0.0), anchor)
     np.testing.assert_array_equal(held, np.zeros(6))
+
+
+def test_the_second_pass_moves_the_centres_alone_without_the_silhouettes():
+    """``silhouette_deg``: after the fit, the centres are fitted again without the points at silhouettes, the
+    rotations exactly as the first pass left them; on these exact renders (no silhouette bias to take out) the
+    centres come back as well as without it."""
+    mesh, rotations, centres, lum, valid = _captures()
+    rng = np.random.default_rng(13)
+    d = rng.normal(0, 0.25, (len(centres), 3))
+    cs = [c + x for c, x in zip(centres, d - d.mean(0), strict=True)]
+    rs = [Rotation.from_rotvec(np.radians(rng.normal(0, 0.1, 3))).as_matrix() @ r for r in rotations]
+    _, one_r, one_c = _refined(rs, cs, mesh, lum, valid, silhouette_deg=0.0)
+    _, two_r, two_c = _refined(rs, cs, mesh, lum, valid, silhouette_deg=0.53)
+    for a, b in zip(one_r, two_r, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert max(np.linalg.norm(a - b) for a, b in zip(one_c, two_c, strict=True)) > 1e-3
+    assert _centre_err_m(two_c, centres) < 1.2 * _centre_err_m(one_c, centres) + 0.01, (
+        _centre_err_m(one_c, centres), _centre_err_m(two_c, centres))
+    assert _centre_err_m(two_c, centres) < 0.3 * _centre_err_m(cs, centres)

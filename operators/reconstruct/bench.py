@@ -2,9 +2,12 @@
 
 For each seed a demo site of ``--size`` (tiny) is made in ``--work DIR/seedNN`` (reused when it is
 already there with the same options; a temporary folder without ``--work``), then ``reconstruct``
-runs on it seven times (``RUNS``): GPS only (``use_gcp`` off); with the GCPs (the project's settings);
-the same without the photometric refinement (``photo_align`` off); the same with its rotations and
-heights alone, compared as colours (``photo_fit_position`` off, ``photo_highpass_px`` 0: the previous default); the same with the clicks refined to the targets' centres (``gcp_target_m``, the demo's marker width);
+runs on it eight times (``RUNS``): GPS only (``use_gcp`` off); with the GCPs (the project's settings);
+the same without the photometric refinement (``photo_align`` off); the same without the GCP rays in it and
+without its second pass on the centres (``photo_gcp_weight`` 0, ``photo_silhouette_deg`` 0: the previous
+default); the same with its rotations and heights alone, compared as colours (also ``photo_fit_position``
+off, ``photo_highpass_px`` 0: the default before that); the same with the clicks refined to the targets'
+centres (``gcp_target_m``, the demo's marker width);
 and both GCP runs again with the GCPs alone deciding the frame (``mesh_align`` off, as on a site
 without a site-frame mesh). SfM runs once: the later runs reuse its model. From each run's report, which compares the poses with
 ``truth/poses.json`` (only the report and this bench read it), the bench keeps:
@@ -68,7 +71,10 @@ def _site(root: Path, size: str, seed: int, width: int | None = None) -> tuple[P
 
 #: The runs: name → option overrides (the project's settings otherwise); "TARGET" = the demo's marker width.
 RUNS = {"gps_only": {"use_gcp": False}, "gcp": {}, "gcp_no_photo": {"photo_align": False},
-        "gcp_photo_heights": {"photo_fit_position": False, "photo_highpass_px": 0.0}, "gcp_refined": {"gcp_target_m": "TARGET"},
+        "gcp_photo_unanchored": {"photo_gcp_weight": 0.0, "photo_silhouette_deg": 0.0},
+        "gcp_photo_heights": {"photo_fit_position": False, "photo_highpass_px": 0.0, "photo_gcp_weight": 0.0,
+                              "photo_silhouette_deg": 0.0},
+        "gcp_refined": {"gcp_target_m": "TARGET"},
         "gcp_no_mesh": {"mesh_align": MeshAlign.OFF},
         "gcp_no_mesh_refined": {"mesh_align": MeshAlign.OFF, "gcp_target_m": "TARGET"}}
 

@@ -102,9 +102,10 @@ class ReconstructOptions:
     """The photometric refinement compares each capture less its Gaussian blur of this σ (pixels; 0 = the colours
     themselves): a glossy ground's sheen towards a low sun differs smoothly from capture to capture and pulled
     the centres off (docs/reconstruct.md)."""
-    photo_silhouette_deg: float = 0.0
-    """In the photometric refinement, a panorama does not see a mesh point that lies at a silhouette in its view
-    (another depth this many degrees beside it; 0 = silhouettes kept)."""
+    photo_silhouette_deg: float = 0.53
+    """In the photometric refinement, the centres are fitted a second time, the rotations held, each panorama
+    without the mesh points at a silhouette in its view (another depth this many degrees beside them): they
+    shrink the layout of the centres (docs/reconstruct.md); 0 = no second pass."""
     photo_gcp_weight: float = 100.0
     """In the photometric refinement, how much each panorama's rays to the GCPs used in the GCP fit weigh against
     its colours (1 = a ray's miss over its σ counts as one colour residual of the capture's robust σ; 0 = not at

@@ -56,7 +56,7 @@ Nothing here reads ``truth/``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -101,9 +101,15 @@ class PhotoAlignSettings:
     """A hit is textured only where the encoded luminance changes by more than this a pixel (one 8-bit step)."""
     max_range_m: float = 400.0
     """Points farther than this from the capture that found them are not used (grazing, coarse)."""
-    silhouette_deg: float = 0.0
-    """A capture does not see a point that lies at a silhouette in its view: where a ray this far beside it
-    meets the mesh at another depth (``photo_sampling.near_depth_edge``); 0 = silhouettes kept."""
+    silhouette_deg: float = 0.53
+    """After the fit, the centres are fitted again with the rotations held (``centre_rounds``), each capture
+    without the points that lie at a silhouette in its view: where a ray this far beside it meets the mesh at
+    another depth (``photo_sampling.near_depth_edge``). Silhouettes carry the rotations but shrink the layout
+    of the centres (module docstring, 5); 0 = no second pass."""
+    centre_rounds: int = 8
+    """Alternations of (point colours, centre fits) in that second pass, at full resolution."""
+    fit_rotation: bool = True
+    """Fit each capture's rotation (False: only its centre; the second pass sets it)."""
     max_incidence_deg: float = 80.0
     """A capture sees a point only where its ray is within this of the surface normal."""
     blur_px: tuple[float, ...] = (1.5, 0.75, 0.0)
@@ -177,11 +183,14 @@ class PhotoAlignResult:
     """Per panorama: ``rotation_deg``, ``shift_m`` (the centre's whole move) and ``height_m`` (signed) applied."""
     common_rotation_deg: float = 0.0
     """The rotation all captures shared (δ, the tilt-shift valley's), which also moved the centres."""
+    centre_pass_observations: int = 0
+    """The views of points away from silhouettes the centres were fitted again on (0: no second pass)."""
 
     def report(self) -> dict[str, Any]:
         rot = [c["rotation_deg"] for c in self.corrections.values()]
         return {"accepted": self.accepted, "why": self.why, "points": self.points,
-                "observations": self.observations, "cost_before": self.cost_before,
+                "observations": self.observations, "centre_pass_observations": self.centre_pass_observations,
+                "cost_before": self.cost_before,
                 "cost_after": self.cost_after, "common_rotation_deg": self.common_rotation_deg,
                 "rotation_deg_median": float(np.median(rot)) if rot else 0.0,
                 "rotation_deg_max": float(np.max(rot)) if rot else 0.0,
@@ -252,8 +261,11 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
 
     if len(points) < s.min_points:
         return kept(f"only {len(points)} textured surface points are seen by 2 captures (< {s.min_points})", before)
-    rs, cs, turned = _cycles(texture, points, vis, r0, c0, ground_below(c0, rays), s,
-                              anchors or [None] * len(r0), check)
+    anchors = anchors or [None] * len(r0)
+    rs, cs, turned = _cycles(texture, points, vis, r0, c0, ground_below(c0, rays), s, anchors, check)
+    clear = 0
+    if s.silhouette_deg > 0 and s.parameters() > 3:
+        rs, cs, clear = _centres_again(texture, points, vis, valid, rs, cs, mesh, rays, s, anchors, check)
     rs, cs = _quantised(rs, cs, r0, c0)
     after = cost(texture, points, vis, rs, cs, s.loss_scale)
     if not after < before:
@@ -267,7 +279,23 @@ def refine_photometric(names: list[str], rotations: list[np.ndarray], centres: l
                     f"({max(corr[n]['rotation_deg'] for n in far):.2f}°): the captures do not match the mesh", after)
     return PhotoAlignResult(dict(zip(names, rs, strict=True)), dict(zip(names, cs, strict=True)), True,
                             "the captures agree better on the mesh", len(points), int(vis.sum()), before, after, corr,
-                            float(np.degrees(np.linalg.norm(rotvec(turned)))))
+                            float(np.degrees(np.linalg.norm(rotvec(turned)))), clear)
+
+
+def _centres_again(texture: list[np.ndarray], points: np.ndarray, vis: np.ndarray, valid: list[np.ndarray],
+                   rs: list[np.ndarray], cs: list[np.ndarray], mesh: Any, rays: Any, s: PhotoAlignSettings,
+                   anchors: list[Anchor | None],
+                   check: Callable[[], None] | None) -> tuple[list[np.ndarray], list[np.ndarray], int]:
+    """The centres fitted again, the rotations held, without the points at silhouettes (``silhouette_deg``),
+    and the observations that took part (0: too few points away from silhouettes, nothing done)."""
+    second = replace(s, fit_rotation=False, blur_px=(0.0,), cycles=1, rounds=s.centre_rounds)
+    clear = visibility(points, valid, rs, cs, mesh, rays, second, s.silhouette_deg) & vis
+    keep = clear.sum(0) >= 2
+    if keep.sum() < s.min_points:
+        return rs, cs, 0
+    out_r, out_c, _ = _cycles(texture, points[keep], clear[:, keep], rs, cs, [np.asarray(c) for c in cs], second,
+                              anchors, check)
+    return out_r, out_c, int(clear[:, keep].sum())
 
 
 def _quantised(rs: list[np.ndarray], cs: list[np.ndarray], r0: list[np.ndarray],

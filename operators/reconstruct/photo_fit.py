@@ -88,16 +88,18 @@ def fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndar
     def total(r: np.ndarray, x: np.ndarray) -> float:
         return float(robust(r[:n_photo], s.loss_scale).sum() + (r[n_photo:] ** 2).sum() + (prior * x * x).sum())
 
+    free = np.arange(n) if s.fit_rotation else np.arange(3, n)  # the rotation held: only the centre moves
     x = np.asarray(x0, float).copy()
     r = residual(x)
     best = total(r, x)
     for _ in range(s.max_iterations):
-        jac = np.stack([(residual(x + e) - r) / e[j] for j, e in enumerate(np.diag(eps))], axis=1)
+        jac = np.stack([(residual(x + e) - r) / e[j] for j, e in enumerate(np.diag(eps)) if j in free], axis=1)
         wgt = 1.0 / np.sqrt(1.0 + (r / s.loss_scale) ** 2)  # soft-L1's IRLS weight
         wgt[n_photo:] = 1.0  # the GCP rays: least squares (a bad GCP has left the GCP fit already)
-        a = (wgt[:, None, None] * jac[:, :, None] * jac[:, None, :]).sum(0) + np.diag(prior)
-        b = (wgt[:, None] * jac * r[:, None]).sum(0) + prior * x
-        step = -np.linalg.solve(a, b)
+        a = (wgt[:, None, None] * jac[:, :, None] * jac[:, None, :]).sum(0) + np.diag(prior[free])
+        b = (wgt[:, None] * jac * r[:, None]).sum(0) + (prior * x)[free]
+        step = np.zeros(n)
+        step[free] = -np.linalg.solve(a, b)
         for _ in range(5):  # halve the step until the cost falls
             r_new = residual(x + step)
             c_new = total(r_new, x + step)

@@ -77,8 +77,9 @@ def surface_points(images: list[np.ndarray], valid: list[np.ndarray], rotations:
 
 
 def visibility(points: np.ndarray, valid: list[np.ndarray], rotations: list[np.ndarray], centres: list[np.ndarray],
-                mesh: Any, rays: Any, s: PhotoAlignSettings) -> np.ndarray:
-    """(cameras, N) bool: capture i sees point k (module docstring, step 2)."""
+                mesh: Any, rays: Any, s: PhotoAlignSettings, silhouette_deg: float = 0.0) -> np.ndarray:
+    """(cameras, N) bool: capture i sees point k (module docstring, step 2); with ``silhouette_deg``, not where
+    k lies at a silhouette in its view (``near_depth_edge``)."""
     h, w = valid[0].shape
     vis = np.zeros((len(centres), len(points)), bool)
     cos_max = math.cos(math.radians(s.max_incidence_deg))
@@ -95,8 +96,8 @@ def visibility(points: np.ndarray, valid: list[np.ndarray], rotations: list[np.n
         px = equirect_px_from_dirs(to @ r, w, h)  # rows · R = Rᵀ · (X − C)
         inside = ok[np.clip(px[:, 1].astype(int), 0, h - 1), np.clip(px[:, 0].astype(int), 0, w - 1)]
         vis[i] = reach & facing & inside & (dist <= s.max_range_m)
-        if s.silhouette_deg > 0 and vis[i].any():
-            vis[i, vis[i]] = ~near_depth_edge(rays, c, d[vis[i]], dist[vis[i]], math.radians(s.silhouette_deg))
+        if silhouette_deg > 0 and vis[i].any():
+            vis[i, vis[i]] = ~near_depth_edge(rays, c, d[vis[i]], dist[vis[i]], math.radians(silhouette_deg))
     return vis
 
 

@@ -228,7 +228,9 @@ def render_text(r: dict[str, Any]) -> str:
                          f"rotations turned {p['rotation_deg_median']:.3f}° median ({p['rotation_deg_max']:.3f}° max), "
                          f"{p['common_rotation_deg']:.3f}° of it shared (the centres turned with it), centres moved "
                          f"{p.get('shift_m_median', 0.0):.3f} m median (heights {p.get('height_m_median_abs', 0.0):.3f} m); cost "
-                         f"{p['cost_before']:.3g} → {p['cost_after']:.3g}")
+                         f"{p['cost_before']:.3g} → {p['cost_after']:.3g}"
+                         + (f"; centres fitted again on {p['centre_pass_observations']} views away from silhouettes"
+                            if p.get("centre_pass_observations") else ""))
         else:
             lines.append(f"  photometric refinement not kept: {p['why']}")
     if r["unregistered"]:
