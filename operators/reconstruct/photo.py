@@ -40,8 +40,10 @@ Method:
    colours, 0.2–0.3 m with the common position fitted too; over ten tiny seeds they end 27 % closer to
    the truth (median) than with the heights alone. Most of that drift is a common scale (the layout
    shrinks by 0.1 %, from the true poses of `small` as of tiny seed 0), and nearly all of the shrinking
-   comes from points at silhouettes (a crown's edge: docs/reconstruct.md). Each capture's rays to the
-   GCPs of the GCP fit (``Anchor``, weighed by ``gcp_weight``) hold it back in part. The rotation all captures share still moves them: a common turn δ of
+   comes from points at silhouettes (a crown's edge: docs/reconstruct.md). So each capture's rays to the
+   GCPs of the GCP fit weigh in its fit (``Anchor``, ``gcp_weight``), and after the fit a second pass
+   fits the centres again, the rotations held, without the points at silhouettes (``silhouette_deg``):
+   silhouettes carry the rotations, and `small`'s centres come out 0.164 → 0.098 m. The rotation all captures share still moves them: a common turn δ of
    cameras whose points already lie on the mesh is the bundle adjustment's tilt-shift valley, where each
    camera sits h·δ off sideways (h: its height above the ground). Each centre is turned with δ about the
    mesh point straight below it, which shifts it sideways by h·δ and keeps its height.
