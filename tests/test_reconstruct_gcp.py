@@ -291,6 +291,9 @@ def test_the_step_uses_gcps_and_reports_them(step_project):
     d = g["delivered"]
     assert set(d["residuals_m"]) == {"GCP1", "GCP2", "GCP3", "GCP4", "GCP5"} and d["check_rmse_m"] < 0.02
     assert d["rmse_m"] == pytest.approx(g["rmse_m"], abs=0.01)  # no refinement after the GCP fit here
+    # and what to expect of each: its rays' triangulation with the clicks' σ, and the survey's σ (0.05 m)
+    assert all(0.05 <= v["sigma_m"] < 0.5 and np.isfinite(v["mahalanobis"]) for v in d["points"].values())
+    assert d["points"]["GCP5"]["residual_m"] == pytest.approx(d["residuals_m"]["GCP5"])
     u = g["uncertainty"]  # the GCP fit's covariance, propagated (operators/reconstruct/uncertainty.py)
     assert u["centre_sigma_m"] and all(k.startswith("inputs/captures/c") for k in u["centre_sigma_m"])
     # the survey σ (gcp_sigma_m 0.05 m) over a 60 m spread bounds it: ≈ 0.15°, ≈ 0.2 m at the cameras 80 m off

@@ -81,9 +81,10 @@ class Aligned:
         d = np.asarray(dirs_sfm, float).reshape(-1, 3) @ (self.world_pose(pose)[0].T @ self.sim3.rotation).T
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
-    def delivered_gcps(self, poses: dict[str, PanoPoseSfm], surveyed: dict[str, np.ndarray]) -> dict[str, float]:
-        """GCP → |triangulated − surveyed| (metres), each GCP triangulated from its kept rays at the delivered poses
-        (``final_pose``: after the mesh and photometric refinements), which the GCP fit's residuals predate."""
+    def delivered_gcps(self, poses: dict[str, PanoPoseSfm]) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """GCP → (its point, the rays' centres, their unit directions), in ENU: each GCP triangulated from its kept
+        rays at the delivered poses (``final_pose``: after the mesh and photometric refinements), which the GCP
+        fit's residuals predate."""
         from operators.reconstruct.gcp import triangulate_rays
 
         out = {}
@@ -93,11 +94,12 @@ class Aligned:
             final = [self.final_pose(i, poses[i]) for i in t.images]
             dirs = np.array([r @ self.pano_dirs(poses[i], d)[0] for (r, _), i, d in zip(final, t.images, t.dirs,
                                                                                        strict=True)])
+            centres = np.array([c for _, c in final])
             try:
-                x, _ = triangulate_rays(np.array([c for _, c in final]), dirs)
+                x, _ = triangulate_rays(centres, dirs)
             except ValueError:
                 continue
-            out[t.name] = float(np.linalg.norm(x - surveyed[t.name]))
+            out[t.name] = (x, centres, dirs)
         return out
 
     def final_pose(self, image: str, pose: PanoPoseSfm) -> tuple[np.ndarray, np.ndarray]:

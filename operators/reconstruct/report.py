@@ -113,7 +113,8 @@ def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions,
         names = [n for n in names if n in res]
         return float(np.sqrt(np.mean([res[n] ** 2 for n in names]))) if names else None
 
-    delivered = aligned.delivered_gcps(model.poses, g.enu) if model is not None else {}
+    points = delivered_points(aligned, model, g, options.gcp_sigma_m) if model is not None and fit is not None else {}
+    delivered = {n: v["residual_m"] for n, v in points.items()}
 
     return {
         "file": str(g.path), "observations_file": str(g.obs_path),
@@ -125,7 +126,7 @@ def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions,
         "check_residuals_m": {n: final[n] for n in checks},
         "check_rmse_m": rms(checks),
         "delivered": {"residuals_m": delivered, "rmse_m": rms(used, delivered),
-                      "check_rmse_m": rms(checks, delivered),
+                      "check_rmse_m": rms(checks, delivered), "points": points,
                       "what": "each GCP triangulated from its rays at the delivered poses (after the mesh and "
                               "photometric refinements), against its survey"} if delivered else None,
         "rejected": fit.rejected if fit is not None else {},
@@ -142,6 +143,32 @@ def gcp_section(inputs: Inputs, aligned: Aligned, options: ReconstructOptions,
                   "pixels); ENU ← SfM = weighted Umeyama over GCPs (σ² = σ_gcp² + triangulation variance) and "
                   "GPS inliers (σ_gps); GCP residuals are after the final similarity",
     }
+
+
+def delivered_points(aligned: Aligned, model: Model, g: Any, sigma_gcp_m: float) -> dict[str, dict[str, float]]:
+    """Each GCP triangulated from the delivered poses (``Aligned.delivered_gcps``): its residual against the
+    survey, the σ to expect of it and the residual in those σ (Mahalanobis, three dimensions). The σ adds the
+    survey's, its rays' triangulation with the clicks' σ and the GCP fit's georeferencing σ at the point (the
+    refinements keep the GCP fit's common position); the refinements' own σ is not in it."""
+    from operators.reconstruct.gcp_aniso import point_information, propagate
+    from operators.reconstruct.gcp_fit import click_sigma_px
+
+    fit = aligned.gcp_fit
+    used = [t for t in aligned.gcp_tri if t.point is not None and t.name in fit.used]
+    sigma_px = fit.sigma_ray_px or (click_sigma_px(used) if used else 0.0)
+    sigma_rad = sigma_px * 2.0 * np.pi / g.size[0]
+    sfm = {t.name: t.point for t in aligned.gcp_tri if t.point is not None}
+    out = {}
+    for name, (x, centres, dirs) in aligned.delivered_gcps(model.poses).items():
+        res = x - g.enu[name]
+        cov = sigma_gcp_m**2 * np.eye(3)
+        if sigma_rad > 0:
+            cov = cov + np.linalg.pinv(point_information(centres, dirs, x, sigma_rad))
+        if fit.covariance is not None and fit.params is not None:
+            cov = cov + propagate(fit.params, fit.covariance, sfm[name][None])[0]
+        out[name] = {"residual_m": float(np.linalg.norm(res)), "sigma_m": float(np.sqrt(np.trace(cov))),
+                     "mahalanobis": float(np.sqrt(max(res @ np.linalg.solve(cov, res), 0.0)))}
+    return out
 
 
 def compare_with_truth(project: Project, inputs: Inputs, model: Model, aligned: Aligned) -> dict[str, Any] | None:
@@ -267,7 +294,8 @@ def _gcp_lines(g: dict[str, Any] | None, f) -> list[str]:
     if d := g.get("delivered"):
         lines.append(f"  GCPs from the delivered poses: RMS {f(d['rmse_m'], '.3f')} m"
                      + (f", check points {f(d['check_rmse_m'], '.3f')} m" if d["check_rmse_m"] is not None else "")
-                     + " (" + ", ".join(f"{k} {v:.2f}" for k, v in d["residuals_m"].items()) + " m)")
+                     + " (" + ", ".join(f"{k} {v['residual_m']:.2f} m = {v['mahalanobis']:.1f} σ"
+                                        for k, v in d["points"].items()) + ")")
     if r := g.get("refinement"):
         lines.append(f"  GCP clicks refined to the targets' centres ({r['target_m']:g} m targets): {r['refined']} of "
                      f"{r['refined'] + len(r['kept'])}, moved {f(r['shift_px_median'], '.2f')} px median, "
