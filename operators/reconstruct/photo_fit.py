@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from mrgrid.conventions import sample_equirect
 
 if TYPE_CHECKING:
-    from operators.reconstruct.photo import Anchor, PhotoAlignSettings
+    from operators.reconstruct.photo_settings import Anchor, PhotoAlignSettings
 
 
 # ------------------------------------------------------------------ helpers

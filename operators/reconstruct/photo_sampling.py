@@ -12,7 +12,7 @@ from mrgrid.conventions import dirs_from_equirect_px, equirect_px_from_dirs
 from mrgrid.conventions.colour import LUMA
 
 if TYPE_CHECKING:
-    from operators.reconstruct.photo import PhotoAlignSettings
+    from operators.reconstruct.photo_settings import PhotoAlignSettings
 
 
 def blur(img: np.ndarray, sigma: float) -> np.ndarray:
