@@ -17,8 +17,8 @@ Method:
    ``texture_share`` and above ``min_gradient``), nearer than ``max_range_m`` and not grazing
    (< ``max_incidence_deg`` from the surface normal).
 2. **Visibility**: each point is seen by every capture whose sight line to it reaches it first
-   (embree), outside that capture's mask and not grazing (and, with ``silhouette_deg``, not at a silhouette
-   in that capture's view); points seen by fewer than 2 are dropped.
+   (embree), outside that capture's mask and not grazing; points seen by fewer than 2 are dropped. (The
+   second pass of step 5 also leaves out, for each capture, the points at a silhouette in its view.)
 3. **Texture**: captures over their exposure (``exposure.csv``) are linear radiance; each is
    encoded as ``linear_to_srgb(k · luminance)`` (``k`` maps the median below the horizon to
    0.18), so 8-bit noise weighs about evenly from shadow to sunlit ground, and compared less its
@@ -43,7 +43,8 @@ Method:
    comes from points at silhouettes (a crown's edge: docs/reconstruct.md). So each capture's rays to the
    GCPs of the GCP fit weigh in its fit (``Anchor``, ``gcp_weight``), and after the fit a second pass
    fits the centres again, the rotations held, without the points at silhouettes (``silhouette_deg``):
-   silhouettes carry the rotations, and `small`'s centres come out 0.164 → 0.098 m. The rotation all captures share still moves them: a common turn δ of
+   silhouettes carry the rotations, and `small`'s centres come out 0.164 → 0.098 m. The rotation all
+   captures share still moves them: a common turn δ of
    cameras whose points already lie on the mesh is the bundle adjustment's tilt-shift valley, where each
    camera sits h·δ off sideways (h: its height above the ground). Each centre is turned with δ about the
    mesh point straight below it, which shifts it sideways by h·δ and keeps its height.
