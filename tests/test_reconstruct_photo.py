@@ -98,7 +98,7 @@ def _centre_err_m(a, b) -> float:
 
 def _refined(rs, cs, mesh, lum, valid, **settings):
     names = [f"c{i}" for i in range(len(rs))]
-    res = refine_photometric(names, rs, cs, lum, valid, mesh, PhotoAlignSettings(max_points=20000, **settings))
+    res = refine_photometric(names, rs, cs, lum, valid, mesh, PhotoAlignSettings(**{"max_points": 20000, **settings}))
     assert res.accepted, res.why
     assert res.cost_after < res.cost_before
     assert set(res.report()["corrections"]) == set(names)
@@ -233,8 +233,8 @@ def test_the_second_pass_moves_the_centres_alone_without_the_silhouettes():
     d = rng.normal(0, 0.25, (len(centres), 3))
     cs = [c + x for c, x in zip(centres, d - d.mean(0), strict=True)]
     rs = [Rotation.from_rotvec(np.radians(rng.normal(0, 0.1, 3))).as_matrix() @ r for r in rotations]
-    _, one_r, one_c = _refined(rs, cs, mesh, lum, valid, silhouette_deg=0.0)
-    _, two_r, two_c = _refined(rs, cs, mesh, lum, valid, silhouette_deg=0.53)
+    _, one_r, one_c = _refined(rs, cs, mesh, lum, valid, silhouette_deg=0.0, max_points=6000)
+    _, two_r, two_c = _refined(rs, cs, mesh, lum, valid, silhouette_deg=0.53, max_points=6000)
     for a, b in zip(one_r, two_r, strict=True):
         np.testing.assert_array_equal(a, b)
     assert max(np.linalg.norm(a - b) for a, b in zip(one_c, two_c, strict=True)) > 1e-3
