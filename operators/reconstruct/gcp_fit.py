@@ -118,6 +118,14 @@ def click_sigma_px(tri: list[Triangulated]) -> float:
     return max(math.sqrt(sq / dof) if dof else 0.0, MIN_CLICK_SIGMA_PX)
 
 
+def click_sigma_rad(fit: GcpFit, tri: list[Triangulated], width_px: int) -> float:
+    """The clicked rays' angular σ in radians: the anisotropic fit's, else ``click_sigma_px`` over the GCPs of the
+    fit (0 without any)."""
+    used = [t for t in tri if t.point is not None and t.name in fit.used]
+    sigma_px = fit.sigma_ray_px or (click_sigma_px(used) if used else 0.0)
+    return sigma_px * 2.0 * math.pi / width_px
+
+
 def _refined(sim3: Sim3, cand: list[Triangulated], surveyed: dict[str, np.ndarray], gps_src: np.ndarray,
              gps_dst: np.ndarray, sigma_gcp_m: float, sigma_gps_m: float,
              width_px: int) -> tuple[Sim3, np.ndarray, np.ndarray, float]:

@@ -71,26 +71,28 @@ def fit_one(img: np.ndarray, points: np.ndarray, target: np.ndarray, r0: np.ndar
     def photometric(x: np.ndarray) -> np.ndarray:
         return sample_equirect(img, (points - moved(c0, x)) @ (rotvec_matrix(x[:3]) @ r0), dtype=np.float64) - target
 
+    x = np.asarray(x0, float).copy()
+    n_photo = len(points)
+    r = photometric(x)
+    residual = photometric
     if anchor is not None and len(anchor.points) and s.gcp_weight > 0:
         # each GCP ray's miss (radians) over its σ, in the colour residuals' units: their robust σ at the start
-        noise = max(1.4826 * float(np.median(np.abs(photometric(np.asarray(x0, float))))), 1e-4)
+        noise = max(1.4826 * float(np.median(np.abs(r))), 1e-4)
         scale = math.sqrt(s.gcp_weight) * noise / anchor.sigma_rad
 
-        def residual(x: np.ndarray) -> np.ndarray:
+        def misses(x: np.ndarray) -> np.ndarray:
             v = (anchor.points - moved(c0, x)) @ (rotvec_matrix(x[:3]) @ r0)
-            miss = np.cross(anchor.dirs, v / np.linalg.norm(v, axis=1, keepdims=True))
-            return np.concatenate([photometric(x), (miss * scale[:, None]).reshape(-1)])
+            return (np.cross(anchor.dirs, v / np.linalg.norm(v, axis=1, keepdims=True)) * scale[:, None]).reshape(-1)
 
-        n_photo = len(points)
-    else:
-        residual, n_photo = photometric, len(points)
+        def residual(x: np.ndarray) -> np.ndarray:
+            return np.concatenate([photometric(x), misses(x)])
+
+        r = np.concatenate([r, misses(x)])
 
     def total(r: np.ndarray, x: np.ndarray) -> float:
         return float(robust(r[:n_photo], s.loss_scale).sum() + (r[n_photo:] ** 2).sum() + (prior * x * x).sum())
 
     free = np.arange(n) if s.fit_rotation else np.arange(3, n)  # the rotation held: only the centre moves
-    x = np.asarray(x0, float).copy()
-    r = residual(x)
     best = total(r, x)
     for _ in range(s.max_iterations):
         jac = np.stack([(residual(x + e) - r) / e[j] for j, e in enumerate(np.diag(eps)) if j in free], axis=1)

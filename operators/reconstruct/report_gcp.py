@@ -80,12 +80,10 @@ def delivered_points(aligned: Aligned, model: Model, g: Any, sigma_gcp_m: float)
     survey's, its rays' triangulation with the clicks' σ and the GCP fit's georeferencing σ at the point (the
     refinements keep the GCP fit's common position); the refinements' own σ is not in it."""
     from operators.reconstruct.gcp_aniso import point_information, propagate
-    from operators.reconstruct.gcp_fit import click_sigma_px
+    from operators.reconstruct.gcp_fit import click_sigma_rad
 
     fit = aligned.gcp_fit
-    used = [t for t in aligned.gcp_tri if t.point is not None and t.name in fit.used]
-    sigma_px = fit.sigma_ray_px or (click_sigma_px(used) if used else 0.0)
-    sigma_rad = sigma_px * 2.0 * np.pi / g.size[0]
+    sigma_rad = click_sigma_rad(fit, aligned.gcp_tri, g.size[0])
     sfm = {t.name: t.point for t in aligned.gcp_tri if t.point is not None}
     out = {}
     for name, (x, centres, dirs) in aligned.delivered_gcps(model.poses).items():

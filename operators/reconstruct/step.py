@@ -220,15 +220,14 @@ def _photo_anchors(inputs: Inputs, options: ReconstructOptions, model: Model, al
                    names: list[str]) -> list[Any] | None:
     """Each panorama's rays to the GCPs of the GCP fit (``photo.Anchor``; not the check points nor the rejected),
     in its pano frame at the pose the refinement starts from; None without a GCP fit."""
-    from operators.reconstruct.gcp_fit import click_sigma_px
+    from operators.reconstruct.gcp_fit import click_sigma_rad
     from operators.reconstruct.photo import Anchor
 
     fit = aligned.gcp_fit
     if fit is None or fit.sim3 is None or inputs.gcps is None:
         return None
-    width = inputs.gcps.size[0]
     used = [t for t in aligned.gcp_tri if t.name in fit.used]
-    click_rad = (fit.sigma_ray_px or click_sigma_px(used)) * 2.0 * np.pi / width
+    click_rad = click_sigma_rad(fit, aligned.gcp_tri, inputs.gcps.size[0])
     rays: dict[str, list[tuple[np.ndarray, np.ndarray, float]]] = {n: [] for n in names}
     for t in used:
         x = inputs.gcps.enu[t.name]
