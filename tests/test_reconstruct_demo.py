@@ -52,14 +52,15 @@ def test_reconstruct_the_tiny_demo_site(tiny_site, capsys):
     assert len(poses.registered()) == 8
     cams = json.loads((tiny_site / "reconstruction" / "cameras.json").read_text())
     assert sorted(v["look"] for v in cams["views"]) == ["+X", "+Y", "+Z", "-X", "-Y", "-Z"]
-    # a re-run finds everything up to date; one with another GPS threshold reuses the SfM model
-    assert main(["reconstruct", str(tiny_site), "--progress", "none", "--max-gps-error-m", "8"]) == 0
+    # a re-run finds everything up to date; one with another GPS threshold reuses the SfM model (the photometric
+    # refinement is left out of the runs that test something else: 25–40 s each)
+    assert main(["reconstruct", str(tiny_site), "--progress", "none", "--max-gps-error-m", "8", "--no-photo-align"]) == 0
     r2 = json.loads((tiny_site / "reports" / "reconstruct.json").read_text())
     assert r2["model"]["source"] == "sfm" and r2["model"]["reused"]
     assert r2["seconds"] - r2["timings_s"].get("photo_s", 0.0) < 30  # no SfM stage ran again
     assert r["model"]["reused"] is False
     # GPS alone (GCPs ignored) is what 8 fixes allow
-    assert main(["reconstruct", str(tiny_site), "--progress", "none", "--no-use-gcp"]) == 0
+    assert main(["reconstruct", str(tiny_site), "--progress", "none", "--no-use-gcp", "--no-photo-align"]) == 0
     r3 = json.loads((tiny_site / "reports" / "reconstruct.json").read_text())
     assert r3["gcp"] is None and r3["centre_rmse_m"] < 3.0 and r3["rotation_err_deg"] < 2.5
     # one GCP surveyed 5 m off (north): left out of the fit and named, and the poses stay within issue #21's
@@ -75,20 +76,20 @@ def test_reconstruct_the_tiny_demo_site(tiny_site, capsys):
     assert f"GCP {name} not used: residual" in (tiny_site / "reports" / "reconstruct.txt").read_text()
     assert r4["centre_rmse_m"] <= 0.3 and r4["rotation_err_deg"] <= 0.2, (r4["centre_rmse_m"], r4["rotation_err_deg"])
     assert r4["gcp"]["delivered"]["points"][name]["mahalanobis"] > 5  # the delivered poses say so too
-    assert main(["reconstruct", str(tiny_site), "--progress", "none"]) == 0  # back to the GCP result
 
 
 def test_an_existing_model_gives_the_same_poses(tiny_site, tmp_path):
-    """The cube-rig model in the SfM frame and the equirect model in ENU, read back as existing models."""
+    """The cube-rig model in the SfM frame and the equirect model in ENU, read back as existing models (the
+    photometric refinement off in all three runs: it starts from the same poses either way)."""
     import numpy as np
 
     rec = tiny_site / "reconstruction"
-    if not (rec / "poses.json").is_file():
-        assert main(["reconstruct", str(tiny_site), "--progress", "none"]) == 0
+    fast = ["--progress", "none", "--no-photo-align"]
+    assert main(["reconstruct", str(tiny_site), *fast]) == 0
     before = PoseSet.read(rec / "poses.json").by_image()
     for name in ("sfm", "equirect"):
         shutil.copytree(rec / "colmap" / name, tmp_path / name)
-        assert main(["reconstruct", str(tiny_site), "--progress", "none", "--existing-model", str(tmp_path / name)]) == 0
+        assert main(["reconstruct", str(tiny_site), *fast, "--existing-model", str(tmp_path / name)]) == 0
         after = PoseSet.read(rec / "poses.json").by_image()
         for image, pose in before.items():
             assert np.allclose(after[image].centre, pose.centre, atol=1e-3), (name, image)

@@ -40,7 +40,10 @@ class DemoSiteOptions:
     height: int = 256
     """Height of each equirectangular capture in pixels (must be width / 2)."""
     samples: int = 8
-    """Cycles samples per pixel of the captures (denoised with OpenImageDenoise)."""
+    """Cycles samples per pixel of the captures (denoised with OpenImageDenoise). The denoiser smooths away what
+    too few samples leave of the ground's bump-mapped detail under the low sun, which a camera would record:
+    on ``small``, a capture's ground at 8 spp differs from a 128-spp render by FLIP 0.070, at 32 spp by 0.044
+    (docs/demo-site.md); ``small`` renders 32."""
     area_m: float = 80.0
     """Side of the square grid area in metres, centred on the site origin."""
     grid_spacing_m: float = 40.0
@@ -206,7 +209,7 @@ _NON_NEGATIVE = ("altitude_variation_m", "flight_margin_m", "attitude_sigma_deg"
 PRESETS: dict[Size, DemoSiteOptions] = {
     Size.TINY: DemoSiteOptions(),
     Size.SMALL: DemoSiteOptions(
-        n_captures=24, width=1024, height=512, samples=8, area_m=160.0, grid_spacing_m=40.0,
+        n_captures=24, width=1024, height=512, samples=32, area_m=160.0, grid_spacing_m=40.0,
         flight_margin_m=30.0, terrain_size_m=1000.0, terrain_cell_m=2.0, texture_size_m=440.0,
         texture_px=2048, n_trees=450, palace_detail=1.0, view_face_size=256, bake_samples=32,
     ),

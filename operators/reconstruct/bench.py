@@ -9,7 +9,7 @@ default); the same with its rotations and heights alone, compared as colours (al
 off, ``photo_highpass_px`` 0: the default before that); the same with the clicks refined to the targets'
 centres (``gcp_target_m``, the demo's marker width);
 and both GCP runs again with the GCPs alone deciding the frame (``mesh_align`` off, as on a site
-without a site-frame mesh). SfM runs once: the later runs reuse its model. From each run's report, which compares the poses with
+without a site-frame mesh); ``--runs`` makes only some of them. SfM runs once: the later runs reuse its model. From each run's report, which compares the poses with
 ``truth/poses.json`` (only the report and this bench read it), the bench keeps:
 
 - the centre RMSE and maximum;
@@ -46,6 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--width", type=int, default=None,
                    help="capture width of the sites, pixels (height = width / 2; default: the preset's)")
     p.add_argument("--work", type=Path, default=None, help="keep the sites here (seedNN/), reused by later runs")
+    p.add_argument("--runs", default=None,
+                   help=f"comma-separated runs to make, in the bench's order (default all: {','.join(RUNS)})")
     p.add_argument("--json", action="store_true", help="print the JSON result")
 
 
@@ -110,23 +112,37 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def _runs(names: list[str] | str | None) -> list[str]:
+    """The runs to make, in ``RUNS``' order: all for None; an unknown name is an ``InputError``."""
+    from mrgrid.errors import InputError
+
+    if names is None:
+        return list(RUNS)
+    want = [n.strip() for n in names.split(",")] if isinstance(names, str) else list(names)
+    unknown = [n for n in want if n not in RUNS]
+    if unknown or not want:
+        raise InputError(None, f"unknown bench run(s) {unknown or want}; the runs are {', '.join(RUNS)}", "--runs")
+    return [n for n in RUNS if n in want]
+
+
 def run_bench(seeds: list[int], size: str = "tiny", work: Path | None = None,
-              width: int | None = None) -> dict[str, Any]:
-    """The bench (module docstring); a JSON-ready dict."""
+              width: int | None = None, runs: list[str] | str | None = None) -> dict[str, Any]:
+    """The bench (module docstring); a JSON-ready dict. ``runs`` names the runs to make (default all)."""
+    names = _runs(runs)
     with tempfile.TemporaryDirectory(prefix="mrgrid-bench-reconstruct-") as tmp:
         base = work or Path(tmp)
-        rows: dict[str, list[dict[str, Any]]] = {name: [] for name in RUNS}
+        rows: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
         for seed in seeds:
             root, target_m = _site(base / f"seed{seed:02d}", size, seed, width)
-            for name, overrides in RUNS.items():
-                kw = {k: (target_m if v == "TARGET" else v) for k, v in overrides.items()}
+            for name in names:
+                kw = {k: (target_m if v == "TARGET" else v) for k, v in RUNS[name].items()}
                 rows[name].append({"seed": seed, **_reconstruct(root, **kw)})
     return {"size": size, "width": width, "seeds": seeds, "targets": TARGETS,
             "runs": {name: {"summary": _summary(r), "per_seed": r} for name, r in rows.items()}}
 
 
 def main(args: argparse.Namespace) -> int:
-    result = run_bench(_seeds(args.seeds), args.size, args.work, args.width)
+    result = run_bench(_seeds(args.seeds), args.size, args.work, args.width, args.runs)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
