@@ -3,8 +3,8 @@
 The project is a copy of the session's tiny run with its grid given two levels, 46 and 54 m, round
 the altitudes its flight covers (46.8–52.6 m), and 32² faces, 8 bake samples, its views and dataset moved
 away (made for the 2D grid): ``mrgrid run`` then runs the grid's steps (resample, bake, simplify, package);
-reconstruct (the grid is among its inputs) re-aligns the SfM model it keeps. (A site
-made with ``mrgrid demo-site --levels-m`` flies through its levels: ``test_demo_site_levels_*`` checks
+reconstruct (the grid is among its inputs) re-aligns the SfM model it keeps, without the photometric
+refinement. (A site made with ``mrgrid demo-site --levels-m`` flies through its levels: ``test_demo_site_levels_*`` checks
 its plan; docs/evaluate.md has one run end to end.) On the dataset:
 
 - at every grid point of both levels the output is that point's view (no blending there);
@@ -62,6 +62,9 @@ def project3d(tiny_demo_run, tmp_path_factory):
     settings["grid"]["levels"] = list(LEVELS)
     settings["steps"]["resample"]["face_size"] = FACE
     settings["steps"]["bake"]["samples"] = 8
+    # reconstruct runs again (the grid is among its inputs); its photometric refinement (30 s) is not what
+    # this module tests, so it is left out: the GCP fit alone places the captures
+    settings["steps"].setdefault("reconstruct", {})["photo_align"] = False
     (root / "project.json").write_text(json.dumps(settings))
     for folder in ("real_views", "mr_views", "online"):  # made for the 2D grid: the steps refuse to mix grids
         shutil.rmtree(root / folder)
